@@ -1,0 +1,3 @@
+from cerebtorch.cli import main
+
+raise SystemExit(main())
