@@ -1,0 +1,162 @@
+r"""The Purkinje-cell layer: PF weights per learner, AB teaching, CF gating, release sampling.
+
+Each learner has ``n_purkinje`` PCs (default 6). PC 0 is the *release PC*; PCs 1.. are *state
+PCs*, each taught through its ascending branch (AB) one mossy variable, optionally shifted ahead
+in time so that it learns to predict it (default: θ, θ̇, θ̈, τ, and τ 20 ms ahead; paper Fig. 3F).
+
+PC drive (threshold units), for learner ``b``, cell ``j``:
+
+.. math::
+
+    u_j(t) = g^E_j \frac{\sum_i w_{ij} x_i(t)}{\epsilon + \sum_i x_i(t)}
+           - g^I_j \frac{\sum_k v_{kj} y_k(t)}{\epsilon + \sum_k y_k(t)} + b_j
+
+with :math:`x` the granule (excitatory PF) traces, :math:`y` the stellate (inhibitory PF) traces,
+:math:`w, v \in [0, 1]` the learned weights. The division by the population's instantaneous
+activity is feed-forward shunting inhibition in its mean-field form; it makes the drive a
+weighted *average* of the weights of the active fibres, so that with the instar rule of
+:mod:`cerebtorch.network.plasticity` a state PC's drive becomes a kernel-regression estimate of
+its AB variable (set ``normalise=False`` for the plain weighted sum). The drive feeds
+adaptive-threshold neurons (:mod:`cerebtorch.network.neurons`).
+
+Ascending-branch inputs (all in [0, 1]):
+
+- state PC: :math:`a(t) = a_0 + (1 - a_0)\,\nu(t + \text{lead})`, with :math:`\nu` the variable
+  scaled to its encoder range and :math:`a_0` the AB's spontaneous level;
+- release PC: :math:`a(t) = a_0 + (1 - a_0)\exp(-(t - t_r)^2 / 2\sigma^2)`: the release command
+  (an efference copy around the release time :math:`t_r` of this trial) on top of the same
+  spontaneous level.
+
+The climbing fibre of the release PC signals a miss; a miss discards that PC's pending change.
+State PCs have no CF error in this task (their CF is silent) and commit every trial.
+
+Release: the release PC's spikes over the swing, mixed with a small uniform floor, are the
+release-time distribution; a silent PC (as before any learning) gives the uniform distribution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from cerebtorch.network.neurons import AdaptiveThresholdParams
+from cerebtorch.validation import ConfigError, check_positive, check_range
+
+
+@dataclass(frozen=True)
+class StateCell:
+    """A state PC: which mossy variable its AB carries and how far ahead (s)."""
+
+    variable: str
+    """mossy-fibre variable name"""
+    lead_s: float = 0.0
+    """how far ahead the AB carries the variable (0: estimate, > 0: predict)"""
+
+    def __post_init__(self) -> None:
+        check_range(f"state cell {self.variable!r} lead_s", self.lead_s, 0.0, 0.25)
+
+
+def _default_state_cells() -> tuple[StateCell, ...]:
+    return (StateCell("theta"), StateCell("theta_dot"), StateCell("theta_ddot"),
+            StateCell("torque"), StateCell("torque", 0.02))
+
+
+@dataclass(frozen=True)
+class PurkinjeParams:
+    """Purkinje layer: cells, drive gains, AB signals, release sampling."""
+
+    state_cells: tuple[StateCell, ...] = _default_state_cells()
+    """the state PCs (the release PC is cell 0 and is always present)"""
+    neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
+        tau_membrane_s=0.005, tau_threshold_s=0.020, threshold_jump=1.0)
+    """Purkinje-cell neuron parameters"""
+    release_excitatory_gain: float = 4.0
+    """g^E of the release PC (threshold units)"""
+    release_inhibitory_gain: float = 2.0
+    """g^I of the release PC"""
+    release_bias: float = 0.5
+    """b of the release PC; below threshold, so an untrained release PC is silent"""
+    state_excitatory_gain: float = 3.0
+    """g^E of the state PCs"""
+    state_inhibitory_gain: float = 1.0
+    """g^I of the state PCs"""
+    state_bias: float = 1.5
+    """b of the state PCs"""
+    normalise: bool = True
+    """divide each PF population's drive by its instantaneous total activity"""
+    ab_spontaneous: float = 0.02
+    """a_0: spontaneous AB level during the swing"""
+    release_ab_sigma_s: float = 0.002
+    """width of the release command on the release PC's AB (s)"""
+    release_floor: float = 0.02
+    """probability mass of the uniform floor mixed into the release distribution"""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.state_cells, tuple):
+            raise ConfigError("purkinje.state_cells must be a list of {variable, lead_s}")
+        for name in ("release_excitatory_gain", "release_inhibitory_gain", "state_excitatory_gain",
+                     "state_inhibitory_gain"):
+            check_positive(f"purkinje.{name}", getattr(self, name), upper=1e3, allow_zero=True)
+        check_range("purkinje.release_bias", self.release_bias, -1e3, 1e3)
+        check_range("purkinje.state_bias", self.state_bias, -1e3, 1e3)
+        check_range("purkinje.ab_spontaneous", self.ab_spontaneous, 0.0, 1.0, upper_open=True)
+        check_positive("purkinje.release_ab_sigma_s", self.release_ab_sigma_s, upper=0.1)
+        check_range("purkinje.release_floor", self.release_floor, 0.0, 1.0)
+
+    @property
+    def n_purkinje(self) -> int:
+        return 1 + len(self.state_cells)
+
+    def gains(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(g^E, g^I, b), each (n_pc,), release PC first."""
+        n = len(self.state_cells)
+        gE = torch.tensor([self.release_excitatory_gain] + [self.state_excitatory_gain] * n)
+        gI = torch.tensor([self.release_inhibitory_gain] + [self.state_inhibitory_gain] * n)
+        bias = torch.tensor([self.release_bias] + [self.state_bias] * n)
+        return gE, gI, bias
+
+
+def normalised(traces: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
+    """Traces divided by the population's instantaneous total: (B, T, n) -> (B, T, n)."""
+    return traces / (eps + traces.sum(-1, keepdim=True))
+
+
+def purkinje_drive(granule: torch.Tensor, stellate: torch.Tensor, w_exc: torch.Tensor,
+                   w_inh: torch.Tensor, params: PurkinjeParams) -> torch.Tensor:
+    """PC drive (B, T, n_pc) from traces (B, T, n_gc), (B, T, n_sc) and weights (B, n, n_pc)."""
+    gE, gI, bias = (g.to(granule.dtype).to(granule.device) for g in params.gains())
+    if params.normalise:
+        granule, stellate = normalised(granule), normalised(stellate)
+    return gE * torch.bmm(granule, w_exc) - gI * torch.bmm(stellate, w_inh) + bias
+
+
+def release_ab(t_s: torch.Tensor, release_time_s: torch.Tensor, params: PurkinjeParams) -> torch.Tensor:
+    """Release PC's AB input: (T,) swing times, (B,) release times -> (B, T) in [a_0, 1]."""
+    z = (t_s[None, :] - release_time_s[:, None]) / params.release_ab_sigma_s
+    a0 = params.ab_spontaneous
+    return a0 + (1.0 - a0) * torch.exp(-0.5 * z * z)
+
+
+def release_distribution(release_spikes: torch.Tensor, floor: float) -> torch.Tensor:
+    """(B, T) release-PC spikes -> (B, T) probabilities over the swing's time steps.
+
+    ``p = (1 - floor) * s / sum(s) + floor / T``, and uniform where the PC did not fire.
+    """
+    T = release_spikes.shape[-1]
+    total = release_spikes.sum(-1, keepdim=True)
+    uniform = torch.full_like(release_spikes, 1.0 / T)
+    learned = release_spikes / total.clamp(min=1.0)
+    return torch.where(total > 0, (1.0 - floor) * learned + floor * uniform, uniform)
+
+
+def sample_release_step(probabilities: torch.Tensor, uniforms: torch.Tensor) -> torch.Tensor:
+    """Inverse-CDF sampling: (B, T) probabilities, (B,) uniforms in [0, 1) -> (B,) step index.
+
+    The uniforms come from each learner's own generator, so a learner's draw does not depend on
+    which other learners share its batch.
+    """
+    cdf = probabilities.cumsum(-1)
+    cdf = cdf / cdf[:, -1:]
+    idx = torch.searchsorted(cdf, uniforms[:, None].to(cdf.dtype), right=True).squeeze(-1)
+    return idx.clamp(max=probabilities.shape[-1] - 1)

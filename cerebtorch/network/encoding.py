@@ -1,0 +1,242 @@
+r"""Mossy fibres -> granule cells (excitatory PFs) and stellate cells (inhibitory PFs).
+
+Mossy fibres carry the arm's state and the motor command, one value per variable per time step,
+in SI units: by default :math:`\theta` (rad), :math:`\dot\theta` (rad/s), :math:`\ddot\theta`
+(rad/s²) and the torque :math:`\tau` (N m). Each granule cell (GC) has a two-dimensional
+Gaussian receptive field over one *pair* of variables; the centres of a pair's cells lie on a
+regular grid spanning both variables' ranges, so the fields overlap and tile the pair's plane
+uniformly. Stellate cells (SC) are the same on coarser grids. A cell's drive is
+
+.. math::  u_i(t) = g \exp\Big(-\tfrac12 \sum_{d \in \text{pair}_i}
+           \big(\tfrac{z_d(t) - c_{id}}{\sigma_d}\big)^2\Big),
+           \qquad \sigma_d = w \cdot \Delta_d,
+
+with :math:`\Delta_d` the grid spacing along variable :math:`d`, :math:`w` the width in grid
+spacings and :math:`g` the peak drive in units of the cell's resting threshold. In ``spiking``
+mode (the paper's, and the default) the drive feeds adaptive-threshold neurons; in ``rate`` mode
+the activity is the Gaussian itself (a documented shortcut, no spikes).
+
+What the Purkinje cells see of a parallel fibre is its *trace*, the spike train low-pass filtered
+with time constant ``trace_tau_s`` (:math:`x_t = x_{t-1} e^{-dt/\tau_x} + (1 - e^{-dt/\tau_x}) s_t`,
+in spikes per step, so :math:`0 \le x \le 1`). The same trace is the synaptic current and the
+presynaptic term of the plasticity rule.
+
+Default layout (the paper's counts; its Figure 2 is lost, so the split is ours): 3680 GCs on
+five pairs — (θ, θ̇) 32×40 = 1280, and (θ, θ̈), (θ̇, θ̈), (θ, τ), (θ̇, τ) 24×25 = 600 each — and
+600 SCs on the same five pairs at 10×12 = 120 each. (θ, θ̇) gets the finest grid because the
+release's outcome depends on exactly that pair (Fig. 3B).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from cerebtorch.network.neurons import AdaptiveThresholdParams, adaptive_threshold_run
+from cerebtorch.validation import ConfigError, check_choice, check_int, check_positive
+
+
+@dataclass(frozen=True)
+class MossyVariable:
+    """One mossy-fibre variable and the range its receptive fields cover (SI units)."""
+
+    name: str
+    """name as produced by the task: theta, theta_dot, theta_ddot, torque, target_height, ..."""
+    low: float
+    """lower end of the covered range"""
+    high: float
+    """upper end of the covered range"""
+
+    def __post_init__(self) -> None:
+        check_positive(f"mossy variable {self.name!r}: high - low", self.high - self.low)
+
+
+@dataclass(frozen=True)
+class FieldGrid:
+    """A grid of receptive-field centres over one pair of mossy variables."""
+
+    variables: tuple[str, str]
+    """the two variable names"""
+    shape: tuple[int, int]
+    """number of centres along each of the two variables"""
+
+    def __post_init__(self) -> None:
+        if len(self.variables) != 2 or self.variables[0] == self.variables[1]:
+            raise ConfigError(f"a field grid needs two different variables, got {self.variables!r}")
+        for k, n in enumerate(self.shape):
+            check_int(f"grid {self.variables} shape[{k}]", n, 2, 1000)
+
+    @property
+    def n_cells(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+
+PAIRS = (("theta", "theta_dot"), ("theta", "theta_ddot"), ("theta_dot", "theta_ddot"),
+         ("theta", "torque"), ("theta_dot", "torque"))
+
+
+def _default_variables() -> tuple[MossyVariable, ...]:
+    # Ranges cover the paper swing at the initial gain alpha = 30 /s (and so every lower gain):
+    # theta in [0, pi]; theta_dot <= pi/2 * alpha = 47.1 rad/s; |theta_ddot| <= 0.385 * pi * alpha^2
+    # = 1088 rad/s^2; |torque| <= m L^2/3 * 1088 + m g L/2 = 93 N m.
+    return (MossyVariable("theta", 0.0, 3.14159265), MossyVariable("theta_dot", 0.0, 48.0),
+            MossyVariable("theta_ddot", -1100.0, 1100.0), MossyVariable("torque", -95.0, 95.0))
+
+
+@dataclass(frozen=True)
+class EncodingParams:
+    """Mossy-fibre variables and the granule/stellate receptive-field layout."""
+
+    variables: tuple[MossyVariable, ...] = field(default_factory=_default_variables)
+    """mossy-fibre variables, in the order the task supplies them"""
+    granule_grids: tuple[FieldGrid, ...] = (FieldGrid(PAIRS[0], (32, 40)),) + tuple(
+        FieldGrid(p, (24, 25)) for p in PAIRS[1:])
+    """granule-cell grids (defaults: 3680 cells)"""
+    stellate_grids: tuple[FieldGrid, ...] = tuple(FieldGrid(p, (10, 12)) for p in PAIRS)
+    """stellate-cell grids, coarser (defaults: 600 cells)"""
+    granule_width: float = 1.0
+    """Gaussian sigma in units of the grid spacing (1: neighbours overlap at exp(-1/2))"""
+    stellate_width: float = 1.0
+    """same for stellate cells, relative to their own (coarser) grid"""
+    granule_gain: float = 3.0
+    """peak drive of a granule cell, in units of its resting threshold"""
+    stellate_gain: float = 3.0
+    """peak drive of a stellate cell"""
+    granule_neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
+        tau_membrane_s=0.004, tau_threshold_s=0.020, threshold_jump=0.5)
+    """granule-cell neuron parameters"""
+    stellate_neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
+        tau_membrane_s=0.004, tau_threshold_s=0.020, threshold_jump=0.5)
+    """stellate-cell neuron parameters"""
+    trace_tau_s: float = 0.005
+    """time constant of the parallel-fibre trace (synaptic current and plasticity term), s"""
+    mode: str = "spiking"
+    """'spiking' (adaptive-threshold units, the paper) or 'rate' (Gaussian activity, no spikes)"""
+
+    def __post_init__(self) -> None:
+        names = [v.name for v in self.variables]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"encoding.variables has duplicate names: {names}")
+        for grids, label in ((self.granule_grids, "granule_grids"), (self.stellate_grids, "stellate_grids")):
+            if not grids:
+                raise ConfigError(f"encoding.{label} must list at least one grid")
+            for g in grids:
+                for name in g.variables:
+                    if name not in names:
+                        raise ConfigError(f"encoding.{label}: variable {name!r} is not one of "
+                                          f"encoding.variables {names}")
+        check_positive("encoding.granule_width", self.granule_width, upper=20.0)
+        check_positive("encoding.stellate_width", self.stellate_width, upper=20.0)
+        check_positive("encoding.granule_gain", self.granule_gain, upper=1e3)
+        check_positive("encoding.stellate_gain", self.stellate_gain, upper=1e3)
+        check_positive("encoding.trace_tau_s", self.trace_tau_s, upper=1.0)
+        check_choice("encoding.mode", self.mode, ("spiking", "rate"))
+
+    @property
+    def n_granule(self) -> int:
+        return sum(g.n_cells for g in self.granule_grids)
+
+    @property
+    def n_stellate(self) -> int:
+        return sum(g.n_cells for g in self.stellate_grids)
+
+    @property
+    def n_parallel_fibres(self) -> int:
+        return self.n_granule + self.n_stellate
+
+    def check_dt(self, dt_s: float) -> None:
+        self.granule_neuron.check_dt(dt_s, "dt_s (granule cells)")
+        self.stellate_neuron.check_dt(dt_s, "dt_s (stellate cells)")
+        check_positive("dt_s", dt_s, upper=self.trace_tau_s, upper_reason="encoding.trace_tau_s")
+
+
+def _grid_fields(grids, variables, width):
+    """Centres and sigmas per cell over all grids: index (n, 2), centre (n, 2), sigma (n, 2)."""
+    names = [v.name for v in variables]
+    idx, centres, sigmas = [], [], []
+    for g in grids:
+        axes = []
+        for name, n in zip(g.variables, g.shape):
+            v = variables[names.index(name)]
+            axes.append((names.index(name), torch.linspace(v.low, v.high, n, dtype=torch.float64),
+                         (v.high - v.low) / (n - 1) * width))
+        (i0, c0, s0), (i1, c1, s1) = axes
+        cc0, cc1 = torch.meshgrid(c0, c1, indexing="ij")
+        n_cells = cc0.numel()
+        idx.append(torch.tensor([[i0, i1]]).expand(n_cells, 2))
+        centres.append(torch.stack([cc0.reshape(-1), cc1.reshape(-1)], dim=1))
+        sigmas.append(torch.tensor([[s0, s1]], dtype=torch.float64).expand(n_cells, 2))
+    return torch.cat(idx), torch.cat(centres), torch.cat(sigmas)
+
+
+class MossyFibreEncoder(torch.nn.Module):
+    """Mossy-fibre state (B, T, n_vars) -> parallel-fibre traces (B, T, n_pf).
+
+    The first ``n_granule`` fibres are excitatory (granule cells), the rest inhibitory (stellate
+    cells); :attr:`is_excitatory` (n_pf,) says which. Fixed buffers only: nothing here learns.
+    """
+
+    def __init__(self, params: EncodingParams, dt_s: float):
+        super().__init__()
+        params.check_dt(dt_s)
+        self.params, self.dt_s = params, dt_s
+        gi, gc, gs = _grid_fields(params.granule_grids, params.variables, params.granule_width)
+        si, sc, ss = _grid_fields(params.stellate_grids, params.variables, params.stellate_width)
+        self.register_buffer("field_index", torch.cat([gi, si]))                 # (n_pf, 2)
+        self.register_buffer("field_centre", torch.cat([gc, sc]).float())        # (n_pf, 2)
+        self.register_buffer("field_sigma", torch.cat([gs, ss]).float())         # (n_pf, 2)
+        gain = torch.cat([torch.full((params.n_granule,), params.granule_gain),
+                          torch.full((params.n_stellate,), params.stellate_gain)])
+        self.register_buffer("field_gain", gain)                                 # (n_pf,)
+        self.register_buffer("is_excitatory", torch.arange(params.n_parallel_fibres) < params.n_granule)
+        self.n_granule, self.n_stellate = params.n_granule, params.n_stellate
+
+    @property
+    def variable_names(self) -> list[str]:
+        return [v.name for v in self.params.variables]
+
+    def receptive_fields(self, mossy: torch.Tensor) -> torch.Tensor:
+        """Gaussian field activation in [0, 1]: mossy (..., n_vars) -> (..., n_pf)."""
+        z = mossy[..., self.field_index]                                # (..., n_pf, 2)
+        d = (z - self.field_centre.to(mossy.dtype)) / self.field_sigma.to(mossy.dtype)
+        return torch.exp(-0.5 * (d * d).sum(-1))
+
+    def drive(self, mossy: torch.Tensor) -> torch.Tensor:
+        """Neuron drive in threshold units: (B, T, n_vars) -> (B, T, n_pf)."""
+        return self.receptive_fields(mossy) * self.field_gain.to(mossy.dtype)
+
+    @torch.no_grad()
+    def spikes(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:
+        """Granule then stellate spikes, (B, T, n_pf) in {0, 1} (``spiking`` mode only)."""
+        u = self.drive(mossy)
+        p = self.params
+        g, _ = adaptive_threshold_run(u[..., : self.n_granule].contiguous(), p.granule_neuron,
+                                      self.dt_s, fast=fast)
+        s, _ = adaptive_threshold_run(u[..., self.n_granule:].contiguous(), p.stellate_neuron,
+                                      self.dt_s, fast=fast)
+        return torch.cat([g, s], dim=-1)
+
+    @torch.no_grad()
+    def traces(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:
+        """Parallel-fibre traces (B, T, n_pf): filtered spikes, or field activity in rate mode."""
+        if self.params.mode == "rate":
+            return self.receptive_fields(mossy)
+        return exponential_filter(self.spikes(mossy, fast), self.params.trace_tau_s, self.dt_s)
+
+
+def exponential_filter(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.Tensor:
+    r"""Causal unit-gain low-pass along dim 1: :math:`y_t = d\,y_{t-1} + (1-d)\,x_t`, (B, T, N).
+
+    Computed as a matrix product with the (T, T) lower-triangular kernel, which is exact to
+    rounding and far faster than a Python loop over T.
+    """
+    import math
+
+    T = x.shape[1]
+    d = math.exp(-dt_s / tau_s)
+    t = torch.arange(T, device=x.device, dtype=x.dtype)
+    lag = t[:, None] - t[None, :]                                        # (T, T)
+    kernel = torch.where(lag >= 0, (1 - d) * torch.pow(torch.tensor(d, dtype=x.dtype), lag.clamp(min=0)),
+                         torch.zeros((), dtype=x.dtype, device=x.device))
+    return torch.einsum("ts,bsn->btn", kernel, x)

@@ -1,0 +1,62 @@
+"""Checks for configuration values: each error names the field, the value and the allowed range.
+
+Every parameter dataclass calls these from ``__post_init__``, so a bad value is rejected where it
+enters, before any tensor is built or any file is written.
+"""
+
+from __future__ import annotations
+
+import math
+from numbers import Integral, Real
+
+
+class ConfigError(ValueError):
+    """A configuration value outside its allowed range (the message names field and range)."""
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, Real) and not isinstance(value, bool)
+
+
+def check_finite(name: str, value) -> None:
+    if not _is_real(value) or not math.isfinite(float(value)):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+
+
+def check_range(name: str, value, lower: float, upper: float, *, lower_open: bool = False,
+                upper_open: bool = False, reason: str = "") -> None:
+    """``lower <= value <= upper`` (open ends where asked), finite, a real number."""
+    lo, hi = ("(" if lower_open else "["), (")" if upper_open else "]")
+    allowed = f"{lo}{lower:g}, {upper:g}{hi}" + (f" ({reason})" if reason else "")
+    if not _is_real(value) or not math.isfinite(float(value)):
+        raise ConfigError(f"{name} must be a finite number in {allowed}, got {value!r}")
+    v = float(value)
+    bad_lo = v <= lower if lower_open else v < lower
+    bad_hi = v >= upper if upper_open else v > upper
+    if bad_lo or bad_hi:
+        raise ConfigError(f"{name} must be in {allowed}, got {value!r}")
+
+
+def check_positive(name: str, value, upper: float = math.inf, *, allow_zero: bool = False,
+                   upper_reason: str = "") -> None:
+    """``0 < value <= upper`` (``0 <= value`` with ``allow_zero``)."""
+    if upper == math.inf:
+        if not _is_real(value) or not math.isfinite(float(value)):
+            raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+        if float(value) < 0 or (float(value) == 0 and not allow_zero):
+            raise ConfigError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+        return
+    check_range(name, value, 0.0, upper, lower_open=not allow_zero, reason=upper_reason)
+
+
+def check_int(name: str, value, lower: int, upper: int) -> None:
+    """An integer (not a bool, not a float) with ``lower <= value <= upper``."""
+    if not isinstance(value, Integral) or isinstance(value, bool):
+        raise ConfigError(f"{name} must be an integer in [{lower}, {upper}], got {value!r}")
+    if not lower <= int(value) <= upper:
+        raise ConfigError(f"{name} must be an integer in [{lower}, {upper}], got {value!r}")
+
+
+def check_choice(name: str, value, choices) -> None:
+    if value not in tuple(choices):
+        raise ConfigError(f"{name} must be one of {list(choices)}, got {value!r}")
