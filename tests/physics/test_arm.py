@@ -150,7 +150,7 @@ def test_energy_conserved_in_unforced_rollout(gravity):
     arm = SerialArm(params)
     q0 = torch.tensor([0.4, -0.9], dtype=torch.float64)
     qd0 = torch.tensor([2.0, -1.0], dtype=torch.float64)
-    q, qd = arm.rollout(q0, qd0, torch.zeros(200, 2, dtype=torch.float64), 5e-3)  # 1 s
+    q, qd = arm.rollout(q0, qd0, torch.zeros(400, 2, dtype=torch.float64), 2.5e-3)  # 1 s
     energy = arm.energy(q, qd)  # (T+1,)
     scale = energy.abs().max() + (arm.mass_matrix(q0) @ qd0 @ qd0)
     assert ((energy - energy[0]).abs().max() / scale) < 1e-7
