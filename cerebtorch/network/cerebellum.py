@@ -73,7 +73,7 @@ class PurkinjeParams:
     """Purkinje-cell neuron parameters"""
     release_excitatory_gain: float = 4.0
     """g^E of the release PC (threshold units)"""
-    release_inhibitory_gain: float = 2.0
+    release_inhibitory_gain: float = 0.5
     """g^I of the release PC"""
     release_bias: float = 0.5
     """b of the release PC; below threshold, so an untrained release PC is silent"""
