@@ -1,0 +1,93 @@
+"""The target on the wall and the judgement of a throw.
+
+The wall stands at ``distance_m`` (5 m) from the pivot on the +x side; the target is a disc of
+diameter 0.5 m centred at 3 m height, so a hit is
+:math:`c - r \\le h_{wall} \\le c + r` (2.75 m to 3.25 m, both edges included).
+:func:`classify` judges against any centre and half-width: the real target uses
+``TargetParams.radius_m``, a learner's (larger) *target window* its own half-width.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import torch
+
+from cerebtorch.physics.ballistics import FlightToWall
+
+
+class Outcome(IntEnum):
+    """Outcome codes of a throw (int64 in tensors)."""
+
+    HIT = 0
+    """crosses the wall within [centre - half_width, centre + half_width]"""
+    TOO_HIGH = 1
+    """crosses the wall above the window's top"""
+    TOO_LOW = 2
+    """crosses the wall below the window's bottom"""
+    SHORT = 3
+    """moves towards the wall but lands before it"""
+    AWAY = 4
+    """never gets there horizontally (v_x <= 0, or released beyond the wall plane)"""
+
+
+def outcome_names() -> list[str]:
+    """Lower-case names indexable by outcome code."""
+    return [o.name.lower() for o in Outcome]
+
+
+@dataclass(frozen=True)
+class TargetParams:
+    """Where the target is."""
+
+    distance_m: float = 5.0
+    """horizontal distance from the pivot to the wall (m); finite, > 0"""
+    height_m: float = 3.0
+    """height of the target's centre above the ground (m); finite, > 0"""
+    diameter_m: float = 0.5
+    """target diameter (m); finite, > 0"""
+
+    def __post_init__(self) -> None:
+        for name in ("distance_m", "height_m", "diameter_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"TargetParams.{name} must be a finite number > 0, got {value!r}")
+
+    @property
+    def radius_m(self) -> float:
+        """Half the diameter (m)."""
+        return self.diameter_m / 2
+
+    @property
+    def top_m(self) -> float:
+        """Top edge height (m)."""
+        return self.height_m + self.radius_m
+
+    @property
+    def bottom_m(self) -> float:
+        """Bottom edge height (m)."""
+        return self.height_m - self.radius_m
+
+
+def classify(
+    flight: FlightToWall, centre_m: torch.Tensor | float, half_width_m: torch.Tensor | float
+) -> torch.Tensor:
+    """Outcome codes (int64, broadcast shape of the flight and the window).
+
+    Reached the wall: HIT if :math:`|h - c| \\le w`, TOO_HIGH above, TOO_LOW below. Not reached:
+    SHORT if it was moving towards the wall (landed first), else AWAY.
+    """
+    h = flight.height_at_wall_m
+    centre = torch.as_tensor(centre_m, dtype=h.dtype, device=h.device)
+    half = torch.as_tensor(half_width_m, dtype=h.dtype, device=h.device)
+    code = torch.full(torch.broadcast_shapes(h.shape, centre.shape, half.shape), int(Outcome.HIT),
+                      dtype=torch.int64, device=h.device)
+    code = torch.where(h > centre + half, int(Outcome.TOO_HIGH), code)
+    code = torch.where(h < centre - half, int(Outcome.TOO_LOW), code)
+    not_reached = ~flight.reaches_wall
+    heading = flight.heading_to_wall
+    code = torch.where(not_reached & heading, int(Outcome.SHORT), code)
+    code = torch.where(not_reached & ~heading, int(Outcome.AWAY), code)
+    return code
