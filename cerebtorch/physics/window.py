@@ -36,7 +36,7 @@ from cerebtorch.physics.ballistics import FlightToWall, flight_to_wall
 from cerebtorch.physics.target import Outcome, TargetParams, classify
 from cerebtorch.physics.trajectory import SWING_END_S, SWING_START_S, paper_trajectory
 
-GRID_STEP_S = 1.0e-5
+GRID_STEP_S = 2.0e-5
 """spacing of the bracketing grid (s); roots are refined far below it"""
 
 
@@ -182,7 +182,7 @@ def max_height_at_wall(alpha_per_s: float, target: TargetParams = TargetParams()
     """Highest crossing height (m) at the wall over all releases on the swing (0.0 if none reaches)."""
     _check_alpha(alpha_per_s)
     arm = _single_link(SerialArm(arm_params))
-    t_grid = torch.linspace(SWING_START_S, SWING_END_S, 50001, dtype=torch.float64)
+    t_grid = torch.linspace(SWING_START_S, SWING_END_S, 25001, dtype=torch.float64)
     heights = throw_from_release(t_grid, alpha_per_s, target, arm).height_at_wall_m
     i = int(torch.argmax(heights))
     lo, hi = float(t_grid[max(i - 1, 0)]), float(t_grid[min(i + 1, len(t_grid) - 1)])
@@ -230,10 +230,10 @@ def plot_good_region(path=None, alphas_per_s=(30.0, 30 * 0.95**10), target: Targ
     ax.pcolormesh(np.degrees(theta.numpy()), np.degrees(theta_dot.numpy()), good.T.astype(float),
                   cmap="Greys", vmin=0.0, vmax=2.5, shading="auto")
     t = torch.linspace(SWING_START_S, SWING_END_S, 2001, dtype=torch.float64)
-    for alpha in alphas_per_s:
+    for n, alpha in enumerate(alphas_per_s):
         th, thd, _ = paper_trajectory(t, alpha)
         width = good_window(alpha, target).width_ms
-        ax.plot(np.degrees(th.numpy()), np.degrees(thd.numpy()), "k-", lw=2,
+        ax.plot(np.degrees(th.numpy()), np.degrees(thd.numpy()), ("-", "--", ":", "-.")[n % 4], color="k", lw=2,
                 label=f"α = {alpha:.2f} 1/s, window {width:.2f} ms")
     ax.set_xlabel("θ (deg)")
     ax.set_ylabel("θ̇ (deg/s)")
