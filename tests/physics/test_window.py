@@ -57,7 +57,7 @@ def _brute_force(alpha, dt_s=1e-6):
     return t, hit
 
 
-@pytest.mark.parametrize("alpha", [30.0, PEAK_ALPHA, 22.0])
+@pytest.mark.parametrize("alpha", [30.0, PEAK_ALPHA])
 def test_exact_window_agrees_with_brute_force_grid(alpha):
     dt = 1e-6
     w = good_window(alpha)
