@@ -36,7 +36,7 @@ release-time distribution; a silent PC (as before any learning) gives the unifor
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
@@ -57,16 +57,16 @@ class StateCell:
         check_range(f"state cell {self.variable!r} lead_s", self.lead_s, 0.0, 0.25)
 
 
-def _default_state_cells() -> tuple[StateCell, ...]:
-    return (StateCell("theta"), StateCell("theta_dot"), StateCell("theta_ddot"),
-            StateCell("torque"), StateCell("torque", 0.02))
+def _default_state_cells() -> list[StateCell]:
+    return [StateCell("theta"), StateCell("theta_dot"), StateCell("theta_ddot"),
+            StateCell("torque"), StateCell("torque", 0.02)]
 
 
 @dataclass(frozen=True)
 class PurkinjeParams:
     """Purkinje layer: cells, drive gains, AB signals, release sampling."""
 
-    state_cells: tuple[StateCell, ...] = _default_state_cells()
+    state_cells: list[StateCell] = field(default_factory=_default_state_cells)
     """the state PCs (the release PC is cell 0 and is always present)"""
     neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
         tau_membrane_s=0.005, tau_threshold_s=0.020, threshold_jump=1.0)
@@ -93,7 +93,8 @@ class PurkinjeParams:
     """probability mass of the uniform floor mixed into the release distribution"""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.state_cells, tuple):
+        if not isinstance(self.state_cells, (list, tuple)) or not all(
+                isinstance(c, StateCell) for c in self.state_cells):
             raise ConfigError("purkinje.state_cells must be a list of {variable, lead_s}")
         for name in ("release_excitatory_gain", "release_inhibitory_gain", "state_excitatory_gain",
                      "state_inhibitory_gain"):
@@ -141,12 +142,14 @@ def release_ab(t_s: torch.Tensor, release_time_s: torch.Tensor, params: Purkinje
 def release_distribution(release_spikes: torch.Tensor, floor: float) -> torch.Tensor:
     """(B, T) release-PC spikes -> (B, T) probabilities over the swing's time steps.
 
-    ``p = (1 - floor) * s / sum(s) + floor / T``, and uniform where the PC did not fire.
+    ``p = (1 - floor) * s / sum(s) + floor / T``, and uniform where the PC did not fire. ``s`` may
+    also be graded (a firing probability per step); it is normalised by its own total either way.
     """
     T = release_spikes.shape[-1]
     total = release_spikes.sum(-1, keepdim=True)
     uniform = torch.full_like(release_spikes, 1.0 / T)
-    learned = release_spikes / total.clamp(min=1.0)
+    # clamp only guards the division where total == 0 (that branch is discarded by the where)
+    learned = release_spikes / total.clamp(min=torch.finfo(release_spikes.dtype).tiny)
     return torch.where(total > 0, (1.0 - floor) * learned + floor * uniform, uniform)
 
 

@@ -76,24 +76,24 @@ PAIRS = (("theta", "theta_dot"), ("theta", "theta_ddot"), ("theta_dot", "theta_d
          ("theta", "torque"), ("theta_dot", "torque"))
 
 
-def _default_variables() -> tuple[MossyVariable, ...]:
+def _default_variables() -> list[MossyVariable]:
     # Ranges cover the paper swing at the initial gain alpha = 30 /s (and so every lower gain):
     # theta in [0, pi]; theta_dot <= pi/2 * alpha = 47.1 rad/s; |theta_ddot| <= 0.385 * pi * alpha^2
     # = 1088 rad/s^2; |torque| <= m L^2/3 * 1088 + m g L/2 = 93 N m.
-    return (MossyVariable("theta", 0.0, 3.14159265), MossyVariable("theta_dot", 0.0, 48.0),
-            MossyVariable("theta_ddot", -1100.0, 1100.0), MossyVariable("torque", -95.0, 95.0))
+    return [MossyVariable("theta", 0.0, 3.14159265), MossyVariable("theta_dot", 0.0, 48.0),
+            MossyVariable("theta_ddot", -1100.0, 1100.0), MossyVariable("torque", -95.0, 95.0)]
 
 
 @dataclass(frozen=True)
 class EncodingParams:
     """Mossy-fibre variables and the granule/stellate receptive-field layout."""
 
-    variables: tuple[MossyVariable, ...] = field(default_factory=_default_variables)
+    variables: list[MossyVariable] = field(default_factory=_default_variables)
     """mossy-fibre variables, in the order the task supplies them"""
-    granule_grids: tuple[FieldGrid, ...] = (FieldGrid(PAIRS[0], (32, 40)),) + tuple(
-        FieldGrid(p, (24, 25)) for p in PAIRS[1:])
+    granule_grids: list[FieldGrid] = field(default_factory=lambda: [FieldGrid(PAIRS[0], (32, 40))] + [
+        FieldGrid(p, (24, 25)) for p in PAIRS[1:]])
     """granule-cell grids (defaults: 3680 cells)"""
-    stellate_grids: tuple[FieldGrid, ...] = tuple(FieldGrid(p, (10, 12)) for p in PAIRS)
+    stellate_grids: list[FieldGrid] = field(default_factory=lambda: [FieldGrid(p, (10, 12)) for p in PAIRS])
     """stellate-cell grids, coarser (defaults: 600 cells)"""
     granule_width: float = 1.0
     """Gaussian sigma in units of the grid spacing (1: neighbours overlap at exp(-1/2))"""
@@ -183,11 +183,13 @@ class MossyFibreEncoder(torch.nn.Module):
         self.params, self.dt_s = params, dt_s
         gi, gc, gs = _grid_fields(params.granule_grids, params.variables, params.granule_width)
         si, sc, ss = _grid_fields(params.stellate_grids, params.variables, params.stellate_width)
+        # Field geometry is kept in float64 and cast to the input's dtype when used, so a float64
+        # run sees the configured centres exactly and a float32 run the same values as before.
         self.register_buffer("field_index", torch.cat([gi, si]))                 # (n_pf, 2)
-        self.register_buffer("field_centre", torch.cat([gc, sc]).float())        # (n_pf, 2)
-        self.register_buffer("field_sigma", torch.cat([gs, ss]).float())         # (n_pf, 2)
-        gain = torch.cat([torch.full((params.n_granule,), params.granule_gain),
-                          torch.full((params.n_stellate,), params.stellate_gain)])
+        self.register_buffer("field_centre", torch.cat([gc, sc]))                # (n_pf, 2) f64
+        self.register_buffer("field_sigma", torch.cat([gs, ss]))                 # (n_pf, 2) f64
+        gain = torch.cat([torch.full((params.n_granule,), params.granule_gain, dtype=torch.float64),
+                          torch.full((params.n_stellate,), params.stellate_gain, dtype=torch.float64)])
         self.register_buffer("field_gain", gain)                                 # (n_pf,)
         self.register_buffer("is_excitatory", torch.arange(params.n_parallel_fibres) < params.n_granule)
         self.n_granule, self.n_stellate = params.n_granule, params.n_stellate

@@ -393,3 +393,43 @@ def _shared_product(traces: torch.Tensor, weights: torch.Tensor) -> torch.Tensor
     n_g, n, n_pc = weights.shape
     flat = weights.permute(1, 0, 2).reshape(n, n_g * n_pc)
     return (traces @ flat).reshape(-1, n_g, n_pc).permute(1, 0, 2)
+
+
+@torch.no_grad()
+def snapshot(task: ThrowingTask, learners: int | None = None) -> dict:
+    """What the paper's figures need of the current network, for the first ``learners`` learners.
+
+    Deterministic (no random draws, no learning): the release PC's excitatory and inhibitory
+    synaptic currents, every PC's spikes and drive, the state PCs' AB signals, the release PC's
+    weights, the release distribution, and each learner's gain and window. CPU tensors.
+    """
+    n = task.n_learners if learners is None else min(learners, task.n_learners)
+    groups = task._groups()
+    drive = task.drive(groups)
+    spikes = task.purkinje_spikes(drive)
+    p = task.config.purkinje
+    exc = torch.empty_like(drive[..., 0])
+    inh = torch.empty_like(drive[..., 0])
+    state_ab = torch.empty(task.n_learners, drive.shape[1], p.n_purkinje - 1, dtype=drive.dtype,
+                           device=drive.device)
+    for swing, idx in groups:
+        e = swing.granule @ task.w_exc[idx, :, 0].T                                # (T, n_g)
+        i = swing.stellate @ task.w_inh[idx, :, 0].T
+        if p.normalise:
+            e, i = e * swing.inv_norm_granule[:, None], i * swing.inv_norm_stellate[:, None]
+        exc[idx] = (task.gain_exc[0] * e).T
+        inh[idx] = (task.gain_inh[0] * i).T
+        state_ab[idx] = swing.state_ab
+    probs = release_distribution(spikes[..., 0].to(torch.float64), p.release_floor)
+    out = {
+        "trial": int(task.trial_count), "t_s": groups[0][0].t_s, "dt_s": task.config.dt_s,
+        "alpha_per_s": task.alpha_per_s, "gain_level": task.gain_level,
+        "half_width_m": task.half_width_m, "release_excitatory_current": exc,
+        "release_inhibitory_current": inh, "release_bias": float(task.bias[0]), "drive": drive,
+        "spikes": spikes, "state_ab": state_ab, "release_probability": probs,
+        "w_exc_release": task.w_exc[..., 0], "w_inh_release": task.w_inh[..., 0],
+        "state_cells": [(c.variable, c.lead_s) for c in p.state_cells],
+    }
+    shared = ("trial", "t_s", "dt_s", "release_bias", "state_cells")
+    return {k: v if k in shared and not torch.is_tensor(v) else
+            v.detach().cpu() if k in shared else v[:n].detach().cpu() for k, v in out.items()}

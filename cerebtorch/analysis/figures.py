@@ -1,0 +1,289 @@
+"""The paper's figures 3A–3F and 4A–4D, regenerated from a run directory.
+
+``cerebtorch figures RUN_DIR [--out DIR]`` reads ``trials.csv``, ``snapshots.pt`` (the network
+before, during and after training) and ``config.yaml``, and writes one PNG per panel. Nothing
+here feeds back into training; TensorBoard images reuse :func:`release_rate_figure` and
+:func:`height_figure`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from cerebtorch.physics.target import TargetParams
+from cerebtorch.physics.trajectory import paper_trajectory
+from cerebtorch.physics.window import good_window, plot_good_region, release_state
+
+DEG = 180.0 / math.pi
+
+
+def _figure(*size, rows=1, cols=1):
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, cols, squeeze=False)
+    return fig, axes
+
+
+def smoothed_rate_hz(spikes: torch.Tensor, dt_s: float, sigma_s: float = 0.004) -> np.ndarray:
+    """Spike trains (..., T) -> rate (Hz) smoothed with a Gaussian of ``sigma_s``."""
+    half = int(math.ceil(4 * sigma_s / dt_s))
+    k = torch.exp(-0.5 * (torch.arange(-half, half + 1, dtype=torch.float64) * dt_s / sigma_s) ** 2)
+    k = k / (k.sum() * dt_s)
+    x = spikes.double().reshape(-1, 1, spikes.shape[-1])
+    y = torch.nn.functional.conv1d(torch.nn.functional.pad(x, (half, half)), k.view(1, 1, -1))
+    return y.reshape(spikes.shape).numpy()
+
+
+def _shade_window(ax, alpha_per_s: float, target: TargetParams, label: bool = True) -> None:
+    w = good_window(alpha_per_s, target)
+    for n, (t0, t1) in enumerate(w.intervals_s):
+        ax.axvspan(t0 * 1e3, t1 * 1e3, color="tab:green", alpha=0.25, lw=0,
+                   label=f"good window (α = {alpha_per_s:.1f})" if label and n == 0 else None)
+
+
+def _final_alpha(snap: dict) -> float:
+    return float(torch.as_tensor(snap["alpha_per_s"]).double().median())
+
+
+def release_rate_figure(snaps: dict, config) -> Figure:
+    """Fig. 3E: release-PC firing rate over the swing, mean over learners, per snapshot."""
+    fig, ax = _figure(6.5, 3.5)
+    ax = ax[0, 0]
+    styles = {"before": ("tab:blue", ":"), "during": ("0.55", "-"), "after": ("k", "-")}
+    last = None
+    for name in ("before", "during", "after"):
+        if name not in snaps:
+            continue
+        s = snaps[name]
+        rate = smoothed_rate_hz(s["spikes"][..., 0], s["dt_s"]).mean(0)
+        color, ls = styles[name]
+        ax.plot(s["t_s"].numpy() * 1e3, rate, ls, color=color, label=f"{name} (trial {s['trial']})")
+        last = s
+    if last is not None:
+        _shade_window(ax, _final_alpha(last), config.target)
+    ax.set_xlabel("time in swing (ms)")
+    ax.set_ylabel("release PC rate (Hz)")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def height_figure(heights: torch.Tensor, target: TargetParams, first_trial: int = 0,
+                  learner: int = 0) -> Figure:
+    """Fig. 4C: height at the wall (m) vs trial; (n_trials, B) heights, all learners faint."""
+    fig, ax = _figure(6.5, 3.5)
+    ax = ax[0, 0]
+    n, B = heights.shape
+    trials = np.arange(first_trial, first_trial + n)
+    ax.plot(np.repeat(trials, B), heights.reshape(-1).numpy(), ".", ms=1.5, color="0.7", label="all learners")
+    ax.plot(trials, heights[:, learner].numpy(), ".", ms=3, color="k", label=f"learner {learner}")
+    ax.axhspan(target.bottom_m, target.top_m, color="tab:green", alpha=0.3, label="target")
+    ax.set_ylim(0, 2 * target.height_m + 1)
+    ax.set_xlabel("trial")
+    ax.set_ylabel("height at wall (m)")
+    ax.legend(fontsize=8, loc="upper right")
+    return fig
+
+
+# ----------------------------------------------------------------------- individual panels
+def fig_3a(alphas: tuple[float, float]) -> Figure:
+    fig, ax = _figure(6.5, 3.5)
+    ax = ax[0, 0]
+    t = torch.linspace(-0.25, 0.25, 1001, dtype=torch.float64)
+    for alpha, ls in zip(alphas, ("-", "--")):
+        th, thd, thdd = paper_trajectory(t, alpha)
+        ms = t.numpy() * 1e3
+        ax.plot(ms, th.numpy() * DEG, ls, color="k", label=f"angle (deg), α = {alpha:.1f}")
+        ax.plot(ms, thd.numpy() * DEG / 10, ls, color="0.4", label="angular velocity / 10 (deg/s)")
+        ax.plot(ms, thdd.numpy() * DEG / 100, ls, color="0.7", label="acceleration / 100 (deg/s²)")
+    ax.set_xlabel("time (ms)")
+    ax.set_title("3A: arm trajectory variables (solid: initial gain, dashed: final)")
+    ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def fig_3c(after: dict, learner: int, target: TargetParams) -> Figure:
+    fig, ax = _figure(6.5, 3.5)
+    ax = ax[0, 0]
+    ms = after["t_s"].numpy() * 1e3
+    exc = after["release_excitatory_current"][learner].numpy()
+    inh = after["release_inhibitory_current"][learner].numpy()
+    ax.plot(ms, exc, color="k", label="excitatory (granule)")
+    ax.plot(ms, -inh, color="0.6", label="inhibitory (stellate)")
+    ax.plot(ms, exc - inh + after["release_bias"], color="tab:red", label="net drive incl. bias")
+    ax.axhline(1.0, color="tab:red", ls=":", lw=1, label="resting threshold")
+    _shade_window(ax, float(after["alpha_per_s"][learner]), target)
+    ax.set_xlabel("time in swing (ms)")
+    ax.set_ylabel("synaptic drive (threshold units)")
+    ax.set_title(f"3C: net synaptic currents into the release PC after training (learner {learner})")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def fig_3d(after: dict) -> Figure:
+    fig, ax = _figure(6.5, 3.5)
+    ax = ax[0, 0]
+    bins = np.linspace(0, 1, 41)
+    for key, color, label in (("w_exc_release", "k", "excitatory (granule)"),
+                              ("w_inh_release", "0.6", "inhibitory (stellate)")):
+        w = after[key].reshape(-1).double().numpy()
+        ax.hist(w, bins=bins, weights=np.full(w.size, 1.0 / w.size), histtype="step", lw=2,
+                color=color, label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel("synaptic weight")
+    ax.set_ylabel("fraction of synapses")
+    ax.set_title("3D: release-PC weight distributions after training")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def fig_3f(after: dict, learner: int) -> Figure:
+    cells = after["state_cells"]
+    fig, axes = _figure(6.5, 1.6 * len(cells), rows=len(cells))
+    ms = after["t_s"].numpy() * 1e3
+    rate = smoothed_rate_hz(after["spikes"][learner, :, 1:].T, after["dt_s"])      # (n_state, T)
+    for j, (variable, lead) in enumerate(cells):
+        ax = axes[j, 0]
+        ab = after["state_ab"][learner, :, j].numpy()
+        r = rate[j]
+        r2 = r_squared(r, ab)
+        ax.plot(ms, (ab - ab.min()) / max(np.ptp(ab), 1e-9), color="0.6", lw=3,
+                label=f"{variable}{' +%g ms' % (lead * 1e3) if lead else ''} (AB, scaled)")
+        ax.plot(ms, (r - r.min()) / max(np.ptp(r), 1e-9), color="k", lw=1, label=f"PC rate, R² = {r2:.2f}")
+        ax.legend(fontsize=7, loc="upper left")
+        ax.set_yticks([])
+    axes[-1, 0].set_xlabel("time in swing (ms)")
+    axes[0, 0].set_title("3F: state PCs estimate and predict the arm's variables")
+    return fig
+
+
+def r_squared(rate: np.ndarray, variable: np.ndarray) -> float:
+    """R² of the least-squares line rate ~ a + b * variable."""
+    if np.ptp(variable) == 0 or np.ptp(rate) == 0:
+        return 0.0
+    c = np.corrcoef(rate, variable)[0, 1]
+    return float(c * c)
+
+
+def fig_4ab(alpha: float, target: TargetParams, probability: np.ndarray | None, t_s: np.ndarray,
+            title: str) -> Figure:
+    """Throws at 2 ms intervals; with ``probability`` (T,), only the likely ones, shaded by it."""
+    fig, ax = _figure(6.5, 4.0)
+    ax = ax[0, 0]
+    releases = np.arange(-0.25, 0.25, 0.002)
+    if probability is not None:
+        p2 = np.interp(releases, t_s, probability)
+        keep = p2 >= 0.02 * p2.max()
+        releases, shade = releases[keep], p2[keep] / p2.max()
+    else:
+        shade = np.ones_like(releases)
+    pos, vel, _, _ = release_state(torch.tensor(releases), torch.tensor(alpha, dtype=torch.float64))
+    g, D = 9.81, target.distance_m
+    for (x0, y0), (vx, vy), s in zip(pos.numpy(), vel.numpy(), shade):
+        if vx <= 0:
+            continue
+        t = np.linspace(0, (D - x0) / vx, 100)
+        x, y = x0 + vx * t, y0 + vy * t - 0.5 * g * t * t
+        ok = y >= 0
+        if probability is None and not (abs(y[-1] - target.height_m) < 1.5 and ok.all()):
+            continue                            # 4A plots only the throws near the target
+        ax.plot(x[ok], y[ok], color="k", alpha=float(0.15 + 0.85 * s), lw=0.8)
+    ax.plot([D, D], [0, 2 * target.height_m], color="0.3", lw=3)
+    ax.plot([D, D], [target.bottom_m, target.top_m], color="tab:red", lw=6)
+    ax.set_xlim(-1, D + 0.5)
+    ax.set_ylim(0, 2 * target.height_m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title + f" (α = {alpha:.1f} 1/s, good window {good_window(alpha, target).width_ms:.1f} ms)")
+    return fig
+
+
+def fig_4d(df, target: TargetParams) -> Figure:
+    fig, ax = _figure(6.5, 3.5)
+    ax = ax[0, 0]
+    last = df.trial.max()
+    for part, color, label in ((df[df.trial < 100], "0.6", "trials 1–100"),
+                               (df[df.trial > last - 100], "k", f"trials {last - 98}–{last + 1}")):
+        h = part.height_at_wall_m.clip(0, 2 * target.height_m + 1)
+        ax.hist(h, bins=60, range=(0, 2 * target.height_m + 1), histtype="step", lw=2, color=color,
+                label=label, weights=np.full(len(h), 1.0 / max(len(h), 1)))
+    ax.axvspan(target.bottom_m, target.top_m, color="tab:green", alpha=0.3, label="target")
+    ax.set_xlabel("height at wall (m)")
+    ax.set_ylabel("fraction of throws")
+    ax.set_title("4D: histogram of heights at the wall")
+    ax.legend(fontsize=8)
+    return fig
+
+
+# ----------------------------------------------------------------------- a whole run
+def representative_learner(df) -> int:
+    """The learner whose hit rate over the last 100 trials is the median one."""
+    last = df[df.trial > df.trial.max() - 100].groupby("learner").hit.mean().sort_values()
+    return int(last.index[len(last) // 2])
+
+
+def write_paper_figures(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+    """Write fig_3a.png … fig_4d.png for a finished run; returns the paths."""
+    from cerebtorch.analysis.run import load_config, load_snapshots, load_trials
+
+    run_dir = Path(run_dir)
+    out = Path(out_dir) if out_dir is not None else run_dir / "figures"
+    config = load_config(run_dir)
+    df = load_trials(run_dir)
+    snaps = load_snapshots(run_dir / "snapshots.pt")
+    before, after = snaps.get("before"), snaps.get("after", snaps.get("during"))
+    if before is None or after is None:
+        from cerebtorch.training.records import RunFileError
+
+        raise RunFileError(f"{run_dir / 'snapshots.pt'}: needs the 'before' and 'after' snapshots "
+                           "(is the run finished?)")
+    target = config.target
+    learner = min(representative_learner(df), after["spikes"].shape[0] - 1)
+    a0, a1 = _final_alpha(before), float(after["alpha_per_s"][learner])
+    heights = torch.tensor(df.pivot(index="trial", columns="learner", values="height_at_wall_m").to_numpy())
+    figs = {
+        "fig_3a": fig_3a((a0, a1)),
+        "fig_3b": plot_good_region(None, (a0, a1), target),
+        "fig_3c": fig_3c(after, learner, target),
+        "fig_3d": fig_3d(after),
+        "fig_3e": release_rate_figure(snaps, config),
+        "fig_3f": fig_3f(after, learner),
+        "fig_4a": fig_4ab(a0, target, None, before["t_s"].numpy(), "4A: throws at 2 ms intervals before training"),
+        "fig_4b": fig_4ab(a1, target, after["release_probability"][learner].numpy(), after["t_s"].numpy(),
+                          "4B: after training, shaded by release probability"),
+        "fig_4c": height_figure(heights, target, learner=int(df.learner.unique().tolist().index(learner))),
+        "fig_4d": fig_4d(df, target),
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figs.items():
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths
+
+
+def figures_command(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="cerebtorch figures",
+                                     description="Write the paper's figures 3A-3F and 4A-4D from a run.")
+    parser.add_argument("run_dir", help="a run directory (holding trials.csv, snapshots.pt, config.yaml)")
+    parser.add_argument("--out", default=None, help="output folder (default: RUN_DIR/figures)")
+    args = parser.parse_args(argv)
+    from cerebtorch.training.records import RunFileError
+
+    try:
+        paths = write_paper_figures(args.run_dir, args.out)
+    except RunFileError as e:
+        print(f"cerebtorch figures: {e}", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(p)
+    return 0

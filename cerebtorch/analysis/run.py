@@ -1,0 +1,78 @@
+"""Reading a run directory back: trials.csv, snapshots, the resolved config, TensorBoard scalars.
+
+Every loader names the file it could not read, so a truncated or foreign file gives a clear
+error rather than a traceback from deep inside pandas or torch.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from cerebtorch.training.records import COLUMNS, RunFileError
+
+
+def load_trials(run_dir: str | Path):
+    """``trials.csv`` as a pandas DataFrame (one row per learner and trial)."""
+    import pandas as pd
+
+    path = Path(run_dir) / "trials.csv"
+    if not path.is_file():
+        raise RunFileError(f"{path}: no trials.csv in this run directory")
+    try:
+        df = pd.read_csv(path)
+    except Exception as e:  # pandas raises several types for malformed files
+        raise RunFileError(f"{path}: cannot be read as CSV ({e})") from e
+    missing = [c for c in COLUMNS if c not in df.columns]
+    if missing:
+        raise RunFileError(f"{path}: not a cerebtorch trials.csv (missing columns {missing})")
+    return df
+
+
+def load_snapshots(path: str | Path) -> dict:
+    """``snapshots.pt``: {'before'|'during'|'after': snapshot dict}."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "snapshots.pt"
+    if not path.is_file():
+        raise RunFileError(f"{path}: no snapshots file")
+    try:
+        snaps = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:
+        raise RunFileError(f"{path}: corrupt or truncated snapshot file ({type(e).__name__}: {e})") from e
+    if not isinstance(snaps, dict) or not all(isinstance(v, dict) and "spikes" in v for v in snaps.values()):
+        raise RunFileError(f"{path}: not a cerebtorch snapshot file")
+    return snaps
+
+
+def load_config(run_dir: str | Path):
+    """The run's :class:`ThrowingConfig`, rebuilt from its resolved ``config.yaml``."""
+    import yaml
+
+    from cerebtorch.training.configs import throwing_config_from_dict
+
+    path = Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        raise RunFileError(f"{path}: no config.yaml in this run directory")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise RunFileError(f"{path}: not valid YAML ({e})") from e
+    try:
+        return throwing_config_from_dict((raw.get("model") or {}).get("config") or {})
+    except (AttributeError, TypeError, ValueError) as e:
+        raise RunFileError(f"{path}: not a cerebtorch run config ({e})") from e
+
+
+def load_scalars(run_dir: str | Path) -> dict:
+    """TensorBoard scalars of a run: {tag: (steps, values)} read from its event files."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(run_dir), size_guidance={"scalars": 0})
+    acc.Reload()
+    out = {}
+    for tag in acc.Tags().get("scalars", []):
+        events = acc.Scalars(tag)
+        out[tag] = ([e.step for e in events], [e.value for e in events])
+    return out

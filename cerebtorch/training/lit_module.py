@@ -1,0 +1,238 @@
+"""Lightning as plumbing: the trial loop, TensorBoard logging, trials.csv and snapshots.
+
+The model and the task are plain torch (:class:`cerebtorch.task.throwing.ThrowingTask`); this
+module only wires them to Lightning's loop. ``automatic_optimization = False`` and no optimiser:
+learning is local and happens inside :meth:`ThrowingTask.trial`. Each training "batch" is one
+trial for all learners.
+
+TensorBoard (x axis: trial number), every ``log_every_n_trials`` trials, aggregated over the
+learners and the trials since the last point:
+``throw/hit_rate`` (real target), ``throw/window_hit_rate``, ``throw/too_high_rate``,
+``throw/height_at_wall_m`` (mean) and ``throw/height_at_wall_sd_m``, ``window/half_width_m``,
+``arm/gain_alpha_per_s``, ``arm/gain_level``, ``release/time_mean_ms``, ``release/time_sd_ms``,
+``pc/rate_hz/<cell>`` per Purkinje cell; weight histograms ``weights/release_excitatory`` and
+``weights/release_inhibitory`` every ``histogram_every_n_trials``; figure images
+``figures/release_pc_rate`` and ``figures/height_at_wall`` every ``figure_every_n_trials``; and the
+hyper-parameter table with the final metrics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+
+import pytorch_lightning as pl
+import torch
+
+from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, TrialResult, snapshot
+from cerebtorch.training.records import TrialCsv, result_rows
+from cerebtorch.validation import check_int
+
+
+def atomic_torch_save(obj, path: str | os.PathLike) -> None:
+    """``torch.save`` to a temporary file, then rename: the file is whole or absent."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def flatten_config(obj, prefix: str = "") -> dict:
+    """Dataclass tree -> flat ``{"a.b": value}`` of scalars for the hyper-parameter table."""
+    out = {}
+    if dataclasses.is_dataclass(obj):
+        for f in dataclasses.fields(obj):
+            out.update(flatten_config(getattr(obj, f.name), f"{prefix}{f.name}."))
+    elif isinstance(obj, (bool, int, float, str)) or obj is None:
+        out[prefix[:-1]] = "None" if obj is None else obj
+    elif isinstance(obj, tuple) and all(isinstance(x, (int, float, str)) for x in obj):
+        out[prefix[:-1]] = str(list(obj))
+    elif isinstance(obj, tuple):
+        out[prefix[:-1] + ".count"] = len(obj)
+    return out
+
+
+class ThrowingModule(pl.LightningModule):
+    """B cerebellar learners learning to throw, one trial per training step."""
+
+    def __init__(self, config: ThrowingConfig = ThrowingConfig(), n_learners: int = 32, seed: int = 0,
+                 n_trials: int = 1000, log_every_n_trials: int = 10, histogram_every_n_trials: int = 100,
+                 figure_every_n_trials: int = 250, checkpoint_every_n_trials: int = 100,
+                 snapshot_learners: int = 64):
+        """
+        Args:
+            config: the model and the task.
+            n_learners: B, independent learners run at once (seeds ``seed .. seed + B - 1``).
+            seed: seed of learner 0.
+            n_trials: trials per learner in this run.
+            log_every_n_trials: scalar logging interval (trials).
+            histogram_every_n_trials: weight-histogram interval (trials).
+            figure_every_n_trials: interval of the figure images in TensorBoard (trials).
+            checkpoint_every_n_trials: interval of ``checkpoints/last.ckpt`` (trials).
+            snapshot_learners: how many learners' network snapshots are kept for the figures.
+        """
+        super().__init__()
+        check_int("n_trials", n_trials, 1, 10_000_000)
+        for name, value in (("log_every_n_trials", log_every_n_trials),
+                            ("histogram_every_n_trials", histogram_every_n_trials),
+                            ("figure_every_n_trials", figure_every_n_trials),
+                            ("checkpoint_every_n_trials", checkpoint_every_n_trials),
+                            ("snapshot_learners", snapshot_learners)):
+            check_int(name, value, 1, 10_000_000)
+        self.automatic_optimization = False
+        self.config, self.n_trials = config, n_trials
+        self.log_every, self.hist_every = log_every_n_trials, histogram_every_n_trials
+        self.figure_every, self.ckpt_every = figure_every_n_trials, checkpoint_every_n_trials
+        self.snapshot_learners = snapshot_learners
+        self.task = ThrowingTask(config, n_learners=n_learners, seed=seed)
+        self.csv: TrialCsv | None = None
+        self.snapshots: dict = {}
+        self._pending: list[TrialResult] = []
+        self._history_height: list[torch.Tensor] = []
+
+    # --------------------------------------------------------------- run directory
+    @property
+    def run_dir(self) -> Path:
+        return Path(self.trainer.log_dir or ".")
+
+    def on_fit_start(self) -> None:
+        self.task._swings.clear()             # swings are cached per device
+        start = int(self.task.trial_count)
+        if self.trainer.is_global_zero:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            self.csv = TrialCsv(self.run_dir / "trials.csv")
+            self.csv.open(resume_from_trial=start)
+            path = self.run_dir / "snapshots.pt"
+            if start > 0 and path.exists():
+                from cerebtorch.analysis.run import load_snapshots
+
+                self.snapshots = load_snapshots(path)
+            if self.logger is not None and start == 0:
+                self.logger.log_hyperparams(
+                    {**flatten_config(self.config), "n_learners": self.task.n_learners,
+                     "seed": self.task.seed, "n_trials": self.n_trials},
+                    {"final/hit_rate_last100": 0.0, "final/gain_alpha_per_s": 0.0,
+                     "final/window_half_width_m": 0.0})
+        if start == 0:
+            self.snapshots["before"] = snapshot(self.task, self.snapshot_learners)
+
+    # --------------------------------------------------------------- the loop
+    def training_step(self, batch, batch_idx):
+        trial = int(self.task.trial_count)
+        if trial >= self.n_trials:
+            self.trainer.should_stop = True
+            return None
+        result = self.task.trial()
+        if self.csv is not None:
+            self.csv.write(result_rows(result))
+        self._pending.append(result)
+        self._history_height.append(result.height_at_wall_m.detach().cpu())
+        done = trial + 1
+        if done % self.log_every == 0 or done == self.n_trials:
+            self._log_scalars(done)
+        if done % self.hist_every == 0 or done == self.n_trials:
+            self._log_histograms(done)
+        if done == self.n_trials // 2:
+            self.snapshots["during"] = snapshot(self.task, self.snapshot_learners)
+        if done % self.figure_every == 0 or done == self.n_trials:
+            self._log_figures(done)
+        if done % self.ckpt_every == 0 or done == self.n_trials:
+            self.save_run_state()
+        if done >= self.n_trials:
+            self.trainer.should_stop = True
+        return None
+
+    def _experiment(self):
+        return None if self.logger is None else self.logger.experiment
+
+    def _log_scalars(self, step: int) -> None:
+        results, self._pending = self._pending, []
+        tb = self._experiment()
+        if tb is None or not results:
+            return
+        stack = lambda name: torch.stack([getattr(r, name).double() for r in results])  # (n, B)
+        release_ms = stack("release_time_s") * 1e3
+        height = stack("height_at_wall_m")
+        last = results[-1]
+        rate_hz = last.spikes.sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
+        scalars = {
+            "throw/hit_rate": stack("hit").mean(), "throw/window_hit_rate": stack("window_hit").mean(),
+            "throw/too_high_rate": stack("too_high").mean(), "throw/height_at_wall_m": height.mean(),
+            "throw/height_at_wall_sd_m": height.std() if height.numel() > 1 else torch.tensor(0.0),
+            "window/half_width_m": self.task.half_width_m.mean(),
+            "arm/gain_alpha_per_s": self.task.alpha_per_s.mean(),
+            "arm/gain_level": self.task.gain_level.double().mean(),
+            "release/time_mean_ms": release_ms.mean(),
+            "release/time_sd_ms": release_ms.std(0).mean() if release_ms.shape[1] > 0 and release_ms.shape[0] > 1
+            else release_ms.std(),
+        }
+        names = ["release"] + [f"{v}{'_ahead' if lead > 0 else ''}"
+                               for v, lead in ((c.variable, c.lead_s) for c in self.config.purkinje.state_cells)]
+        for j, name in enumerate(names):
+            scalars[f"pc/rate_hz/{j}_{name}"] = rate_hz[j]
+        for tag, value in scalars.items():
+            tb.add_scalar(tag, float(value), global_step=step)
+
+    def _log_histograms(self, step: int) -> None:
+        tb = self._experiment()
+        if tb is None or not hasattr(tb, "add_histogram"):
+            return
+        tb.add_histogram("weights/release_excitatory", self.task.w_exc[..., 0].float().cpu(), step)
+        tb.add_histogram("weights/release_inhibitory", self.task.w_inh[..., 0].float().cpu(), step)
+
+    def _log_figures(self, step: int) -> None:
+        tb = self._experiment()
+        if tb is None or not hasattr(tb, "add_figure"):
+            return
+        from cerebtorch.analysis import figures
+
+        now = snapshot(self.task, self.snapshot_learners)
+        tb.add_figure("figures/release_pc_rate", figures.release_rate_figure(
+            {"during" if step < self.n_trials else "after": now, **({"before": self.snapshots["before"]}
+             if "before" in self.snapshots else {})}, self.config), global_step=step, close=True)
+        heights = torch.stack(self._history_height[-2000:])                        # (n, B)
+        tb.add_figure("figures/height_at_wall", figures.height_figure(
+            heights, self.config.target, first_trial=step - heights.shape[0]), global_step=step, close=True)
+        self._history_height = self._history_height[-2000:]
+
+    # --------------------------------------------------------------- saving
+    def save_run_state(self) -> None:
+        """Atomic ``checkpoints/last.ckpt`` and ``snapshots.pt`` (rank 0 writes)."""
+        if self.trainer is None:
+            return
+        ckpt = self.run_dir / "checkpoints" / "last.ckpt"
+        tmp = ckpt.with_name("last.ckpt.tmp")
+        ckpt.parent.mkdir(parents=True, exist_ok=True)
+        self.trainer.save_checkpoint(tmp)
+        if self.trainer.is_global_zero:
+            os.replace(tmp, ckpt)
+            atomic_torch_save(self.snapshots, self.run_dir / "snapshots.pt")
+
+    def on_train_end(self) -> None:
+        if int(self.task.trial_count) >= self.n_trials:
+            self.snapshots["after"] = snapshot(self.task, self.snapshot_learners)
+            if self.trainer.is_global_zero:
+                atomic_torch_save(self.snapshots, self.run_dir / "snapshots.pt")
+                self._log_final()
+        if self.csv is not None:
+            self.csv.close()
+
+    def _log_final(self) -> None:
+        tb = self._experiment()
+        if tb is None:
+            return
+        import pandas as pd
+
+        df = pd.read_csv(self.run_dir / "trials.csv")
+        last = df[df.trial >= df.trial.max() - 99]
+        tb.add_scalar("final/hit_rate_last100", float(last.hit.mean()), int(self.task.trial_count))
+        tb.add_scalar("final/gain_alpha_per_s", float(self.task.alpha_per_s.mean()), int(self.task.trial_count))
+        tb.add_scalar("final/window_half_width_m", float(self.task.half_width_m.mean()),
+                      int(self.task.trial_count))
+        tb.flush()
+
+    def configure_optimizers(self):
+        return None

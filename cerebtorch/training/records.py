@@ -1,0 +1,103 @@
+"""``trials.csv``: one row per (learner, trial), the tidy table notebooks and pandas read.
+
+Rows are written a whole trial at a time and flushed, so the file never ends in a partial row
+unless the process is killed mid-write; on resume :meth:`TrialCsv.open` keeps exactly the rows of
+trials before the checkpoint's trial counter (dropping any partial line), then appends.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from pathlib import Path
+
+from cerebtorch.physics.target import outcome_names
+from cerebtorch.task.throwing import TrialResult
+
+COLUMNS = ("learner", "trial", "alpha_per_s", "gain_level", "release_time_ms", "release_angle_deg",
+           "release_velocity_deg_s", "height_at_wall_m", "outcome", "hit", "too_high",
+           "window_hit", "window_half_width_m", "release_pc_spikes")
+
+
+class RunFileError(RuntimeError):
+    """A run-directory file that cannot be read as what it should be (names the file)."""
+
+
+def result_rows(result: TrialResult, learner_offset: int = 0) -> list[list]:
+    """Rows (as lists, in COLUMNS order) for one trial's result."""
+    names = outcome_names()
+    deg = 180.0 / math.pi
+    cols = [result.alpha_per_s.tolist(), result.gain_level.tolist(),
+            (result.release_time_s * 1e3).tolist(), (result.release_theta_rad * deg).tolist(),
+            (result.release_theta_dot_rad_s * deg).tolist(), result.height_at_wall_m.tolist(),
+            result.outcome.tolist(), result.hit.tolist(), result.too_high.tolist(),
+            result.window_hit.tolist(), result.window_half_width_m.tolist(),
+            result.spikes[..., 0].sum(-1).tolist()]
+    rows = []
+    for b, (alpha, level, t, a, v, h, o, hit, high, wh, hw, n) in enumerate(zip(*cols)):
+        rows.append([b + learner_offset, result.trial, f"{alpha:.6g}", level, f"{t:.6f}", f"{a:.5f}",
+                     f"{v:.4f}", f"{h:.6f}", names[o], int(hit), int(high), int(wh), f"{hw:.6f}", int(n)])
+    return rows
+
+
+class TrialCsv:
+    """Append-only writer of ``trials.csv``."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self._file = None
+        self._writer = None
+
+    def open(self, resume_from_trial: int = 0) -> None:
+        """Open for appending; keep only rows with ``trial < resume_from_trial`` if the file exists."""
+        if self.path.exists() and resume_from_trial > 0:
+            kept = self._rows_before(resume_from_trial)
+            tmp = self.path.with_suffix(".csv.tmp")
+            with open(tmp, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(COLUMNS)
+                w.writerows(kept)
+            os.replace(tmp, self.path)
+        elif self.path.exists():
+            self.path.unlink()
+        new = not self.path.exists()
+        self._file = open(self.path, "a", newline="")
+        self._writer = csv.writer(self._file)
+        if new:
+            self._writer.writerow(COLUMNS)
+            self._file.flush()
+
+    def _rows_before(self, trial: int) -> list[list[str]]:
+        with open(self.path, newline="") as f:
+            text = f.read()
+        lines = text.split("\n")
+        if lines and lines[-1] != "":
+            lines = lines[:-1]          # a partial last line (killed mid-write) is dropped
+        reader = csv.reader(lines)
+        header = next(reader, None)
+        if header is None or tuple(header) != COLUMNS:
+            raise RunFileError(f"{self.path}: not a cerebtorch trials.csv (header {header!r}, expected "
+                               f"{','.join(COLUMNS)})")
+        kept = []
+        for k, row in enumerate(reader, start=2):
+            if not row:
+                continue
+            if len(row) != len(COLUMNS):
+                raise RunFileError(f"{self.path}: line {k} has {len(row)} fields, expected {len(COLUMNS)}")
+            try:
+                t = int(row[1])
+            except ValueError as e:
+                raise RunFileError(f"{self.path}: line {k}: trial {row[1]!r} is not an integer") from e
+            if t < trial:
+                kept.append(row)
+        return kept
+
+    def write(self, rows: list[list]) -> None:
+        self._writer.writerows(rows)
+        self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None

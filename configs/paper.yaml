@@ -1,0 +1,24 @@
+# The paper's settings: 6 Purkinje cells, 4280 parallel fibres, 1 ms steps, 1000 trials,
+# torque gain 30 /s lowered 5 % after each too-high throw, target window that shrinks on a hit and
+# grows 10 % on a miss. 32 independent learners (seeds 0..31) so the statistics come from one run.
+model:
+  n_learners: 32
+  seed: 0
+  n_trials: 1000
+  log_every_n_trials: 10
+  histogram_every_n_trials: 100
+  figure_every_n_trials: 250
+  checkpoint_every_n_trials: 100
+  config:
+    dt_s: 0.001
+    curriculum:
+      alpha0_per_s: 30.0
+      gain_factor: 0.95
+      initial_half_width_m: 2.5
+      shrink_factor: 0.9
+      growth_factor: 1.1
+trainer:
+  accelerator: cpu
+run:
+  root: runs
+  name: paper
