@@ -91,14 +91,15 @@ class LinkParams:
 class ArmParams:
     """The arm: its links (pivot first) and gravity."""
 
-    links: tuple[LinkParams, ...] = field(default_factory=lambda: (LinkParams(),))
-    """DH rows, pivot first; at least one; the default is the paper's 0.5 m, 1 kg uniform rod"""
+    links: list[LinkParams] = field(default_factory=lambda: [LinkParams()])
+    """DH rows, pivot first; at least one; the default is the paper's 0.5 m, 1 kg uniform rod
+    (a list rather than a tuple so that the config layer can write it back to YAML)"""
     gravity_m_s2: float = 9.81
     """gravitational acceleration along -y (m/s^2); finite, >= 0 (0 switches gravity off)"""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.links, tuple) or len(self.links) == 0:
-            raise ValueError(f"ArmParams.links must be a non-empty tuple of LinkParams, got {self.links!r}")
+        if not isinstance(self.links, (list, tuple)) or len(self.links) == 0:
+            raise ValueError(f"ArmParams.links must be a non-empty list of LinkParams, got {self.links!r}")
         if not all(isinstance(link, LinkParams) for link in self.links):
             raise ValueError("ArmParams.links must contain only LinkParams")
         if not (math.isfinite(self.gravity_m_s2) and self.gravity_m_s2 >= 0):
