@@ -30,8 +30,12 @@ Ascending-branch inputs (all in [0, 1]):
 The climbing fibre of the release PC signals a miss; a miss discards that PC's pending change.
 State PCs have no CF error in this task (their CF is silent) and commit every trial.
 
-Release: the release PC's spikes over the swing, mixed with a small uniform floor, are the
-release-time distribution; a silent PC (as before any learning) gives the uniform distribution.
+Release: "the spike probability distribution of the release PC". The PC is the noise-free
+adaptive-threshold neuron above, read with escape noise: its probability of firing at step t is
+:math:`\min(1, e^{(v_t - \vartheta_t)/\beta})`. That, normalised over the swing and mixed with a
+small uniform floor, is the release-time distribution. Each trial the membrane starts at the
+equilibrium of its initial drive, so an untrained release PC (all weights zero, drive = bias)
+has the same probability at every step: the uniform distribution.
 """
 
 from __future__ import annotations
@@ -91,6 +95,9 @@ class PurkinjeParams:
     """width of the release command on the release PC's AB (s)"""
     release_floor: float = 0.02
     """probability mass of the uniform floor mixed into the release distribution"""
+    release_noise_beta: float = 0.1
+    """escape-noise width of the release PC (threshold units): its spike probability per step is
+    min(1, exp((v - threshold) / beta)); the release distribution is that, normalised"""
 
     def __post_init__(self) -> None:
         if not isinstance(self.state_cells, (list, tuple)) or not all(
@@ -104,6 +111,7 @@ class PurkinjeParams:
         check_range("purkinje.ab_spontaneous", self.ab_spontaneous, 0.0, 1.0, upper_open=True)
         check_positive("purkinje.release_ab_sigma_s", self.release_ab_sigma_s, upper=0.1)
         check_range("purkinje.release_floor", self.release_floor, 0.0, 1.0)
+        check_positive("purkinje.release_noise_beta", self.release_noise_beta, upper=100.0)
 
     @property
     def n_purkinje(self) -> int:
@@ -139,6 +147,18 @@ def release_ab(t_s: torch.Tensor, release_time_s: torch.Tensor, params: Purkinje
     return a0 + (1.0 - a0) * torch.exp(-0.5 * z * z)
 
 
+def spike_probability(margin: torch.Tensor, beta: float) -> torch.Tensor:
+    r"""Per-step spike probability under escape noise: :math:`\min(1, e^{(v - \vartheta)/\beta})`.
+
+    ``margin`` (B, T) is :math:`v - \vartheta` of the noise-free neuron at each step's decision
+    (:func:`cerebtorch.network.neurons.adaptive_threshold_run` with ``record_margin``); ``beta``
+    is the noise width in threshold units. Where the PC fires the probability is 1; below
+    threshold it falls off exponentially, so the distribution covers the whole excited stretch of
+    the swing (and a little around it) rather than only the first threshold crossing.
+    """
+    return torch.exp(torch.clamp(margin / beta, max=0.0))
+
+
 def release_distribution(release_spikes: torch.Tensor, floor: float) -> torch.Tensor:
     """(B, T) release-PC spikes -> (B, T) probabilities over the swing's time steps.
 
@@ -161,5 +181,6 @@ def sample_release_step(probabilities: torch.Tensor, uniforms: torch.Tensor) -> 
     """
     cdf = probabilities.cumsum(-1)
     cdf = cdf / cdf[:, -1:]
-    idx = torch.searchsorted(cdf, uniforms[:, None].to(cdf.dtype), right=True).squeeze(-1)
+    u = uniforms.to(cdf.dtype).reshape(-1, 1).contiguous()                      # (B, 1)
+    idx = torch.searchsorted(cdf.contiguous(), u, right=True).squeeze(-1)
     return idx.clamp(max=probabilities.shape[-1] - 1)

@@ -9,6 +9,8 @@ hold them to that. They operate on the tensors' memory through zero-copy NumPy v
 
 from __future__ import annotations
 
+import contextlib
+
 import numba
 import numpy as np
 import torch
@@ -17,13 +19,16 @@ from cerebtorch.network.neurons import AdaptiveThresholdParams, AdaptiveThreshol
 
 
 @numba.njit(cache=True, parallel=True, fastmath=False)
-def _run_kernel(drive, v, thr, spikes, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset):
+def _run_kernel(drive, v, thr, spikes, margin, record, d_m, one_minus_d_m, d_th, rest, jump, reset,
+                v_reset):
     B, T, N = drive.shape
     for b in numba.prange(B):
         for t in range(T):
             for n in range(N):
                 vb = v[b, n] * d_m + drive[b, t, n] * one_minus_d_m
                 th = rest + (thr[b, n] - rest) * d_th
+                if record:
+                    margin[b, t, n] = vb - th
                 if vb >= th:
                     spikes[b, t, n] = 1.0
                     th = th + jump
@@ -36,9 +41,8 @@ def _run_kernel(drive, v, thr, spikes, d_m, one_minus_d_m, d_th, rest, jump, res
 
 
 def adaptive_threshold_run_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
-                               state: AdaptiveThresholdState
-                               ) -> tuple[torch.Tensor, AdaptiveThresholdState]:
-    """``drive`` (B, T, N) on the CPU -> spikes (B, T, N), final state; same as the torch loop."""
+                               state: AdaptiveThresholdState, record_margin: bool = False):
+    """``drive`` (B, T, N) on the CPU -> spikes (B, T, N), final state (, margin); as the torch loop."""
     np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[drive.dtype]
     cast = np_dtype
     d_m, d_th = params.decays(dt_s)
@@ -46,7 +50,29 @@ def adaptive_threshold_run_cpu(drive: torch.Tensor, params: AdaptiveThresholdPar
     v = state.v.detach().clone().contiguous()
     thr = state.threshold.detach().clone().contiguous()
     spikes = torch.empty_like(drive)
-    _run_kernel(drive_np, v.numpy(), thr.numpy(), spikes.numpy(), cast(d_m), cast(1.0 - d_m),
-                cast(d_th), cast(params.threshold_rest), cast(params.threshold_jump),
-                bool(params.reset), cast(params.v_reset))
-    return spikes, AdaptiveThresholdState(v, thr)
+    margin = torch.empty_like(drive) if record_margin else torch.empty((1, 1, 1), dtype=drive.dtype)
+    with _torch_thread_budget():
+        _run_kernel(drive_np, v.numpy(), thr.numpy(), spikes.numpy(), margin.numpy(), bool(record_margin),
+                    cast(d_m), cast(1.0 - d_m),
+                    cast(d_th), cast(params.threshold_rest), cast(params.threshold_jump),
+                    bool(params.reset), cast(params.v_reset))
+    state = AdaptiveThresholdState(v, thr)
+    return (spikes, state, margin) if record_margin else (spikes, state)
+
+
+@contextlib.contextmanager
+def _torch_thread_budget():
+    """Run numba's parallel loop on torch's thread budget and leave torch's setting as it was.
+
+    numba's OpenMP layer shares libgomp with torch and, when it launches, sets the OpenMP thread
+    count to its own (all cores). That silently overrode ``torch.set_num_threads`` /
+    ``OMP_NUM_THREADS`` for every later torch op, and on a busy machine the extra spinning
+    threads made small torch ops (a 0.1 ms ``bmm``) take ~8 ms.
+    """
+    n_torch = torch.get_num_threads()
+    numba.set_num_threads(max(1, min(n_torch, numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != n_torch:
+            torch.set_num_threads(n_torch)

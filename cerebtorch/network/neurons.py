@@ -45,7 +45,7 @@ from typing import NamedTuple
 
 import torch
 
-from cerebtorch.validation import check_finite, check_positive
+from cerebtorch.validation import ConfigError, check_finite, check_positive
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ class AdaptiveThresholdParams:
         check_positive("threshold_jump", self.threshold_jump, upper=1e6, allow_zero=True)
         check_finite("v_reset", self.v_reset)
         if not isinstance(self.reset, bool):
-            raise ValueError(f"reset must be true or false, got {self.reset!r}")
+            raise ConfigError(f"reset must be true or false, got {self.reset!r}")
 
     def check_dt(self, dt_s: float, name: str = "dt_s") -> None:
         """Raise unless ``dt_s`` resolves both time constants (dt <= min(tau) / 2)."""
@@ -115,24 +115,36 @@ def adaptive_threshold_step(drive: torch.Tensor, state: AdaptiveThresholdState,
 
 
 def adaptive_threshold_run(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
-                           state: AdaptiveThresholdState | None = None, fast: bool = False
-                           ) -> tuple[torch.Tensor, AdaptiveThresholdState]:
+                           state: AdaptiveThresholdState | None = None, fast: bool = False,
+                           record_margin: bool = False):
     """Run over time: ``drive`` (B, T, N) -> spikes (B, T, N), final state (B, N).
+
+    With ``record_margin`` also returns the margin ``v - threshold`` (B, T, N) at each step's
+    spike decision (before the threshold jump): ``spikes, state, margin``. The release PC's
+    spike probability is computed from it (:func:`cerebtorch.network.cerebellum.release_distribution`).
 
     ``fast=True`` uses the compiled CPU kernel when the tensors are on the CPU (same spikes as
     the torch loop; see :mod:`cerebtorch.network.fast`), and the torch loop elsewhere.
+    Raises ``ValueError`` naming ``dt_s`` unless ``dt_s <= min(tau) / 2`` (the step function
+    itself trusts its caller, to stay cheap inside the loop).
     """
+    params.check_dt(dt_s)
     B, T, N = drive.shape
     if state is None:
         state = initial_state((B, N), params, drive.dtype, drive.device)
     if fast and drive.device.type == "cpu":
         from cerebtorch.network.fast import adaptive_threshold_run_cpu
 
-        return adaptive_threshold_run_cpu(drive, params, dt_s, state)
+        return adaptive_threshold_run_cpu(drive, params, dt_s, state, record_margin)
     spikes = torch.empty_like(drive)
+    margin = torch.empty_like(drive) if record_margin else None
+    d_m, d_th = params.decays(dt_s)
     for t in range(T):
+        if record_margin:   # the step's own arithmetic, so the margin matches its decision
+            margin[:, t] = (state.v * d_m + drive[:, t] * (1.0 - d_m)) - (
+                params.threshold_rest + (state.threshold - params.threshold_rest) * d_th)
         spikes[:, t], state = adaptive_threshold_step(drive[:, t], state, params, dt_s)
-    return spikes, state
+    return (spikes, state, margin) if record_margin else (spikes, state)
 
 
 class AdaptiveThresholdNeurons(torch.nn.Module):

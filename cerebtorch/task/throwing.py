@@ -25,10 +25,10 @@ from typing import NamedTuple
 
 import torch
 
-from cerebtorch.network.cerebellum import (PurkinjeParams, normalised, purkinje_drive, release_ab,
-                                           release_distribution, sample_release_step)
+from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, release_ab,
+                                           release_distribution, sample_release_step, spike_probability)
 from cerebtorch.network.encoding import EncodingParams, MossyFibreEncoder
-from cerebtorch.network.neurons import adaptive_threshold_run
+from cerebtorch.network.neurons import AdaptiveThresholdState, adaptive_threshold_run
 from cerebtorch.network.plasticity import PlasticityParams, ab_pf_ltp, commit, instar_update
 from cerebtorch.physics.arm import ArmParams, SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
@@ -276,11 +276,23 @@ class ThrowingTask(torch.nn.Module):
             stel[idx] = swing.stellate
         return gran, stel
 
-    def purkinje_spikes(self, drive: torch.Tensor) -> torch.Tensor:
-        """(B, T, n_pc) drive -> spikes, fresh resting state each trial (the arm rests between throws)."""
-        spikes, _ = adaptive_threshold_run(drive, self.config.purkinje.neuron, self.config.dt_s,
-                                           fast=self.config.fast)
-        return spikes
+    def purkinje_spikes(self, drive: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, T, n_pc) drive -> (spikes, margin v - threshold), both (B, T, n_pc).
+
+        Each trial starts from rest (the arm rests between throws): the threshold at its resting
+        value and the membrane at the equilibrium of the swing's first drive.
+        """
+        neuron = self.config.purkinje.neuron
+        state = AdaptiveThresholdState(drive[:, 0].clone(), torch.full_like(drive[:, 0], neuron.threshold_rest))
+        spikes, _, margin = adaptive_threshold_run(drive, neuron, self.config.dt_s, state,
+                                                   fast=self.config.fast, record_margin=True)
+        return spikes, margin
+
+    def release_probability(self, margin: torch.Tensor) -> torch.Tensor:
+        """Release-time distribution over the swing's steps, (B, T) float64, from (B, T, n_pc) margins."""
+        p = self.config.purkinje
+        return release_distribution(spike_probability(margin[..., 0].to(torch.float64), p.release_noise_beta),
+                                    p.release_floor)
 
     # ------------------------------------------------------------------ trial
     @torch.no_grad()
@@ -288,11 +300,10 @@ class ThrowingTask(torch.nn.Module):
         """Run one trial for every learner, learn in place, and return what happened."""
         cfg = self.config
         groups = self._groups()
-        spikes = self.purkinje_spikes(self.drive(groups))                        # (B, T, n_pc)
+        spikes, margin = self.purkinje_spikes(self.drive(groups))                # (B, T, n_pc)
         uniforms = torch.stack([torch.rand(N_UNIFORMS, generator=g, dtype=torch.float64)
                                 for g in self.generators]).to(self.device)       # (B, 2)
-        probs = release_distribution(spikes[..., 0].to(torch.float64), cfg.purkinje.release_floor)
-        step = sample_release_step(probs, uniforms[:, 0])                          # (B,)
+        step = sample_release_step(self.release_probability(margin), uniforms[:, 0])  # (B,)
         t0 = groups[0][0].t_s
         release_time = t0[step] + uniforms[:, 1] * cfg.dt_s                         # (B,) s
         alpha = self.alpha_per_s
@@ -406,7 +417,7 @@ def snapshot(task: ThrowingTask, learners: int | None = None) -> dict:
     n = task.n_learners if learners is None else min(learners, task.n_learners)
     groups = task._groups()
     drive = task.drive(groups)
-    spikes = task.purkinje_spikes(drive)
+    spikes, margin = task.purkinje_spikes(drive)
     p = task.config.purkinje
     exc = torch.empty_like(drive[..., 0])
     inh = torch.empty_like(drive[..., 0])
@@ -420,7 +431,7 @@ def snapshot(task: ThrowingTask, learners: int | None = None) -> dict:
         exc[idx] = (task.gain_exc[0] * e).T
         inh[idx] = (task.gain_inh[0] * i).T
         state_ab[idx] = swing.state_ab
-    probs = release_distribution(spikes[..., 0].to(torch.float64), p.release_floor)
+    probs = task.release_probability(margin)
     out = {
         "trial": int(task.trial_count), "t_s": groups[0][0].t_s, "dt_s": task.config.dt_s,
         "alpha_per_s": task.alpha_per_s, "gain_level": task.gain_level,

@@ -46,10 +46,12 @@ class CerebCLI(LightningCLI):
                             help="run name: the run directory is <root>/<name>/version_<N>")
         parser.add_argument("--run.figures", type=bool, default=True,
                             help="write the paper's figures into <run dir>/figures at the end")
+        parser.add_argument("--ckpt_path", type=str | None, default=None,
+                            help="resume from this checkpoint (a run's checkpoints/last.ckpt)")
         parser.link_arguments("model.n_trials", "data.n_trials")
 
     def before_instantiate_classes(self) -> None:
-        cfg = self.config[self.subcommand] if self.subcommand else self.config
+        cfg = self.config
         run = cfg.run
         logger = cfg.trainer.logger
         init = logger.init_args if hasattr(logger, "init_args") else None
@@ -71,7 +73,7 @@ class CerebCLI(LightningCLI):
         if not self.trainer.is_global_zero:
             return
         run_dir = Path(self.trainer.log_dir)
-        cfg = self.config[self.subcommand]
+        cfg = self.config
         if cfg.run.figures and int(self.model.task.trial_count) >= self.model.n_trials:
             from cerebtorch.analysis.figures import write_paper_figures
 
@@ -85,14 +87,22 @@ class CerebCLI(LightningCLI):
 
 
 def fit_command(argv: list[str]) -> int:
-    """Entry for ``cerebtorch fit ...`` (Lightning's ``fit`` subcommand and its options)."""
-    from cerebtorch.validation import ConfigError
+    """Entry for ``cerebtorch fit ...``: parse and validate everything, then train.
 
+    The classes are built first (``run=False``), so a bad value is reported as one line naming
+    the field, before a run directory exists; only then does ``Trainer.fit`` start.
+    """
+    saved_argv = sys.argv
+    sys.argv = [saved_argv[0]]              # Lightning warns when args and sys.argv both carry options
     try:
-        CerebCLI(ThrowingModule, TrialDataModule, args=["fit", *argv], trainer_defaults=TRAINER_DEFAULTS,
-                 save_config_kwargs={"overwrite": True}, auto_configure_optimizers=False,
-                 parser_kwargs={"fit": {"default_config_files": []}})
-    except ConfigError as e:
+        cli = CerebCLI(ThrowingModule, TrialDataModule, args=argv, run=False,
+                       trainer_defaults=TRAINER_DEFAULTS, seed_everything_default=False,
+                       save_config_kwargs={"overwrite": True}, auto_configure_optimizers=False)
+    except ValueError as e:                 # ConfigError and the physics dataclasses' ValueError
         print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)
         return 2
+    finally:
+        sys.argv = saved_argv
+    cli.trainer.fit(cli.model, datamodule=cli.datamodule, ckpt_path=cli.config.ckpt_path)
+    cli.after_fit()
     return 0

@@ -1,0 +1,31 @@
+"""Shared fixtures: a finished tiny run of the real entry point, made once per test session."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_cli(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    """``python -m cerebtorch ARGS`` in a subprocess (the real entry point)."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    return subprocess.run([sys.executable, "-m", "cerebtorch", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory) -> Path:
+    """Run directory of ``cerebtorch fit --config configs/tiny.yaml`` (12 trials, 2 learners)."""
+    root = tmp_path_factory.mktemp("runs")
+    proc = run_cli("fit", "--config", str(ROOT / "configs" / "tiny.yaml"), "--run.root", str(root),
+                   "--run.figures", "true", cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    run_dir = root / "tiny" / "version_0"
+    assert run_dir.is_dir(), proc.stdout
+    return run_dir

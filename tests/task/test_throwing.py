@@ -1,0 +1,141 @@
+"""One trial, many learners: fast path vs straightforward path, batch vs loop, CF gating, learning."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from cerebtorch.physics.target import Outcome
+from cerebtorch.physics.window import good_window
+from cerebtorch.task.curriculum import CurriculumParams, update_curriculum
+from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
+
+
+def run(task: ThrowingTask, n: int):
+    return [task.trial() for _ in range(n)]
+
+
+FIELDS = ("release_step", "release_time_s", "outcome", "window_hit", "gain_level", "window_half_width_m")
+
+
+def test_untrained_release_distribution_is_exactly_uniform():
+    task = ThrowingTask(ThrowingConfig(), n_learners=3, seed=0)
+    spikes, margin = task.purkinje_spikes(task.drive())
+    p = task.release_probability(margin)
+    T = p.shape[-1]
+    assert spikes[..., 0].sum() == 0                          # untrained release PC is silent
+    torch.testing.assert_close(p, torch.full_like(p, 1.0 / T), rtol=1e-12, atol=0)
+
+
+def test_fast_path_equals_straightforward_path_float64():
+    cfg = dict(dtype="float64")
+    fast = ThrowingTask(ThrowingConfig(**cfg, fast=True), n_learners=3, seed=11)
+    slow = ThrowingTask(ThrowingConfig(**cfg, fast=False), n_learners=3, seed=11)
+    for k in range(12):
+        a, b = fast.trial(), slow.trial()
+        assert torch.equal(a.spikes, b.spikes), f"trial {k}: spikes differ"
+        for name in FIELDS:
+            assert torch.equal(getattr(a, name), getattr(b, name)), f"trial {k}: {name} differs"
+        torch.testing.assert_close(fast.w_exc, slow.w_exc, rtol=1e-10, atol=1e-12)
+        torch.testing.assert_close(fast.w_inh, slow.w_inh, rtol=1e-10, atol=1e-12)
+
+
+def test_fast_path_equals_straightforward_path_float32_first_trials():
+    fast = ThrowingTask(ThrowingConfig(fast=True), n_learners=2, seed=3)
+    slow = ThrowingTask(ThrowingConfig(fast=False), n_learners=2, seed=3)
+    for _ in range(4):
+        a, b = fast.trial(), slow.trial()
+        assert torch.equal(a.release_step, b.release_step)
+        assert torch.equal(a.outcome, b.outcome)
+        torch.testing.assert_close(fast.w_exc, slow.w_exc, rtol=1e-4, atol=1e-5)
+
+
+def test_batch_equals_separate_learners():
+    """B learners with seeds s..s+B-1 in one batch == B runs of one learner with those seeds."""
+    cfg = ThrowingConfig(dtype="float64")
+    batch = run(ThrowingTask(cfg, n_learners=3, seed=20), 10)
+    for b in range(3):
+        single = run(ThrowingTask(cfg, n_learners=1, seed=20 + b), 10)
+        for k, (rb, rs) in enumerate(zip(batch, single)):
+            for name in FIELDS:
+                assert torch.equal(getattr(rb, name)[b:b + 1], getattr(rs, name)), (b, k, name)
+
+
+def test_hit_commits_release_learning_and_miss_leaves_weights_bit_for_bit():
+    task = ThrowingTask(ThrowingConfig(), n_learners=6, seed=1)
+    seen_hit = seen_miss = False
+    for _ in range(40):
+        before_e, before_i = task.w_exc[..., 0].clone(), task.w_inh[..., 0].clone()
+        r = task.trial()
+        for b in range(task.n_learners):
+            if r.window_hit[b]:
+                seen_hit = True
+                # the PFs active at the release gained weight toward the release command
+                step = int(r.release_step[b])
+                swing = task.swing(int(r.gain_level[b]))
+                active = swing.granule[step] > 0.05
+                assert active.any()
+                assert (task.w_exc[b, active, 0] > before_e[b, active]).any()
+            else:
+                seen_miss = True
+                assert torch.equal(task.w_exc[b, :, 0], before_e[b])
+                assert torch.equal(task.w_inh[b, :, 0], before_i[b])
+    assert seen_hit and seen_miss
+
+
+def test_state_cells_learn_every_trial_and_weights_stay_bounded():
+    task = ThrowingTask(ThrowingConfig(), n_learners=2, seed=4)
+    before = task.w_exc[..., 1:].clone()
+    run(task, 3)
+    assert not torch.equal(task.w_exc[..., 1:], before)
+    for w in (task.w_exc, task.w_inh):
+        assert torch.isfinite(w).all() and w.min() >= 0 and w.max() <= 1
+
+
+def test_curriculum_window_and_gain_rules():
+    p = CurriculumParams()
+    width = torch.tensor([1.0, 1.0, 0.26, 9.5], dtype=torch.float64)
+    level = torch.tensor([0, 3, 5, 0])
+    hit = torch.tensor([True, False, True, False])
+    high = torch.tensor([False, True, False, True])
+    new_w, new_l = update_curriculum(p, width, level, hit, high, floor_m=0.25)
+    torch.testing.assert_close(new_w, torch.tensor([0.9, 1.1, 0.25, 10.0], dtype=torch.float64))
+    assert new_l.tolist() == [0, 4, 5, 1]
+    torch.testing.assert_close(p.alpha(torch.tensor([0, 1, 10])),
+                               torch.tensor([30.0, 28.5, 30 * 0.95 ** 10], dtype=torch.float64))
+
+
+def test_judgement_matches_the_exact_window():
+    """A release inside the exact good window hits the real target, one outside does not."""
+    task = ThrowingTask(ThrowingConfig(dtype="float64"), n_learners=1, seed=0)
+    w = good_window(30.0)
+    t0, t1 = w.intervals_s[-1]
+    mid = 0.5 * (t0 + t1)
+    alpha = torch.tensor([[30.0]], dtype=torch.float64)
+    for t, expect in ((mid, True), (t1 + 2e-4, False), (t0 - 2e-4, False)):
+        kin = task.kinematics(torch.tensor([[t]], dtype=torch.float64), alpha)[:, 0]
+        th, thd = kin[:, :1], kin[:, 1:2]
+        from cerebtorch.physics.ballistics import flight_to_wall
+        from cerebtorch.physics.target import classify
+
+        f = flight_to_wall(task.arm.forward_kinematics(th), task.arm.tip_velocity(th, thd))
+        assert (classify(f, 3.0, 0.25) == int(Outcome.HIT)).item() is expect
+
+
+@pytest.mark.timeout(600)
+def test_learning_raises_hit_rate_far_above_random_release():
+    """16 learners x 300 trials: the hit rate of trials 201-300 against uniform release.
+
+    Chance for a learner is its good-window width over the 500 ms swing at its final gain
+    (uniform release, exact window). The learned rate must exceed five times the mean chance and
+    chance by more than five binomial standard errors.
+    """
+    B, n = 16, 300
+    task = ThrowingTask(ThrowingConfig(), n_learners=B, seed=100)
+    hits = torch.stack([r.hit.double() for r in run(task, n)[-100:]])            # (100, B)
+    chance = torch.tensor([good_window(float(a)).width_s / 0.5 for a in task.alpha_per_s])
+    rate, p0 = hits.mean().item(), chance.mean().item()
+    se = math.sqrt(p0 * (1 - p0) / hits.numel())
+    assert rate > 5 * p0 and rate > p0 + 5 * se, (rate, p0)
