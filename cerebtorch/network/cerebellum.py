@@ -95,7 +95,7 @@ class PurkinjeParams:
     """width of the release command on the release PC's AB (s)"""
     release_floor: float = 0.02
     """probability mass of the uniform floor mixed into the release distribution"""
-    release_noise_beta: float = 0.1
+    release_noise_beta: float = 0.05
     """escape-noise width of the release PC (threshold units): its spike probability per step is
     min(1, exp((v - threshold) / beta)); the release distribution is that, normalised"""
 
@@ -126,9 +126,18 @@ class PurkinjeParams:
         return gE, gI, bias
 
 
-def normalised(traces: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
+NORMALISATION_EPS = 1e-3
+"""added to a population's total trace before dividing by it (keeps silent moments finite)"""
+
+
+def inverse_norm(traces: torch.Tensor) -> torch.Tensor:
+    """1 / (eps + total trace): (..., T, n) -> (..., T)."""
+    return 1.0 / (NORMALISATION_EPS + traces.sum(-1))
+
+
+def normalised(traces: torch.Tensor) -> torch.Tensor:
     """Traces divided by the population's instantaneous total: (B, T, n) -> (B, T, n)."""
-    return traces / (eps + traces.sum(-1, keepdim=True))
+    return traces * inverse_norm(traces)[..., None]
 
 
 def purkinje_drive(granule: torch.Tensor, stellate: torch.Tensor, w_exc: torch.Tensor,

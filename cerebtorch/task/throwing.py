@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import torch
 
-from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, release_ab,
+from cerebtorch.network.cerebellum import (PurkinjeParams, inverse_norm, purkinje_drive, release_ab,
                                            release_distribution, sample_release_step, spike_probability)
 from cerebtorch.network.encoding import EncodingParams, MossyFibreEncoder
 from cerebtorch.network.neurons import AdaptiveThresholdState, adaptive_threshold_run
@@ -204,8 +204,7 @@ class ThrowingTask(torch.nn.Module):
         dt = cfg.dt_s
         return Swing(
             alpha_per_s=alpha, t_s=t, kinematics=kin, granule=granule, stellate=stellate,
-            inv_norm_granule=1.0 / (1e-3 + granule.sum(-1)),
-            inv_norm_stellate=1.0 / (1e-3 + stellate.sum(-1)),
+            inv_norm_granule=inverse_norm(granule), inv_norm_stellate=inverse_norm(stellate),
             state_ab=state_ab,
             A_exc=dt * granule.T @ state_ab, G_exc=dt * granule.sum(0),
             A_inh=dt * stellate.T @ (1.0 - state_ab), G_inh=dt * stellate.sum(0),
