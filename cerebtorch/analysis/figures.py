@@ -63,7 +63,10 @@ def release_rate_figure(snaps: dict, config) -> Figure:
         if name not in snaps:
             continue
         s = snaps[name]
-        rate = smoothed_rate_hz(s["spikes"][..., 0], s["dt_s"]).mean(0)
+        if "spikes" in s:
+            rate = smoothed_rate_hz(s["spikes"][..., 0], s["dt_s"]).mean(0)
+        else:                           # a comparator: its release distribution, as a rate
+            rate = (s["release_probability"] / s["dt_s"]).mean(0).numpy()
         color, ls = styles[name]
         ax.plot(s["t_s"].numpy() * 1e3, rate, ls, color=color, label=f"{name} (trial {s['trial']})")
         last = s

@@ -41,7 +41,7 @@ def load_snapshots(path: str | Path) -> dict:
         snaps = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as e:
         raise RunFileError(f"{path}: corrupt or truncated snapshot file ({type(e).__name__}: {e})") from e
-    if not isinstance(snaps, dict) or not all(isinstance(v, dict) and "spikes" in v for v in snaps.values()):
+    if not isinstance(snaps, dict) or not all(isinstance(v, dict) and "t_s" in v for v in snaps.values()):
         raise RunFileError(f"{path}: not a cerebtorch snapshot file")
     return snaps
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import torch
 
-from cerebtorch.validation import check_positive
+from cerebtorch.validation import ConfigError, check_choice, check_positive
 
 
 @dataclass(frozen=True)
@@ -51,8 +51,21 @@ class PlasticityParams:
     """eta for the state PCs, excitatory synapses"""
     inhibitory_rate_scale: float = 1.0
     """eta of inhibitory synapses relative to excitatory ones"""
+    rule: str = "ab_ltp"
+    """release PC's rule: 'ab_ltp' (the paper: AB-PF LTP, CF discards a miss's learning) or
+    'cf_ltd' (ablation, classic Marr-Albus: no AB LTP; a miss depresses the PF synapses active
+    at the release, see :func:`cf_ltd`)"""
+    cf_forgets: bool = True
+    """the CF error discards the release PC's pending change (False: ablation, learning from
+    every throw)"""
+    ltd_rate_per_s: float = 400.0
+    """eta of the CF-LTD ablation (per second of PF activity around the release)"""
 
     def __post_init__(self) -> None:
+        check_choice("plasticity.rule", self.rule, ("ab_ltp", "cf_ltd"))
+        if not isinstance(self.cf_forgets, bool):
+            raise ConfigError(f"plasticity.cf_forgets must be true or false, got {self.cf_forgets!r}")
+        check_positive("plasticity.ltd_rate_per_s", self.ltd_rate_per_s, upper=1e6, allow_zero=True)
         check_positive("plasticity.release_rate_per_s", self.release_rate_per_s, upper=1e6, allow_zero=True)
         check_positive("plasticity.state_rate_per_s", self.state_rate_per_s, upper=1e6, allow_zero=True)
         check_positive("plasticity.inhibitory_rate_scale", self.inhibitory_rate_scale, upper=1e3,
@@ -85,6 +98,17 @@ def instar_update(A: torch.Tensor, G: torch.Tensor, w: torch.Tensor, rate_per_s:
     kappa = (rate_per_s.to(w.dtype) * G).clamp(max=1.0)
     mean_ab = A / G.clamp(min=torch.finfo(w.dtype).tiny)
     return torch.where(G > 0, kappa * (mean_ab - w), torch.zeros_like(w))
+
+
+def cf_ltd(pf_at_release: torch.Tensor, w: torch.Tensor, rate_per_s: float) -> torch.Tensor:
+    r"""Climbing-fibre LTD (the classic Marr–Albus ablation): ``dw = -min(1, eta X) w``.
+
+    ``pf_at_release`` (B, n_pf) is :math:`X_i = dt \sum_t x_i(t) e(t)`, PF activity weighted by
+    the release command :math:`e(t)` around the release; applied after a miss, it depresses the
+    synapses that were active when the ball was let go. Returns dw (B, n_pf); ``w + dw`` stays in
+    [0, w].
+    """
+    return -(rate_per_s * pf_at_release).clamp(max=1.0) * w
 
 
 @torch.no_grad()

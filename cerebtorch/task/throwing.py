@@ -1,17 +1,16 @@
 r"""One throwing trial for B independent learners at once, in plain torch (no Lightning).
 
-For every learner: the swing for its current torque gain -> mossy-fibre state -> granule and
-stellate traces -> Purkinje drive and spikes -> a release time drawn from the release PC ->
-ballistic flight -> judged against the learner's target window -> the climbing fibre keeps or
-discards the release PC's pending change (state PCs always keep theirs) -> the window shrinks or
-grows, and a too-high throw lowers the gain.
+For every learner: the swing for its current torque gain -> the learner's release distribution
+over the swing -> a release time drawn from it -> ballistic flight -> judged against the
+learner's target window and the real target -> feedback to the learner (the climbing-fibre error
+and the too-high signal; comparators may be allowed more) -> the window shrinks on a hit and grows
+10 % on a miss, and a too-high throw lowers the gain 5 %.
 
-Work that does not change between trials is not redone: without noise the swing, and so every
-granule and stellate spike, depends only on the gain level, so it is computed once per level and
-cached (:class:`Swing`). Learners on the same level share one matrix product for their PC drive.
-``fast=False`` runs the straightforward path instead (per-learner tensors, the torch neuron loop,
-the reference plasticity function); the tests hold the two to the same spikes, releases and
-weights.
+:class:`ThrowingTask` is the task: arms, curricula, random streams and the judging. The learner
+is a separate module (default: :class:`cerebtorch.task.cerebellar.CerebellarLearner`, the paper's
+model; ``config.learner`` picks a comparator) with two methods, ``release_probability(batch) ->
+(p (B, T), context)`` and ``learn(batch, context, release_time_s, feedback)``, and a tuple
+``observes`` naming the :class:`Feedback` fields it may see; the task hands it nothing else.
 
 Randomness: learner ``b`` owns ``torch.Generator`` seeded ``seed + b``; each trial draws the same
 number of uniforms from it, so a learner's results do not depend on the batch it runs in.
@@ -19,17 +18,14 @@ number of uniforms from it, so a learner's results do not depend on the batch it
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import torch
 
-from cerebtorch.network.cerebellum import (PurkinjeParams, inverse_norm, purkinje_drive, release_ab,
-                                           release_distribution, sample_release_step, spike_probability)
-from cerebtorch.network.encoding import EncodingParams, MossyFibreEncoder
-from cerebtorch.network.neurons import AdaptiveThresholdState, adaptive_threshold_run
-from cerebtorch.network.plasticity import PlasticityParams, ab_pf_ltp, commit, instar_update
+from cerebtorch.network.cerebellum import PurkinjeParams, sample_release_step
+from cerebtorch.network.encoding import EncodingParams
+from cerebtorch.network.plasticity import PlasticityParams
 from cerebtorch.physics.arm import ArmParams, SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
 from cerebtorch.physics.target import Outcome, TargetParams, classify
@@ -39,6 +35,30 @@ from cerebtorch.validation import ConfigError, check_choice, check_positive
 
 N_UNIFORMS = 2
 """uniforms drawn per learner per trial: release bin, position within the bin"""
+
+
+@dataclass(frozen=True)
+class NoiseParams:
+    """Noise in sensing, actuation and release timing; each learner draws it from its own stream."""
+
+    sensory_sd: float = 0.0
+    """sd of Gaussian noise added to every mossy-fibre value at every step, as a fraction of that
+    variable's encoder range (0: none)"""
+    motor_sd_nm: float = 0.0
+    """sd of Gaussian noise added to the torque, held over each step (N m); the arm then follows
+    forward dynamics of the noisy torque instead of the ideal swing (0: none)"""
+    release_jitter_s: float = 0.0
+    """sd of Gaussian jitter added to the chosen release time (s) (0: none)"""
+
+    def __post_init__(self) -> None:
+        check_positive("noise.sensory_sd", self.sensory_sd, upper=10.0, allow_zero=True)
+        check_positive("noise.motor_sd_nm", self.motor_sd_nm, upper=1000.0, allow_zero=True)
+        check_positive("noise.release_jitter_s", self.release_jitter_s, upper=0.1, allow_zero=True)
+
+    @property
+    def swing_is_noisy(self) -> bool:
+        """True when learners' swings differ from trial to trial (no cached swings)."""
+        return self.sensory_sd > 0 or self.motor_sd_nm > 0
 
 
 @dataclass(frozen=True)
@@ -59,6 +79,11 @@ class ThrowingConfig:
     """AB-PF learning rates"""
     curriculum: CurriculumParams = field(default_factory=CurriculumParams)
     """target window and gain heuristic"""
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    """sensory, motor and release-timing noise (default: none, as in the paper)"""
+    learner: str = "cerebellum"
+    """which learner chooses the release: 'cerebellum' (the paper's model and its ablations, see
+    ``plasticity.rule`` / ``plasticity.cf_forgets``), or a comparator: 'gradient', 'reinforce'"""
     dtype: str = "float32"
     """dtype of the network tensors ('float32' or 'float64'); physics is always float64"""
     fast: bool = True
@@ -72,6 +97,7 @@ class ThrowingConfig:
         self.encoding.check_dt(self.dt_s)
         self.purkinje.neuron.check_dt(self.dt_s, "dt_s (Purkinje cells)")
         check_choice("dtype", self.dtype, ("float32", "float64"))
+        check_choice("learner", self.learner, LEARNERS)
         if len(self.arm.links) != 1:
             raise ConfigError("the throwing task drives a single-link arm (arm.links must have one "
                               f"link), got {len(self.arm.links)}")
@@ -91,23 +117,30 @@ class ThrowingConfig:
 
 
 SWING_VARIABLES = ("theta", "theta_dot", "theta_ddot", "torque")
+"""mossy-fibre variables the task provides, in this order"""
+LEARNERS = ("cerebellum", "gradient", "reinforce")
 
 
-class Swing(NamedTuple):
-    """Everything about one gain level's swing that does not depend on the weights."""
+class SwingBatch(NamedTuple):
+    """This trial's swings: what a learner may observe of the arm before the release."""
 
-    alpha_per_s: float
-    t_s: torch.Tensor             # (T,) float64
-    kinematics: torch.Tensor      # (T, 4) float64: theta, theta_dot, theta_ddot, torque
-    granule: torch.Tensor         # (T, n_gc) PF traces
-    stellate: torch.Tensor        # (T, n_sc)
-    inv_norm_granule: torch.Tensor  # (T,) 1 / (eps + sum of granule traces)
-    inv_norm_stellate: torch.Tensor  # (T,)
-    state_ab: torch.Tensor        # (T, n_state) AB inputs of the state PCs
-    A_exc: torch.Tensor           # (n_gc, n_state)  dt * granule^T state_ab
-    G_exc: torch.Tensor           # (n_gc,)          dt * granule^T 1
-    A_inh: torch.Tensor           # (n_sc, n_state)  dt * stellate^T (1 - state_ab)
-    G_inh: torch.Tensor           # (n_sc,)
+    t_s: torch.Tensor             # (T,) float64, swing times
+    alpha_per_s: torch.Tensor     # (B,) float64, each learner's torque gain
+    mossy: torch.Tensor           # (B, T, n_vars) float64, mossy-fibre values along the swing
+    groups: list                  # [(key, learner indices)]: learners whose swings are identical;
+    #                               key None: a one-off (noisy) swing that must not be cached
+    actual: torch.Tensor | None   # (B, T + 1, 2) θ, θ̇ the arm really followed (motor noise), else None
+
+
+class Feedback(NamedTuple):
+    """What the task tells a learner after its throw, (B,) each. A field the learner does not
+    list in its ``observes`` is ``None``."""
+
+    cf_error: torch.Tensor | None           # bool: outside the target window (the CF's signal)
+    too_high: torch.Tensor | None           # bool: above the real target's top
+    height_at_wall_m: torch.Tensor | None   # float64: where the ball crossed the wall (0: did not)
+    window_centre_m: torch.Tensor | None    # float64: the target window's centre
+    window_half_width_m: torch.Tensor | None  # float64: the window the throw was judged against
 
 
 class TrialResult(NamedTuple):
@@ -126,48 +159,45 @@ class TrialResult(NamedTuple):
     too_high: torch.Tensor
     window_hit: torch.Tensor      # inside the learner's target window: learning kept
     window_half_width_m: torch.Tensor  # the window the throw was judged against
-    spikes: torch.Tensor          # (B, T, n_pc) Purkinje spikes of this trial
+    spikes: torch.Tensor | None   # (B, T, n_pc) Purkinje spikes of this trial (cerebellar learners)
+
+
+def build_learner(config: ThrowingConfig, n_learners: int, seed: int, device) -> torch.nn.Module:
+    """The learner ``config.learner`` names, for ``n_learners`` learners."""
+    if config.learner == "cerebellum":
+        from cerebtorch.task.cerebellar import CerebellarLearner
+
+        return CerebellarLearner(config, n_learners, device)
+    from cerebtorch.comparators import build_comparator
+
+    return build_comparator(config, n_learners, seed, device)
 
 
 class ThrowingTask(torch.nn.Module):
-    """B independent cerebellar learners and their arms; :meth:`trial` runs one trial each."""
+    """B independent learners and their arms; :meth:`trial` runs one trial each."""
 
     def __init__(self, config: ThrowingConfig = ThrowingConfig(), n_learners: int = 1,
-                 seed: int = 0, device: str | torch.device = "cpu"):
+                 seed: int = 0, device: str | torch.device = "cpu", learner: torch.nn.Module | None = None):
         super().__init__()
         if not isinstance(n_learners, int) or isinstance(n_learners, bool) or not 1 <= n_learners <= 1 << 20:
             raise ConfigError(f"n_learners must be an integer in [1, 1048576], got {n_learners!r}")
         if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**62:
             raise ConfigError(f"seed must be an integer in [0, 2**62), got {seed!r}")
         self.config, self.n_learners, self.seed = config, n_learners, seed
-        dtype = config.torch_dtype
-        self.encoder = MossyFibreEncoder(config.encoding, config.dt_s).to(device)
         self.arm = SerialArm(config.arm)
-        n_gc, n_sc = config.encoding.n_granule, config.encoding.n_stellate
-        n_pc = config.purkinje.n_purkinje
+        self.learner = learner if learner is not None else build_learner(config, n_learners, seed, device)
         B = n_learners
-        self.register_buffer("w_exc", torch.zeros(B, n_gc, n_pc, dtype=dtype, device=device))
-        self.register_buffer("w_inh", torch.zeros(B, n_sc, n_pc, dtype=dtype, device=device))
         self.register_buffer("half_width_m", torch.full(
             (B,), config.curriculum.initial_half_width_m, dtype=torch.float64, device=device))
         self.register_buffer("gain_level", torch.zeros(B, dtype=torch.int64, device=device))
         self.register_buffer("trial_count", torch.zeros((), dtype=torch.int64))
         self.generators = [torch.Generator().manual_seed(seed + b) for b in range(B)]
-        gE, gI, bias = config.purkinje.gains()
-        self.register_buffer("gain_exc", gE.to(dtype).to(device), persistent=False)
-        self.register_buffer("gain_inh", gI.to(dtype).to(device), persistent=False)
-        self.register_buffer("bias", bias.to(dtype).to(device), persistent=False)
-        p = config.plasticity
-        n_state = len(config.purkinje.state_cells)
-        rates = torch.tensor([p.release_rate_per_s] + [p.state_rate_per_s] * n_state, dtype=dtype)
-        self.register_buffer("rate_exc", rates.to(device), persistent=False)
-        self.register_buffer("rate_inh", (rates * p.inhibitory_rate_scale).to(device), persistent=False)
-        self._swings: dict[int, Swing] = {}
+        self._kinematics: dict = {}
 
     # ------------------------------------------------------------------ state
     @property
     def device(self) -> torch.device:
-        return self.w_exc.device
+        return self.half_width_m.device
 
     @property
     def alpha_per_s(self) -> torch.Tensor:  # (B,) float64
@@ -184,262 +214,168 @@ class ThrowingTask(torch.nn.Module):
         for g, s in zip(self.generators, states):
             g.set_state(s)
 
-    # ------------------------------------------------------------------ swing
-    def swing(self, level: int) -> Swing:
-        """The cached swing of gain level ``level`` (computed on first use)."""
-        if level not in self._swings:
-            self._swings[level] = self._compute_swing(level)
-        return self._swings[level]
+    def clear_cache(self) -> None:
+        """Forget cached swings (after moving to another device)."""
+        self._kinematics.clear()
+        if hasattr(self.learner, "clear_cache"):
+            self.learner.clear_cache()
 
-    def _compute_swing(self, level: int) -> Swing:
-        cfg, dev, dtype = self.config, self.device, self.config.torch_dtype
-        alpha = float(cfg.curriculum.alpha(torch.tensor(level)))
-        t = swing_times(cfg.dt_s, device=dev)                                      # (T,)
-        kin = self.kinematics(t, alpha)                                            # (T, 4)
-        mossy = self.mossy(kin).to(dtype)                                          # (T, n_vars)
-        traces = self.encoder.traces(mossy[None], fast=cfg.fast and dev.type == "cpu")[0]  # (T, n_pf)
-        n_gc = cfg.encoding.n_granule
-        granule, stellate = traces[:, :n_gc].contiguous(), traces[:, n_gc:].contiguous()
-        state_ab = self.state_ab(t, alpha).to(dtype)                               # (T, n_state)
-        dt = cfg.dt_s
-        return Swing(
-            alpha_per_s=alpha, t_s=t, kinematics=kin, granule=granule, stellate=stellate,
-            inv_norm_granule=inverse_norm(granule), inv_norm_stellate=inverse_norm(stellate),
-            state_ab=state_ab,
-            A_exc=dt * granule.T @ state_ab, G_exc=dt * granule.sum(0),
-            A_inh=dt * stellate.T @ (1.0 - state_ab), G_inh=dt * stellate.sum(0),
-        )
-
+    # ------------------------------------------------------------------ the arm
     def kinematics(self, t_s: torch.Tensor, alpha_per_s: float | torch.Tensor) -> torch.Tensor:
-        """(T,) times -> (..., T, 4): θ, θ̇, θ̈ and the paper's torque τ, float64."""
+        """Times -> (..., 4): θ, θ̇, θ̈ and the paper's torque τ along the desired swing, float64."""
         link = self.config.arm.links[0]
         theta, theta_dot, theta_ddot = paper_trajectory(t_s, alpha_per_s)
         torque = paper_torque(theta, theta_ddot, link, self.config.arm.gravity_m_s2)
         return torch.stack([theta, theta_dot, theta_ddot, torque], dim=-1)
 
-    def mossy(self, kinematics: torch.Tensor) -> torch.Tensor:
-        """Kinematics (..., 4) -> mossy-fibre values (..., n_vars) in the encoder's order."""
-        cols = [SWING_VARIABLES.index(name) for name in self.encoder.variable_names]
-        return kinematics[..., cols]
+    def mossy_names(self) -> list[str]:
+        return [v.name for v in self.config.encoding.variables]
 
-    def state_ab(self, t_s: torch.Tensor, alpha_per_s: float) -> torch.Tensor:
-        """AB inputs of the state PCs: (T,) -> (T, n_state) in [a_0, 1]."""
-        p = self.config.purkinje
-        ranges = {v.name: (v.low, v.high) for v in self.config.encoding.variables}
-        columns = []
-        for cell in p.state_cells:
-            t_ahead = torch.clamp(t_s + cell.lead_s, max=float(t_s[-1]))
-            value = self.mossy(self.kinematics(t_ahead, alpha_per_s))[
-                ..., self.encoder.variable_names.index(cell.variable)]
-            lo, hi = ranges[cell.variable]
-            nu = ((value - lo) / (hi - lo)).clamp(0.0, 1.0)
-            columns.append(p.ab_spontaneous + (1.0 - p.ab_spontaneous) * nu)
-        return torch.stack(columns, dim=-1)
+    def swing_batch(self, noise: torch.Tensor | None = None) -> SwingBatch:
+        """This trial's swings, grouped by gain level (identical swings share their work).
 
-    # ------------------------------------------------------------------ network
-    def _groups(self) -> list[tuple[Swing, torch.Tensor]]:
-        levels = self.gain_level.tolist()
-        groups: dict[int, list[int]] = {}
-        for b, level in enumerate(levels):
-            groups.setdefault(level, []).append(b)
-        return [(self.swing(level), torch.tensor(idx, device=self.device))
-                for level, idx in sorted(groups.items())]
-
-    def drive(self, groups=None) -> torch.Tensor:
-        """Purkinje drive for the current weights, (B, T, n_pc); no learning, no randomness."""
-        groups = self._groups() if groups is None else groups
-        if not self.config.fast:
-            gran, stel = self._expanded(groups)
-            return purkinje_drive(gran, stel, self.w_exc, self.w_inh, self.config.purkinje)
-        T = groups[0][0].t_s.shape[0]
-        U = torch.empty(self.n_learners, T, self.config.purkinje.n_purkinje,
-                        dtype=self.w_exc.dtype, device=self.device)
-        normalise = self.config.purkinje.normalise
-        for swing, idx in groups:
-            exc = _shared_product(swing.granule, self.w_exc[idx])                  # (n_g, T, n_pc)
-            inh = _shared_product(swing.stellate, self.w_inh[idx])
-            if normalise:
-                exc = exc * swing.inv_norm_granule[None, :, None]
-                inh = inh * swing.inv_norm_stellate[None, :, None]
-            U[idx] = self.gain_exc * exc - self.gain_inh * inh + self.bias
-        return U
-
-    def _expanded(self, groups) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per-learner traces (B, T, n) for the straightforward path."""
-        T = groups[0][0].t_s.shape[0]
-        enc = self.config.encoding
-        gran = torch.empty(self.n_learners, T, enc.n_granule, dtype=self.w_exc.dtype, device=self.device)
-        stel = torch.empty(self.n_learners, T, enc.n_stellate, dtype=self.w_exc.dtype, device=self.device)
-        for swing, idx in groups:
-            gran[idx] = swing.granule
-            stel[idx] = swing.stellate
-        return gran, stel
-
-    def purkinje_spikes(self, drive: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, T, n_pc) drive -> (spikes, margin v - threshold), both (B, T, n_pc).
-
-        Each trial starts from rest (the arm rests between throws): the threshold at its resting
-        value and the membrane at the equilibrium of the swing's first drive.
+        ``noise`` (B, T, 1 + n_vars) standard normals per learner: column 0 perturbs the torque
+        (motor noise), the rest the mossy values (sensory noise); None for noise-free swings.
         """
-        neuron = self.config.purkinje.neuron
-        state = AdaptiveThresholdState(drive[:, 0].clone(), torch.full_like(drive[:, 0], neuron.threshold_rest))
-        spikes, _, margin = adaptive_threshold_run(drive, neuron, self.config.dt_s, state,
-                                                   fast=self.config.fast, record_margin=True)
-        return spikes, margin
+        cfg = self.config
+        t = swing_times(cfg.dt_s, device=self.device)                              # (T,)
+        cols = [SWING_VARIABLES.index(n) for n in self.mossy_names()]
+        groups: dict[int, list[int]] = {}
+        for b, level in enumerate(self.gain_level.tolist()):
+            groups.setdefault(level, []).append(b)
+        mossy = torch.empty(self.n_learners, t.shape[0], len(cols), dtype=torch.float64, device=self.device)
+        out = []
+        for level, idx in sorted(groups.items()):
+            if level not in self._kinematics:
+                alpha = float(cfg.curriculum.alpha(torch.tensor(level)))
+                self._kinematics[level] = self.kinematics(t, alpha)[:, cols]
+            index = torch.tensor(idx, device=self.device)
+            mossy[index] = self._kinematics[level]
+            out.append((level, index))
+        if noise is None or not cfg.noise.swing_is_noisy:
+            return SwingBatch(t_s=t, alpha_per_s=self.alpha_per_s, mossy=mossy, groups=out, actual=None)
+        actual = None
+        if cfg.noise.motor_sd_nm > 0:
+            kin, actual = self.noisy_swing(t, self.alpha_per_s, cfg.noise.motor_sd_nm * noise[..., 0])
+            mossy = kin[..., cols]
+        if cfg.noise.sensory_sd > 0:
+            span = torch.tensor([v.high - v.low for v in cfg.encoding.variables], dtype=torch.float64,
+                                device=self.device)
+            mossy = mossy + cfg.noise.sensory_sd * span * noise[..., 1:]
+        singles = [(None, torch.tensor([b], device=self.device)) for b in range(self.n_learners)]
+        return SwingBatch(t_s=t, alpha_per_s=self.alpha_per_s, mossy=mossy, groups=singles, actual=actual)
 
-    def release_probability(self, margin: torch.Tensor) -> torch.Tensor:
-        """Release-time distribution over the swing's steps, (B, T) float64, from (B, T, n_pc) margins."""
-        p = self.config.purkinje
-        return release_distribution(spike_probability(margin[..., 0].to(torch.float64), p.release_noise_beta),
-                                    p.release_floor)
+    def noisy_swing(self, t_s: torch.Tensor, alpha_per_s: torch.Tensor, torque_noise_nm: torch.Tensor):
+        """The swing under a noisy torque: the paper's torque at each step's midpoint plus
+        ``torque_noise_nm`` (B, T), held over the step, integrated by RK4 from the desired start.
+
+        Returns the kinematics the mossy fibres see (B, T, 4) (θ, θ̇ and θ̈ of the real motion
+        at the step starts, and the torque applied) and the real (θ, θ̇) at all T + 1 step edges.
+        """
+        dt = self.config.dt_s
+        a = alpha_per_s[:, None]                                                    # (B, 1)
+        mid = self.kinematics(t_s + 0.5 * dt, a)                                   # (B, T, 4)
+        tau = (mid[..., 3] + torque_noise_nm)[..., None]                           # (B, T, 1)
+        start = self.kinematics(t_s[:1], a)[:, 0]                                  # (B, 4)
+        q, qd = self.arm.rollout(start[:, :1], start[:, 1:2], tau, dt)             # (B, T+1, 1)
+        qdd = self.arm.forward_dynamics(q[:, :-1], qd[:, :-1], tau)                 # (B, T, 1)
+        kin = torch.cat([q[:, :-1], qd[:, :-1], qdd, tau], dim=-1)                 # (B, T, 4)
+        return kin, torch.cat([q, qd], dim=-1)
+
+    def _state_at(self, batch: SwingBatch, release_time_s: torch.Tensor) -> torch.Tensor:
+        """(θ, θ̇) (B, 2) at the release: the ideal swing, or the real one interpolated."""
+        if batch.actual is None:
+            return self.kinematics(release_time_s[:, None], batch.alpha_per_s[:, None])[:, 0, :2]
+        dt = self.config.dt_s
+        x = ((release_time_s - batch.t_s[0]) / dt).clamp(0, batch.t_s.shape[0] - 1e-9)
+        k = x.floor().long()
+        f = (x - k)[:, None]
+        rows = torch.arange(self.n_learners, device=self.device)
+        return (1 - f) * batch.actual[rows, k] + f * batch.actual[rows, k + 1]
+
+    def throw(self, state: torch.Tensor):
+        """Release at arm states (θ, θ̇) (B, 2) -> the ball's flight to the wall."""
+        cfg = self.config
+        theta, theta_dot = state[:, :1], state[:, 1:2]
+        return flight_to_wall(self.arm.forward_kinematics(theta), self.arm.tip_velocity(theta, theta_dot),
+                              cfg.target.distance_m, cfg.arm.gravity_m_s2)
+
+    def feedback(self, **values) -> Feedback:
+        """A :class:`Feedback` holding only the fields the learner observes."""
+        allowed = set(getattr(self.learner, "observes", ()))
+        return Feedback(**{name: (values[name] if name in allowed else None) for name in Feedback._fields})
+
+    def _draws(self) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """This trial's random numbers from each learner's own stream: (B, 2 or 3) for the release
+        (bin, position in the bin, jitter), and (B, T, 1 + n_vars) normals for a noisy swing."""
+        noise, T = self.config.noise, round(0.5 / self.config.dt_s)
+        uniforms, normals = [], []
+        for g in self.generators:
+            u = torch.rand(N_UNIFORMS, generator=g, dtype=torch.float64)
+            if noise.release_jitter_s > 0:
+                u = torch.cat([u, torch.randn(1, generator=g, dtype=torch.float64)])
+            uniforms.append(u)
+            if noise.swing_is_noisy:
+                normals.append(torch.randn(T, 1 + len(self.config.encoding.variables), generator=g,
+                                           dtype=torch.float64))
+        normals = torch.stack(normals).to(self.device) if normals else None
+        return torch.stack(uniforms).to(self.device), normals
 
     # ------------------------------------------------------------------ trial
     @torch.no_grad()
     def trial(self) -> TrialResult:
-        """Run one trial for every learner, learn in place, and return what happened."""
+        """Run one trial for every learner, let each learn, and return what happened."""
         cfg = self.config
-        groups = self._groups()
-        spikes, margin = self.purkinje_spikes(self.drive(groups))                # (B, T, n_pc)
-        uniforms = torch.stack([torch.rand(N_UNIFORMS, generator=g, dtype=torch.float64)
-                                for g in self.generators]).to(self.device)       # (B, 2)
-        step = sample_release_step(self.release_probability(margin), uniforms[:, 0])  # (B,)
-        t0 = groups[0][0].t_s
-        release_time = t0[step] + uniforms[:, 1] * cfg.dt_s                         # (B,) s
-        alpha = self.alpha_per_s
-        kin = self.kinematics(release_time[:, None], alpha[:, None])[:, 0]         # (B, 4)
-        theta, theta_dot = kin[:, :1], kin[:, 1:2]
-        flight = flight_to_wall(self.arm.forward_kinematics(theta), self.arm.tip_velocity(theta, theta_dot),
-                                cfg.target.distance_m, cfg.arm.gravity_m_s2)
+        uniforms, normals = self._draws()
+        batch = self.swing_batch(normals)
+        probs, context = self.learner.release_probability(batch)                 # (B, T)
+        step = sample_release_step(probs, uniforms[:, 0])                          # (B,)
+        release_time = batch.t_s[step] + uniforms[:, 1] * cfg.dt_s                 # (B,) s
+        if cfg.noise.release_jitter_s > 0:
+            release_time = (release_time + cfg.noise.release_jitter_s * uniforms[:, 2]).clamp(
+                float(batch.t_s[0]), float(batch.t_s[-1]) + cfg.dt_s * (1 - 1e-9))
+        alpha = batch.alpha_per_s
+        state = self._state_at(batch, release_time)                                # (B, 2)
+        flight = self.throw(state)
         outcome = classify(flight, cfg.target.height_m, cfg.target.radius_m)
         window, level = self.half_width_m.clone(), self.gain_level.clone()
         window_hit = classify(flight, cfg.target.height_m, window) == int(Outcome.HIT)
         too_high = outcome == int(Outcome.TOO_HIGH)
-
-        self._learn(groups, release_time, window_hit)
+        feedback = self.feedback(cf_error=~window_hit, too_high=too_high,
+                                 height_at_wall_m=flight.height_at_wall_m,
+                                 window_centre_m=torch.full_like(window, cfg.target.height_m),
+                                 window_half_width_m=window)
+        with torch.enable_grad():           # gradient-trained comparators learn here
+            self.learner.learn(batch, context, release_time, feedback)
         self.half_width_m, self.gain_level = update_curriculum(
             cfg.curriculum, self.half_width_m, self.gain_level, window_hit, too_high, cfg.target.radius_m)
         trial = int(self.trial_count)
         self.trial_count += 1
         return TrialResult(
-            trial=trial, alpha_per_s=alpha, gain_level=level,
-            release_step=step, release_time_s=release_time,
-            release_theta_rad=kin[:, 0], release_theta_dot_rad_s=kin[:, 1],
+            trial=trial, alpha_per_s=alpha, gain_level=level, release_step=step,
+            release_time_s=release_time, release_theta_rad=state[:, 0], release_theta_dot_rad_s=state[:, 1],
             height_at_wall_m=flight.height_at_wall_m, outcome=outcome,
             hit=outcome == int(Outcome.HIT), too_high=too_high, window_hit=window_hit,
-            window_half_width_m=window, spikes=spikes)
-
-    def _learn(self, groups, release_time: torch.Tensor, window_hit: torch.Tensor) -> None:
-        """Pending AB-PF changes for all PCs; the release PC keeps its change only on a hit."""
-        keep = torch.ones(self.n_learners, self.config.purkinje.n_purkinje, dtype=torch.bool,
-                          device=self.device)
-        keep[:, 0] = window_hit
-        if self.config.fast and self.config.purkinje.ab_spontaneous > 0:
-            dw_exc, dw_inh = self._pending_fast(groups, release_time)
-        else:
-            dw_exc, dw_inh = self._pending_reference(groups, release_time)
-        commit(self.w_exc, dw_exc, keep)
-        commit(self.w_inh, dw_inh, keep)
-
-    def _ab(self, groups, release_time: torch.Tensor) -> torch.Tensor:
-        """AB inputs of all PCs, (B, T, n_pc): release command, then the state variables."""
-        t = groups[0][0].t_s
-        dtype = self.w_exc.dtype
-        state = torch.empty(self.n_learners, t.shape[0], self.config.purkinje.n_purkinje - 1,
-                            dtype=dtype, device=self.device)
-        for swing, idx in groups:
-            state[idx] = swing.state_ab
-        release = release_ab(t, release_time, self.config.purkinje).to(dtype)     # (B, T)
-        return torch.cat([release[..., None], state], dim=-1)
-
-    def _pending_reference(self, groups, release_time):
-        gran, stel = self._expanded(groups)
-        ab = self._ab(groups, release_time)
-        dt = self.config.dt_s
-        return (ab_pf_ltp(gran, ab, self.w_exc, self.rate_exc, dt),
-                ab_pf_ltp(stel, ab, self.w_inh, self.rate_inh, dt, complement=True))
-
-    def _pending_fast(self, groups, release_time):
-        """Same change as the reference, from per-swing sums and a window around the release.
-
-        With a spontaneous AB level a_0 > 0 the AB gate is 1 throughout, so G is the PF's summed
-        trace (per swing), the state PCs' A is per swing too, and only the release command needs
-        per-learner work: ``A = a_0 G + (1 - a_0) dt sum_t x(t) e(t)`` with the Gaussian ``e``
-        non-negligible only within a few sigma of the release.
-        """
-        p, dt = self.config.purkinje, self.config.dt_s
-        a0, sigma = p.ab_spontaneous, p.release_ab_sigma_s
-        half = int(math.ceil(8 * sigma / dt))
-        offsets = torch.arange(-half, half + 1, device=self.device)                 # (L,)
-        B, dtype = self.n_learners, self.w_exc.dtype
-        A_e = torch.empty_like(self.w_exc)
-        G_e = torch.empty_like(self.w_exc)
-        A_i = torch.empty_like(self.w_inh)
-        G_i = torch.empty_like(self.w_inh)
-        for swing, idx in groups:
-            T = swing.t_s.shape[0]
-            steps = torch.round((release_time[idx] - swing.t_s[0]) / dt).long()    # (n_g,)
-            rows = steps[:, None] + offsets                                           # (n_g, L)
-            valid = (rows >= 0) & (rows < T)
-            rows = rows.clamp(0, T - 1)
-            e = torch.exp(-0.5 * ((swing.t_s[rows] - release_time[idx, None]) / sigma) ** 2)
-            e = torch.where(valid, e, torch.zeros_like(e)).to(dtype)                 # (n_g, L)
-            burst_e = dt * torch.einsum("gl,gln->gn", e, swing.granule[rows])         # (n_g, n_gc)
-            burst_i = dt * torch.einsum("gl,gln->gn", e, swing.stellate[rows])        # (n_g, n_sc)
-            A_e[idx, :, 0] = a0 * swing.G_exc + (1.0 - a0) * burst_e
-            A_e[idx, :, 1:] = swing.A_exc
-            G_e[idx] = swing.G_exc[:, None]
-            A_i[idx, :, 0] = (1.0 - a0) * (swing.G_inh - burst_i)
-            A_i[idx, :, 1:] = swing.A_inh
-            G_i[idx] = swing.G_inh[:, None]
-        return (instar_update(A_e, G_e, self.w_exc, self.rate_exc),
-                instar_update(A_i, G_i, self.w_inh, self.rate_inh))
-
-
-def _shared_product(traces: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
-    """One swing's traces (T, n) times a group's weights (n_g, n, n_pc) -> (n_g, T, n_pc).
-
-    One (T, n) @ (n, n_g * n_pc) product instead of n_g skinny ones.
-    """
-    n_g, n, n_pc = weights.shape
-    flat = weights.permute(1, 0, 2).reshape(n, n_g * n_pc)
-    return (traces @ flat).reshape(-1, n_g, n_pc).permute(1, 0, 2)
+            window_half_width_m=window, spikes=getattr(context, "spikes", None))
 
 
 @torch.no_grad()
 def snapshot(task: ThrowingTask, learners: int | None = None) -> dict:
-    """What the paper's figures need of the current network, for the first ``learners`` learners.
+    """What the paper's figures need of the learners now, for the first ``learners`` of them.
 
-    Deterministic (no random draws, no learning): the release PC's excitatory and inhibitory
-    synaptic currents, every PC's spikes and drive, the state PCs' AB signals, the release PC's
-    weights, the release distribution, and each learner's gain and window. CPU tensors.
+    Deterministic (no random draws, no learning). Always: the swing times, each learner's gain,
+    level, window and release distribution; a cerebellar learner adds its release PC's synaptic
+    currents, all PCs' spikes and drive, the state PCs' AB signals and the release PC's weights.
+    CPU tensors.
     """
     n = task.n_learners if learners is None else min(learners, task.n_learners)
-    groups = task._groups()
-    drive = task.drive(groups)
-    spikes, margin = task.purkinje_spikes(drive)
-    p = task.config.purkinje
-    exc = torch.empty_like(drive[..., 0])
-    inh = torch.empty_like(drive[..., 0])
-    state_ab = torch.empty(task.n_learners, drive.shape[1], p.n_purkinje - 1, dtype=drive.dtype,
-                           device=drive.device)
-    for swing, idx in groups:
-        e = swing.granule @ task.w_exc[idx, :, 0].T                                # (T, n_g)
-        i = swing.stellate @ task.w_inh[idx, :, 0].T
-        if p.normalise:
-            e, i = e * swing.inv_norm_granule[:, None], i * swing.inv_norm_stellate[:, None]
-        exc[idx] = (task.gain_exc[0] * e).T
-        inh[idx] = (task.gain_inh[0] * i).T
-        state_ab[idx] = swing.state_ab
-    probs = task.release_probability(margin)
-    out = {
-        "trial": int(task.trial_count), "t_s": groups[0][0].t_s, "dt_s": task.config.dt_s,
-        "alpha_per_s": task.alpha_per_s, "gain_level": task.gain_level,
-        "half_width_m": task.half_width_m, "release_excitatory_current": exc,
-        "release_inhibitory_current": inh, "release_bias": float(task.bias[0]), "drive": drive,
-        "spikes": spikes, "state_ab": state_ab, "release_probability": probs,
-        "w_exc_release": task.w_exc[..., 0], "w_inh_release": task.w_inh[..., 0],
-        "state_cells": [(c.variable, c.lead_s) for c in p.state_cells],
-    }
-    shared = ("trial", "t_s", "dt_s", "release_bias", "state_cells")
-    return {k: v if k in shared and not torch.is_tensor(v) else
-            v.detach().cpu() if k in shared else v[:n].detach().cpu() for k, v in out.items()}
+    batch = task.swing_batch()
+    out = {"trial": int(task.trial_count), "t_s": batch.t_s.cpu(), "dt_s": task.config.dt_s,
+           "alpha_per_s": task.alpha_per_s[:n].cpu(), "gain_level": task.gain_level[:n].cpu(),
+           "half_width_m": task.half_width_m[:n].cpu()}
+    if hasattr(task.learner, "snapshot"):
+        out.update(task.learner.snapshot(batch, n))
+    else:
+        probs, _ = task.learner.release_probability(batch)
+        out["release_probability"] = probs[:n].detach().cpu()
+    return out

@@ -40,6 +40,11 @@ def atomic_torch_save(obj, path: str | os.PathLike) -> None:
     os.replace(tmp, path)
 
 
+def pc_names(config: ThrowingConfig) -> list[str]:
+    """'release', then each state cell's variable ('_ahead' when it predicts)."""
+    return ["release"] + [f"{c.variable}{'_ahead' if c.lead_s > 0 else ''}" for c in config.purkinje.state_cells]
+
+
 def flatten_config(obj, prefix: str = "") -> dict:
     """Dataclass tree -> flat ``{"a.b": value}`` of scalars for the hyper-parameter table."""
     out = {}
@@ -48,9 +53,9 @@ def flatten_config(obj, prefix: str = "") -> dict:
             out.update(flatten_config(getattr(obj, f.name), f"{prefix}{f.name}."))
     elif isinstance(obj, (bool, int, float, str)) or obj is None:
         out[prefix[:-1]] = "None" if obj is None else obj
-    elif isinstance(obj, tuple) and all(isinstance(x, (int, float, str)) for x in obj):
+    elif isinstance(obj, (tuple, list)) and all(isinstance(x, (int, float, str)) for x in obj):
         out[prefix[:-1]] = str(list(obj))
-    elif isinstance(obj, tuple):
+    elif isinstance(obj, (tuple, list)):
         out[prefix[:-1] + ".count"] = len(obj)
     return out
 
@@ -99,7 +104,7 @@ class ThrowingModule(pl.LightningModule):
         return Path(self.trainer.log_dir or ".")
 
     def on_fit_start(self) -> None:
-        self.task._swings.clear()             # swings are cached per device
+        self.task.clear_cache()              # swings are cached per device
         start = int(self.task.trial_count)
         if self.trainer.is_global_zero:
             self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -157,7 +162,6 @@ class ThrowingModule(pl.LightningModule):
         release_ms = stack("release_time_s") * 1e3
         height = stack("height_at_wall_m")
         last = results[-1]
-        rate_hz = last.spikes.sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
         scalars = {
             "throw/hit_rate": stack("hit").mean(), "throw/window_hit_rate": stack("window_hit").mean(),
             "throw/too_high_rate": stack("too_high").mean(), "throw/height_at_wall_m": height.mean(),
@@ -169,19 +173,24 @@ class ThrowingModule(pl.LightningModule):
             "release/time_sd_ms": release_ms.std(0).mean() if release_ms.shape[1] > 0 and release_ms.shape[0] > 1
             else release_ms.std(),
         }
-        names = ["release"] + [f"{v}{'_ahead' if lead > 0 else ''}"
-                               for v, lead in ((c.variable, c.lead_s) for c in self.config.purkinje.state_cells)]
-        for j, name in enumerate(names):
-            scalars[f"pc/rate_hz/{j}_{name}"] = rate_hz[j]
+        if last.spikes is not None:
+            rate_hz = last.spikes.sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
+            for j, name in enumerate(pc_names(self.config)):
+                scalars[f"pc/rate_hz/{j}_{name}"] = rate_hz[j]
         for tag, value in scalars.items():
             tb.add_scalar(tag, float(value), global_step=step)
 
     def _log_histograms(self, step: int) -> None:
         tb = self._experiment()
+        learner = self.task.learner
         if tb is None or not hasattr(tb, "add_histogram"):
             return
-        tb.add_histogram("weights/release_excitatory", self.task.w_exc[..., 0].float().cpu(), step)
-        tb.add_histogram("weights/release_inhibitory", self.task.w_inh[..., 0].float().cpu(), step)
+        if hasattr(learner, "w_exc"):
+            tb.add_histogram("weights/release_excitatory", learner.w_exc[..., 0].float().cpu(), step)
+            tb.add_histogram("weights/release_inhibitory", learner.w_inh[..., 0].float().cpu(), step)
+        else:
+            for name, param in learner.named_parameters():
+                tb.add_histogram(f"weights/{name}", param.detach().float().cpu(), step)
 
     def _log_figures(self, step: int) -> None:
         tb = self._experiment()
@@ -190,9 +199,10 @@ class ThrowingModule(pl.LightningModule):
         from cerebtorch.analysis import figures
 
         now = snapshot(self.task, self.snapshot_learners)
-        tb.add_figure("figures/release_pc_rate", figures.release_rate_figure(
-            {"during" if step < self.n_trials else "after": now, **({"before": self.snapshots["before"]}
-             if "before" in self.snapshots else {})}, self.config), global_step=step, close=True)
+        snaps = {"during" if step < self.n_trials else "after": now,
+                 **({"before": self.snapshots["before"]} if "before" in self.snapshots else {})}
+        tb.add_figure("figures/release_pc_rate" if "spikes" in now else "figures/release_probability",
+                      figures.release_rate_figure(snaps, self.config), global_step=step, close=True)
         heights = torch.stack(self._history_height[-2000:])                        # (n, B)
         tb.add_figure("figures/height_at_wall", figures.height_figure(
             heights, self.config.target, first_trial=step - heights.shape[0]), global_step=step, close=True)

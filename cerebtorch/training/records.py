@@ -18,6 +18,7 @@ from cerebtorch.task.throwing import TrialResult
 COLUMNS = ("learner", "trial", "alpha_per_s", "gain_level", "release_time_ms", "release_angle_deg",
            "release_velocity_deg_s", "height_at_wall_m", "outcome", "hit", "too_high",
            "window_hit", "window_half_width_m", "release_pc_spikes")
+"""``release_pc_spikes`` is -1 for learners without a release PC (comparators)"""
 
 
 class RunFileError(RuntimeError):
@@ -33,7 +34,8 @@ def result_rows(result: TrialResult, learner_offset: int = 0) -> list[list]:
             (result.release_theta_dot_rad_s * deg).tolist(), result.height_at_wall_m.tolist(),
             result.outcome.tolist(), result.hit.tolist(), result.too_high.tolist(),
             result.window_hit.tolist(), result.window_half_width_m.tolist(),
-            result.spikes[..., 0].sum(-1).tolist()]
+            result.spikes[..., 0].sum(-1).tolist() if result.spikes is not None
+            else [-1] * len(result.hit)]
     rows = []
     for b, (alpha, level, t, a, v, h, o, hit, high, wh, hw, n) in enumerate(zip(*cols)):
         rows.append([b + learner_offset, result.trial, f"{alpha:.6g}", level, f"{t:.6f}", f"{a:.5f}",

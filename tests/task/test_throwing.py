@@ -22,8 +22,8 @@ FIELDS = ("release_step", "release_time_s", "outcome", "window_hit", "gain_level
 
 def test_untrained_release_distribution_is_exactly_uniform():
     task = ThrowingTask(ThrowingConfig(), n_learners=3, seed=0)
-    spikes, margin = task.purkinje_spikes(task.drive())
-    p = task.release_probability(margin)
+    p, ctx = task.learner.release_probability(task.swing_batch())
+    spikes = ctx.spikes
     T = p.shape[-1]
     assert spikes[..., 0].sum() == 0                          # untrained release PC is silent
     torch.testing.assert_close(p, torch.full_like(p, 1.0 / T), rtol=1e-12, atol=0)
@@ -38,8 +38,8 @@ def test_fast_path_equals_straightforward_path_float64():
         assert torch.equal(a.spikes, b.spikes), f"trial {k}: spikes differ"
         for name in FIELDS:
             assert torch.equal(getattr(a, name), getattr(b, name)), f"trial {k}: {name} differs"
-        torch.testing.assert_close(fast.w_exc, slow.w_exc, rtol=1e-10, atol=1e-12)
-        torch.testing.assert_close(fast.w_inh, slow.w_inh, rtol=1e-10, atol=1e-12)
+        torch.testing.assert_close(fast.learner.w_exc, slow.learner.w_exc, rtol=1e-10, atol=1e-12)
+        torch.testing.assert_close(fast.learner.w_inh, slow.learner.w_inh, rtol=1e-10, atol=1e-12)
 
 
 def test_fast_path_equals_straightforward_path_float32_first_trials():
@@ -49,7 +49,7 @@ def test_fast_path_equals_straightforward_path_float32_first_trials():
         a, b = fast.trial(), slow.trial()
         assert torch.equal(a.release_step, b.release_step)
         assert torch.equal(a.outcome, b.outcome)
-        torch.testing.assert_close(fast.w_exc, slow.w_exc, rtol=1e-4, atol=1e-5)
+        torch.testing.assert_close(fast.learner.w_exc, slow.learner.w_exc, rtol=1e-4, atol=1e-5)
 
 
 def test_batch_equals_separate_learners():
@@ -67,30 +67,31 @@ def test_hit_commits_release_learning_and_miss_leaves_weights_bit_for_bit():
     task = ThrowingTask(ThrowingConfig(), n_learners=6, seed=1)
     seen_hit = seen_miss = False
     for _ in range(40):
-        before_e, before_i = task.w_exc[..., 0].clone(), task.w_inh[..., 0].clone()
+        w_exc, w_inh = task.learner.w_exc, task.learner.w_inh
+        before_e, before_i = w_exc[..., 0].clone(), w_inh[..., 0].clone()
         r = task.trial()
         for b in range(task.n_learners):
             if r.window_hit[b]:
                 seen_hit = True
                 # the PFs active at the release gained weight toward the release command
                 step = int(r.release_step[b])
-                swing = task.swing(int(r.gain_level[b]))
+                swing = task.learner._swings[(int(r.gain_level[b]), task.device)]
                 active = swing.granule[step] > 0.05
                 assert active.any()
-                assert (task.w_exc[b, active, 0] > before_e[b, active]).any()
+                assert (w_exc[b, active, 0] > before_e[b, active]).any()
             else:
                 seen_miss = True
-                assert torch.equal(task.w_exc[b, :, 0], before_e[b])
-                assert torch.equal(task.w_inh[b, :, 0], before_i[b])
+                assert torch.equal(w_exc[b, :, 0], before_e[b])
+                assert torch.equal(w_inh[b, :, 0], before_i[b])
     assert seen_hit and seen_miss
 
 
 def test_state_cells_learn_every_trial_and_weights_stay_bounded():
     task = ThrowingTask(ThrowingConfig(), n_learners=2, seed=4)
-    before = task.w_exc[..., 1:].clone()
+    before = task.learner.w_exc[..., 1:].clone()
     run(task, 3)
-    assert not torch.equal(task.w_exc[..., 1:], before)
-    for w in (task.w_exc, task.w_inh):
+    assert not torch.equal(task.learner.w_exc[..., 1:], before)
+    for w in (task.learner.w_exc, task.learner.w_inh):
         assert torch.isfinite(w).all() and w.min() >= 0 and w.max() <= 1
 
 
@@ -115,12 +116,10 @@ def test_judgement_matches_the_exact_window():
     mid = 0.5 * (t0 + t1)
     alpha = torch.tensor([[30.0]], dtype=torch.float64)
     for t, expect in ((mid, True), (t1 + 2e-4, False), (t0 - 2e-4, False)):
-        kin = task.kinematics(torch.tensor([[t]], dtype=torch.float64), alpha)[:, 0]
-        th, thd = kin[:, :1], kin[:, 1:2]
-        from cerebtorch.physics.ballistics import flight_to_wall
         from cerebtorch.physics.target import classify
 
-        f = flight_to_wall(task.arm.forward_kinematics(th), task.arm.tip_velocity(th, thd))
+        state = task.kinematics(torch.tensor([[t]], dtype=torch.float64), alpha)[:, 0, :2]
+        f = task.throw(state)
         assert (classify(f, 3.0, 0.25) == int(Outcome.HIT)).item() is expect
 
 
@@ -139,3 +138,30 @@ def test_learning_raises_hit_rate_far_above_random_release():
     rate, p0 = hits.mean().item(), chance.mean().item()
     se = math.sqrt(p0 * (1 - p0) / hits.numel())
     assert rate > 5 * p0 and rate > p0 + 5 * se, (rate, p0)
+
+
+def test_noisy_swing_without_noise_follows_the_ideal_swing():
+    """Forward dynamics of the paper's torque (midpoint-held, RK4) reproduces θ(t) within 1e-4 rad."""
+    from cerebtorch.physics.trajectory import swing_times
+
+    task = ThrowingTask(ThrowingConfig(dtype="float64"), n_learners=2, seed=0)
+    t = swing_times(0.001)
+    kin, actual = task.noisy_swing(t, task.alpha_per_s, torch.zeros(2, t.shape[0], dtype=torch.float64))
+    ideal = task.kinematics(t[None], task.alpha_per_s[:, None])
+    assert (kin[..., 0] - ideal[..., 0]).abs().max() < 1e-4
+    assert actual.shape == (2, t.shape[0] + 1, 2)
+
+
+@pytest.mark.parametrize("noise", [dict(release_jitter_s=0.002), dict(sensory_sd=0.02), dict(motor_sd_nm=0.5)])
+def test_noise_is_per_learner_reproducible_and_finite(noise):
+    from cerebtorch.task.throwing import NoiseParams
+
+    cfg = ThrowingConfig(noise=NoiseParams(**noise))
+    a = run(ThrowingTask(cfg, n_learners=2, seed=5), 3)
+    b = run(ThrowingTask(cfg, n_learners=2, seed=5), 3)
+    quiet = run(ThrowingTask(ThrowingConfig(), n_learners=2, seed=5), 3)
+    for ra, rb in zip(a, b):
+        assert torch.equal(ra.release_time_s, rb.release_time_s)
+        assert torch.isfinite(ra.height_at_wall_m).all()
+    assert any(not torch.equal(ra.release_time_s, rq.release_time_s) or
+               not torch.equal(ra.height_at_wall_m, rq.height_at_wall_m) for ra, rq in zip(a, quiet))
