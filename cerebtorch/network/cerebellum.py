@@ -74,18 +74,22 @@ class PurkinjeParams:
     """the state PCs (the release PC is cell 0 and is always present)"""
     neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
         tau_membrane_s=0.005, tau_threshold_s=0.020, threshold_jump=1.0)
-    """Purkinje-cell neuron parameters"""
+    """release-PC neuron parameters"""
+    state_neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
+        tau_membrane_s=0.002, tau_threshold_s=0.005, threshold_jump=1.0)
+    """state-PC neuron parameters: faster threshold recovery, so that the rate follows the drive
+    rather than its derivative (with a slow threshold an adapting cell signals change)"""
     release_excitatory_gain: float = 4.0
     """g^E of the release PC (threshold units)"""
     release_inhibitory_gain: float = 0.5
     """g^I of the release PC"""
     release_bias: float = 0.5
     """b of the release PC; below threshold, so an untrained release PC is silent"""
-    state_excitatory_gain: float = 3.0
+    state_excitatory_gain: float = 1.2
     """g^E of the state PCs"""
-    state_inhibitory_gain: float = 1.0
+    state_inhibitory_gain: float = 0.2
     """g^I of the state PCs"""
-    state_bias: float = 1.5
+    state_bias: float = 1.15
     """b of the state PCs"""
     normalise: bool = True
     """divide each PF population's drive by its instantaneous total activity"""

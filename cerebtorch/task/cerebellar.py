@@ -171,11 +171,15 @@ class CerebellarLearner(torch.nn.Module):
         Each trial starts from rest (the arm rests between throws): the threshold at its resting
         value and the membrane at the equilibrium of the swing's first drive.
         """
-        neuron = self.config.purkinje.neuron
-        state = AdaptiveThresholdState(drive[:, 0].clone(), torch.full_like(drive[:, 0], neuron.threshold_rest))
-        spikes, _, margin = adaptive_threshold_run(drive, neuron, self.config.dt_s, state,
-                                                   fast=self.config.fast, record_margin=True)
-        return spikes, margin
+        p = self.config.purkinje
+        out = []
+        for neuron, part in ((p.neuron, drive[..., :1]), (p.state_neuron, drive[..., 1:])):
+            part = part.contiguous()
+            state = AdaptiveThresholdState(part[:, 0].clone(), torch.full_like(part[:, 0], neuron.threshold_rest))
+            spikes, _, margin = adaptive_threshold_run(part, neuron, self.config.dt_s, state,
+                                                       fast=self.config.fast, record_margin=True)
+            out.append((spikes, margin))
+        return torch.cat([out[0][0], out[1][0]], -1), torch.cat([out[0][1], out[1][1]], -1)
 
     def release_from_margin(self, margin: torch.Tensor) -> torch.Tensor:
         """Release-time distribution over the swing's steps, (B, T) float64, from (B, T, n_pc) margins."""

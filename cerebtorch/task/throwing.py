@@ -96,6 +96,7 @@ class ThrowingConfig:
             raise ConfigError(f"dt_s must divide the 0.5 s swing into whole steps, got {self.dt_s!r}")
         self.encoding.check_dt(self.dt_s)
         self.purkinje.neuron.check_dt(self.dt_s, "dt_s (Purkinje cells)")
+        self.purkinje.state_neuron.check_dt(self.dt_s, "dt_s (state Purkinje cells)")
         check_choice("dtype", self.dtype, ("float32", "float64"))
         check_choice("learner", self.learner, LEARNERS)
         if len(self.arm.links) != 1:
