@@ -30,6 +30,7 @@ from cerebtorch.physics.arm import ArmParams, SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
 from cerebtorch.physics.target import Outcome, TargetParams, classify
 from cerebtorch.physics.trajectory import paper_torque, paper_trajectory, swing_times
+from cerebtorch.task.comparator_params import ComparatorParams
 from cerebtorch.task.curriculum import CurriculumParams, update_curriculum
 from cerebtorch.validation import ConfigError, check_choice, check_positive
 
@@ -81,6 +82,8 @@ class ThrowingConfig:
     """target window and gain heuristic"""
     noise: NoiseParams = field(default_factory=NoiseParams)
     """sensory, motor and release-timing noise (default: none, as in the paper)"""
+    comparator: ComparatorParams = field(default_factory=ComparatorParams)
+    """hyper-parameters of the comparator learners (used when learner is not 'cerebellum')"""
     learner: str = "cerebellum"
     """which learner chooses the release: 'cerebellum' (the paper's model and its ablations, see
     ``plasticity.rule`` / ``plasticity.cf_forgets``), or a comparator: 'gradient', 'reinforce'"""
