@@ -12,6 +12,22 @@ model; ``config.learner`` picks a comparator) with two methods, ``release_probab
 (p (B, T), context)`` and ``learn(batch, context, release_time_s, feedback)``, and a tuple
 ``observes`` naming the :class:`Feedback` fields it may see; the task hands it nothing else.
 
+The learner protocol also asks, so that a checkpoint carries everything a learner is:
+
+- all learned state lives in parameters or buffers whose first dimension is B (the task's
+  checkpoint is ``state_dict()``), and whatever is not a tensor there (a ``torch.optim``
+  optimiser's moments and step counts, a private random stream) is returned by the learner's
+  ``get_extra_state()`` and restored by its ``set_extra_state()``; a learner holding an
+  optimiser without them is refused (:class:`ConfigError`) rather than silently resumed with a
+  fresh optimiser;
+- optionally ``finite() -> (B,) bool``, True where the learner's state is finite (otherwise
+  every floating parameter and buffer with a leading B dimension is checked).
+
+Numerical guard: after every trial the task checks each learner's state, release distribution
+and throw; a learner that is no longer finite is reported by index, seed and trial number, and
+then either dropped (``on_nonfinite="drop_learner"``: it stops counting, its rows stop, the
+others go on unaffected) or the trial raises :class:`NonFiniteError` (``on_nonfinite="stop"``).
+
 Randomness: learner ``b`` owns ``torch.Generator`` seeded ``seed + b``; each trial draws the same
 number of uniforms from it, so a learner's results do not depend on the batch it runs in.
 """
@@ -19,6 +35,7 @@ number of uniforms from it, so a learner's results do not depend on the batch it
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import warnings
 from typing import NamedTuple
 
 import torch
@@ -33,6 +50,9 @@ from cerebtorch.physics.trajectory import paper_torque, paper_trajectory, swing_
 from cerebtorch.task.comparator_params import ComparatorParams
 from cerebtorch.task.curriculum import CurriculumParams, update_curriculum
 from cerebtorch.validation import ConfigError, check_choice, check_positive
+
+NONFINITE_POLICIES = ("drop_learner", "stop")
+"""what :class:`ThrowingTask` does when a learner's state becomes NaN or infinite"""
 
 N_UNIFORMS = 2
 """uniforms drawn per learner per trial: release bin, position within the bin"""
@@ -164,6 +184,15 @@ class TrialResult(NamedTuple):
     window_hit: torch.Tensor      # inside the learner's target window: learning kept
     window_half_width_m: torch.Tensor  # the window the throw was judged against
     spikes: torch.Tensor | None   # (B, T, n_pc) Purkinje spikes of this trial (cerebellar learners)
+    active: torch.Tensor | None = None  # bool: learners still running after this trial (None: all)
+
+
+class NonFiniteError(RuntimeError):
+    """A learner's state became NaN or infinite (the message names learner, seed and trial)."""
+
+    def __init__(self, message: str, learners: list[int], trial: int):
+        super().__init__(message)
+        self.learners, self.trial = learners, trial
 
 
 def build_learner(config: ThrowingConfig, n_learners: int, seed: int, device) -> torch.nn.Module:
@@ -172,7 +201,10 @@ def build_learner(config: ThrowingConfig, n_learners: int, seed: int, device) ->
         from cerebtorch.task.cerebellar import CerebellarLearner
 
         return CerebellarLearner(config, n_learners, device)
-    from cerebtorch.comparators import build_comparator
+    try:
+        from cerebtorch.comparators import build_comparator
+    except ImportError as e:
+        raise ConfigError(f"learner {config.learner!r} is not available in this installation ({e})") from e
 
     return build_comparator(config, n_learners, seed, device)
 
@@ -181,21 +213,30 @@ class ThrowingTask(torch.nn.Module):
     """B independent learners and their arms; :meth:`trial` runs one trial each."""
 
     def __init__(self, config: ThrowingConfig = ThrowingConfig(), n_learners: int = 1,
-                 seed: int = 0, device: str | torch.device = "cpu", learner: torch.nn.Module | None = None):
+                 seed: int = 0, device: str | torch.device = "cpu", learner: torch.nn.Module | None = None,
+                 on_nonfinite: str = "drop_learner"):
         super().__init__()
+        check_choice("on_nonfinite", on_nonfinite, NONFINITE_POLICIES)
         if not isinstance(n_learners, int) or isinstance(n_learners, bool) or not 1 <= n_learners <= 1 << 20:
             raise ConfigError(f"n_learners must be an integer in [1, 1048576], got {n_learners!r}")
         if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**62:
             raise ConfigError(f"seed must be an integer in [0, 2**62), got {seed!r}")
         self.config, self.n_learners, self.seed = config, n_learners, seed
+        self.on_nonfinite = on_nonfinite
         self.arm = SerialArm(config.arm)
         self.learner = learner if learner is not None else build_learner(config, n_learners, seed, device)
+        _check_checkpointable(self.learner)
         B = n_learners
         self.register_buffer("half_width_m", torch.full(
             (B,), config.curriculum.initial_half_width_m, dtype=torch.float64, device=device))
         self.register_buffer("gain_level", torch.zeros(B, dtype=torch.int64, device=device))
         self.register_buffer("trial_count", torch.zeros((), dtype=torch.int64))
         self.generators = [torch.Generator().manual_seed(seed + b) for b in range(B)]
+        # learners still running (False: dropped after becoming non-finite); the checkpoint
+        # carries it in the extra state, so checkpoints from before the guard still load
+        self.register_buffer("active", torch.ones(B, dtype=torch.bool, device=device), persistent=False)
+        self.nonfinite_events: list[tuple[int, int, str]] = []
+        """(learner, trial, what) for every learner dropped so far, in order"""
         self._kinematics: dict = {}
 
     # ------------------------------------------------------------------ state
@@ -208,15 +249,51 @@ class ThrowingTask(torch.nn.Module):
         return self.config.curriculum.alpha(self.gain_level)
 
     def get_extra_state(self) -> dict:
-        return {"generators": [g.get_state() for g in self.generators]}
+        return {"generators": [g.get_state() for g in self.generators],
+                "active": self.active.cpu().clone(), "nonfinite_events": list(self.nonfinite_events)}
 
     def set_extra_state(self, state: dict) -> None:
+        if not isinstance(state, dict) or "generators" not in state:
+            raise ConfigError("checkpoint: the task's extra state holds no random streams")
         states = state["generators"]
         if len(states) != self.n_learners:
             raise ConfigError(f"checkpoint holds {len(states)} learners' random streams, this run has "
                               f"n_learners={self.n_learners}")
         for g, s in zip(self.generators, states):
             g.set_state(s)
+        if "active" in state:              # checkpoints before the non-finite guard: all active
+            self.active = state["active"].to(dtype=torch.bool, device=self.device).clone()
+        self.nonfinite_events = [tuple(e) for e in state.get("nonfinite_events", [])]
+
+    # ------------------------------------------------------------------ numerical guard
+    def learner_finite(self) -> torch.Tensor:
+        """(B,) True where the learner's state and the task's own per-learner state are finite."""
+        if hasattr(self.learner, "finite"):
+            ok = self.learner.finite().to(self.device)
+        else:
+            ok = torch.ones(self.n_learners, dtype=torch.bool, device=self.device)
+            for t in list(self.learner.parameters()) + list(self.learner.buffers()):
+                if t.is_floating_point() and t.dim() >= 1 and t.shape[0] == self.n_learners:
+                    ok &= torch.isfinite(t.detach()).reshape(self.n_learners, -1).all(1).to(self.device)
+        return ok & torch.isfinite(self.half_width_m)
+
+    def _guard(self, finite: torch.Tensor, trial: int, what: str) -> None:
+        """Report learners that are active but no longer ``finite`` (B,); drop them or raise."""
+        bad = self.active & ~finite
+        if not bool(bad.any()):
+            return
+        idx = bad.nonzero().flatten().tolist()
+        who = ", ".join(f"{b} (seed {self.seed + b})" for b in idx)
+        message = (f"learner{'s' if len(idx) > 1 else ''} {who}: {what} became non-finite (NaN or inf) "
+                   f"at trial {trial}")
+        if self.on_nonfinite == "stop" or bool((self.active & finite).sum() == 0):
+            if self.on_nonfinite != "stop":
+                message += "; no learner is left"
+            raise NonFiniteError(message, idx, trial)
+        self.active = self.active & finite
+        self.nonfinite_events.extend((b, trial, what) for b in idx)
+        warnings.warn(message + f"; dropped, {int(self.active.sum())} learner(s) go on", NonFiniteWarning,
+                      stacklevel=3)
 
     def clear_cache(self) -> None:
         """Forget cached swings (after moving to another device)."""
@@ -333,6 +410,10 @@ class ThrowingTask(torch.nn.Module):
         uniforms, normals = self._draws()
         batch = self.swing_batch(normals)
         probs, context = self.learner.release_probability(batch)                 # (B, T)
+        trial = int(self.trial_count)
+        self._guard(torch.isfinite(probs).all(-1), trial, "release probability")
+        if not bool(self.active.all()):     # dropped learners draw as before, from a harmless uniform
+            probs = torch.where(self.active[:, None], probs, torch.ones_like(probs))
         step = sample_release_step(probs, uniforms[:, 0])                          # (B,)
         release_time = batch.t_s[step] + uniforms[:, 1] * cfg.dt_s                 # (B,) s
         if cfg.noise.release_jitter_s > 0:
@@ -353,14 +434,51 @@ class ThrowingTask(torch.nn.Module):
             self.learner.learn(batch, context, release_time, feedback)
         self.half_width_m, self.gain_level = update_curriculum(
             cfg.curriculum, self.half_width_m, self.gain_level, window_hit, too_high, cfg.target.radius_m)
-        trial = int(self.trial_count)
+        self._guard(self.learner_finite() & torch.isfinite(release_time) & torch.isfinite(state).all(-1)
+                    & torch.isfinite(flight.height_at_wall_m), trial, "state")
         self.trial_count += 1
         return TrialResult(
             trial=trial, alpha_per_s=alpha, gain_level=level, release_step=step,
             release_time_s=release_time, release_theta_rad=state[:, 0], release_theta_dot_rad_s=state[:, 1],
             height_at_wall_m=flight.height_at_wall_m, outcome=outcome,
             hit=outcome == int(Outcome.HIT), too_high=too_high, window_hit=window_hit,
-            window_half_width_m=window, spikes=getattr(context, "spikes", None))
+            window_half_width_m=window, spikes=getattr(context, "spikes", None),
+            active=None if bool(self.active.all()) else self.active.clone())
+
+
+class UnreachableTargetWarning(UserWarning):
+    """No release time on the initial swing hits the target: the run can still learn to lower
+    the gain, but the configuration is probably not what was meant."""
+
+
+def reachability_warning(config: ThrowingConfig) -> str | None:
+    """A message when the good release window at ``curriculum.alpha0_per_s`` is empty, else None.
+
+    Uses the exact window (:func:`cerebtorch.physics.window.good_window`, about a second), so it is
+    called once at the entry point rather than in ``__post_init__``.
+    """
+    from cerebtorch.physics.window import good_window
+
+    alpha0 = config.curriculum.alpha0_per_s
+    window = good_window(alpha0, config.target, config.arm)
+    if window.intervals_s:
+        return None
+    return (f"no release time on the swing of gain curriculum.alpha0_per_s={alpha0:g} 1/s hits the target "
+            f"at target.height_m={config.target.height_m:g} m, target.distance_m={config.target.distance_m:g} m "
+            "(the good window is empty); the run starts with every throw missing")
+
+
+class NonFiniteWarning(UserWarning):
+    """A learner became non-finite and was dropped (the others go on)."""
+
+
+def _check_checkpointable(learner: torch.nn.Module) -> None:
+    """Refuse a learner holding an optimiser that its checkpoint would not carry."""
+    holds = [name for name, value in vars(learner).items() if isinstance(value, torch.optim.Optimizer)]
+    overrides = type(learner).get_extra_state is not torch.nn.Module.get_extra_state
+    if holds and not overrides:
+        raise ConfigError(f"learner {type(learner).__name__} holds optimiser(s) {holds} but defines no "
+                          "get_extra_state/set_extra_state, so a checkpoint would lose their state")
 
 
 @torch.no_grad()
