@@ -10,18 +10,29 @@ every key can be overridden on the command line, e.g.::
 A run writes ``<run.root>/<run.name>/version_<N>/``: TensorBoard events, ``config.yaml`` (the
 resolved config), ``checkpoints/last.ckpt``, ``trials.csv``, ``snapshots.pt`` and ``figures/``.
 ``--ckpt_path <run>/checkpoints/last.ckpt`` resumes that run in its own directory.
+
+Exit status: 0 done; 2 a bad configuration, or a corrupt, truncated or foreign run file (one
+line naming the field or the file; nothing is created for a rejected configuration); 3 the run
+stopped because a learner became non-finite (``--model.on_nonfinite stop``); 130 / 143 stopped
+by SIGINT / SIGTERM after saving ``checkpoints/last.ckpt`` at the trial boundary (resume with
+``--ckpt_path``). A second Ctrl-C stops at once; the last periodic checkpoint is still whole.
 """
 
 from __future__ import annotations
 
 import re
+import signal
 import sys
+import warnings
 from pathlib import Path
 
+import torch
 from pytorch_lightning.cli import LightningCLI
 
+from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.lit_module import ThrowingModule
+from cerebtorch.training.records import RunFileError
 
 TRAINER_DEFAULTS = {
     "max_epochs": 1,
@@ -86,23 +97,108 @@ class CerebCLI(LightningCLI):
         print(f"TensorBoard:   tensorboard --logdir {run_dir.parent.parent}")
 
 
+def check_checkpoint(path: str | Path, model: ThrowingModule) -> int:
+    """Read ``path`` as a checkpoint of ``model``'s shape; return its trial counter.
+
+    Raises :class:`RunFileError` naming the file for an unreadable, truncated or foreign file,
+    before Lightning tries to restore it.
+    """
+    path = Path(path)
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # torch raises several types for truncated or foreign files
+        raise RunFileError(f"{path}: corrupt or truncated checkpoint ({type(e).__name__}: "
+                           f"{str(e).splitlines()[0] if str(e) else ''})") from e
+    if not isinstance(ckpt, dict) or not isinstance(ckpt.get("state_dict"), dict):
+        raise RunFileError(f"{path}: not a Lightning checkpoint (no state_dict)")
+    state, expected = ckpt["state_dict"], model.state_dict()
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(set(state) - set(expected))
+    if missing or unexpected:
+        raise RunFileError(f"{path}: not a checkpoint of this model (missing {missing[:4]}, unexpected "
+                           f"{unexpected[:4]}); learner {model.config.learner!r}")
+    for key, value in expected.items():
+        if isinstance(value, torch.Tensor) and (not isinstance(state[key], torch.Tensor)
+                                                or state[key].shape != value.shape):
+            got = getattr(state[key], "shape", type(state[key]).__name__)
+            raise RunFileError(f"{path}: {key} has shape {tuple(got) if isinstance(got, torch.Size) else got}, "
+                               f"this run expects {tuple(value.shape)} (n_learners={model.task.n_learners})")
+    extra = state.get("task._extra_state")
+    if not isinstance(extra, dict) or len(extra.get("generators", ())) != model.task.n_learners:
+        raise RunFileError(f"{path}: holds no random streams for n_learners={model.task.n_learners}")
+    return int(state["task.trial_count"])
+
+
+def _report_warnings(caught) -> None:
+    """Print configuration warnings as one line each (whatever PYTHONWARNINGS says); re-issue the rest."""
+    for w in caught:
+        if issubclass(w.category, UnreachableTargetWarning):
+            print(f"cerebtorch fit: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
 def fit_command(argv: list[str]) -> int:
     """Entry for ``cerebtorch fit ...``: parse and validate everything, then train.
 
     The classes are built first (``run=False``), so a bad value is reported as one line naming
-    the field, before a run directory exists; only then does ``Trainer.fit`` start.
+    the field, before a run directory exists; a ``--ckpt_path`` is read and checked against the
+    model; only then does ``Trainer.fit`` start, with SIGINT and SIGTERM turned into a save at the
+    next trial boundary and a clean stop.
     """
     saved_argv = sys.argv
     sys.argv = [saved_argv[0]]              # Lightning warns when args and sys.argv both carry options
     try:
-        cli = CerebCLI(ThrowingModule, TrialDataModule, args=argv, run=False,
-                       trainer_defaults=TRAINER_DEFAULTS, seed_everything_default=False,
-                       save_config_kwargs={"overwrite": True}, auto_configure_optimizers=False)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UnreachableTargetWarning)
+            cli = CerebCLI(ThrowingModule, TrialDataModule, args=argv, run=False,
+                           trainer_defaults=TRAINER_DEFAULTS, seed_everything_default=False,
+                           save_config_kwargs={"overwrite": True}, auto_configure_optimizers=False)
     except ValueError as e:                 # ConfigError and the physics dataclasses' ValueError
         print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)
         return 2
     finally:
         sys.argv = saved_argv
-    cli.trainer.fit(cli.model, datamodule=cli.datamodule, ckpt_path=cli.config.ckpt_path)
+    _report_warnings(caught)
+    model, ckpt = cli.model, cli.config.ckpt_path
+    if ckpt:
+        try:
+            check_checkpoint(ckpt, model)
+        except RunFileError as e:
+            print(f"cerebtorch fit: --ckpt_path: {e}", file=sys.stderr)
+            return 2
+
+    def on_signal(signum, frame):
+        model.request_stop(signal.Signals(signum).name)
+        signal.signal(signum, previous[signum])         # a second one acts at once
+
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s in previous:
+        signal.signal(s, on_signal)
+    try:
+        cli.trainer.fit(model, datamodule=cli.datamodule, ckpt_path=ckpt)
+    except SystemExit:                      # Lightning's SIGTERMException / second Ctrl-C after our stop
+        if model.stop_requested is None:
+            raise
+    except NonFiniteError as e:
+        print(f"cerebtorch fit: stopped: {e} (on_nonfinite=stop); checkpoints/last.ckpt holds the last "
+              "state saved before it", file=sys.stderr)
+        return 3
+    except (RunFileError, ValueError) as e:  # a run file found wrong while resuming
+        print(f"cerebtorch fit: {e}", file=sys.stderr)
+        return 2
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if model.csv is not None:
+            model.csv.close()
+    if model.stop_requested is not None:
+        reason = model.stop_requested
+        saved = model.saved_at_stop
+        where = (f"checkpoints/last.ckpt saved at trial {saved}" if saved is not None
+                 else "the last periodic checkpoint is intact")
+        print(f"cerebtorch fit: stopped by {reason} after trial {int(model.task.trial_count)}; {where}; resume "
+              f"with --ckpt_path {Path(cli.trainer.log_dir) / 'checkpoints' / 'last.ckpt'}", file=sys.stderr)
+        return 128 + int(getattr(signal, reason, signal.SIGINT))
     cli.after_fit()
     return 0

@@ -13,7 +13,15 @@ learners and the trials since the last point:
 ``pc/rate_hz/<cell>`` per Purkinje cell; weight histograms ``weights/release_excitatory`` and
 ``weights/release_inhibitory`` every ``histogram_every_n_trials``; figure images
 ``figures/release_pc_rate`` and ``figures/height_at_wall`` every ``figure_every_n_trials``; and the
-hyper-parameter table with the final metrics.
+hyper-parameter table with the final metrics. Health, at the scalar interval:
+``health/active_learners``, ``health/weight_min`` and ``health/weight_max`` (over the active
+learners' weights), ``health/rss_mb`` and ``health/peak_rss_mb`` (this process).
+
+Reliability: a learner that becomes non-finite is reported on stderr (index, seed, trial) and,
+with ``on_nonfinite="drop_learner"``, its rows stop while the others go on; with ``"stop"`` the
+run stops with that message. :meth:`request_stop` (the CLI's SIGINT/SIGTERM handler) makes the
+next training step save ``checkpoints/last.ckpt`` at the trial boundary and end the fit, so an
+interrupted run resumes exactly where it stopped.
 """
 
 from __future__ import annotations
@@ -21,12 +29,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import resource
+import sys
+import warnings
 from pathlib import Path
 
 import pytorch_lightning as pl
 import torch
 
-from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, TrialResult, snapshot
+from cerebtorch.task.throwing import (NonFiniteWarning, ThrowingConfig, ThrowingTask, TrialResult,
+                                      UnreachableTargetWarning, reachability_warning, snapshot)
 from cerebtorch.training.records import TrialCsv, result_rows
 from cerebtorch.validation import check_int
 
@@ -66,7 +78,7 @@ class ThrowingModule(pl.LightningModule):
     def __init__(self, config: ThrowingConfig = ThrowingConfig(), n_learners: int = 32, seed: int = 0,
                  n_trials: int = 1000, log_every_n_trials: int = 10, histogram_every_n_trials: int = 100,
                  figure_every_n_trials: int = 250, checkpoint_every_n_trials: int = 100,
-                 snapshot_learners: int = 64):
+                 snapshot_learners: int = 64, on_nonfinite: str = "drop_learner"):
         """
         Args:
             config: the model and the task.
@@ -78,6 +90,8 @@ class ThrowingModule(pl.LightningModule):
             figure_every_n_trials: interval of the figure images in TensorBoard (trials).
             checkpoint_every_n_trials: interval of ``checkpoints/last.ckpt`` (trials).
             snapshot_learners: how many learners' network snapshots are kept for the figures.
+            on_nonfinite: a learner whose state becomes NaN/inf is reported and then
+                ``"drop_learner"`` (its rows stop, the others go on) or ``"stop"`` (the run stops).
         """
         super().__init__()
         check_int("n_trials", n_trials, 1, 10_000_000)
@@ -92,7 +106,12 @@ class ThrowingModule(pl.LightningModule):
         self.log_every, self.hist_every = log_every_n_trials, histogram_every_n_trials
         self.figure_every, self.ckpt_every = figure_every_n_trials, checkpoint_every_n_trials
         self.snapshot_learners = snapshot_learners
-        self.task = ThrowingTask(config, n_learners=n_learners, seed=seed)
+        self.task = ThrowingTask(config, n_learners=n_learners, seed=seed, on_nonfinite=on_nonfinite)
+        message = reachability_warning(config)
+        if message is not None:
+            warnings.warn(message, UnreachableTargetWarning, stacklevel=2)
+        self.stop_requested: str | None = None      # set by request_stop (a signal handler)
+        self.saved_at_stop: int | None = None       # trial counter of the checkpoint saved on stop
         self.csv: TrialCsv | None = None
         self.snapshots: dict = {}
         self._pending: list[TrialResult] = []
@@ -109,7 +128,10 @@ class ThrowingModule(pl.LightningModule):
         if self.trainer.is_global_zero:
             self.run_dir.mkdir(parents=True, exist_ok=True)
             self.csv = TrialCsv(self.run_dir / "trials.csv")
-            self.csv.open(resume_from_trial=start)
+            if start > 0 and not self.csv.path.exists():
+                print(f"cerebtorch fit: warning: resuming at trial {start} into {self.run_dir}, which has no "
+                      "trials.csv: the new one starts at that trial", file=sys.stderr)
+            self.csv.open(resume_from_trial=start, expected_rows=self._expected_rows(start))
             path = self.run_dir / "snapshots.pt"
             if start > 0 and path.exists():
                 from cerebtorch.analysis.run import load_snapshots
@@ -124,17 +146,43 @@ class ThrowingModule(pl.LightningModule):
         if start == 0:
             self.snapshots["before"] = snapshot(self.task, self.snapshot_learners)
 
+    def _expected_rows(self, start: int) -> int:
+        """Rows trials.csv holds for trials ``< start``: B per trial, less the dropped learners'."""
+        rows = start * self.task.n_learners
+        for _, trial, _ in self.task.nonfinite_events:
+            rows -= start - trial
+        return rows
+
     # --------------------------------------------------------------- the loop
+    def request_stop(self, reason: str) -> None:
+        """Ask the loop to save at the next trial boundary and stop (safe from a signal handler)."""
+        self.stop_requested = reason
+
     def training_step(self, batch, batch_idx):
         trial = int(self.task.trial_count)
+        if self.stop_requested is not None:
+            if trial > 0 and self.saved_at_stop is None:
+                self.save_run_state()
+                self.saved_at_stop = trial
+            self.trainer.should_stop = True
+            return None
         if trial >= self.n_trials:
             self.trainer.should_stop = True
             return None
-        result = self.task.trial()
+        n_events = len(self.task.nonfinite_events)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NonFiniteWarning)     # reported below, whatever the filters
+            result = self.task.trial()
+        for b, at, what in self.task.nonfinite_events[n_events:]:
+            print(f"cerebtorch fit: learner {b} (seed {self.task.seed + b}): {what} became non-finite "
+                  f"(NaN or inf) at trial {at}; dropped, {int(self.task.active.sum())} of "
+                  f"{self.task.n_learners} learners go on", file=sys.stderr)
+        result = _active_only(result)
         if self.csv is not None:
-            self.csv.write(result_rows(result))
+            self.csv.write(result_rows(result, index=_active_index(self.task)))
         self._pending.append(result)
         self._history_height.append(result.height_at_wall_m.detach().cpu())
+        self._history_height = self._history_height[-2000:]
         done = trial + 1
         if done % self.log_every == 0 or done == self.n_trials:
             self._log_scalars(done)
@@ -162,13 +210,19 @@ class ThrowingModule(pl.LightningModule):
         release_ms = stack("release_time_s") * 1e3
         height = stack("height_at_wall_m")
         last = results[-1]
+        active = self.task.active
+        weights = [w[active] for w in _weights(self.task.learner)]
         scalars = {
+            "health/active_learners": active.sum(),
+            "health/weight_min": min(float(w.min()) for w in weights) if weights else 0.0,
+            "health/weight_max": max(float(w.max()) for w in weights) if weights else 0.0,
+            "health/rss_mb": _rss_mb(), "health/peak_rss_mb": _peak_rss_mb(),
             "throw/hit_rate": stack("hit").mean(), "throw/window_hit_rate": stack("window_hit").mean(),
             "throw/too_high_rate": stack("too_high").mean(), "throw/height_at_wall_m": height.mean(),
             "throw/height_at_wall_sd_m": height.std() if height.numel() > 1 else torch.tensor(0.0),
-            "window/half_width_m": self.task.half_width_m.mean(),
-            "arm/gain_alpha_per_s": self.task.alpha_per_s.mean(),
-            "arm/gain_level": self.task.gain_level.double().mean(),
+            "window/half_width_m": self.task.half_width_m[active].mean(),
+            "arm/gain_alpha_per_s": self.task.alpha_per_s[active].mean(),
+            "arm/gain_level": self.task.gain_level[active].double().mean(),
             "release/time_mean_ms": release_ms.mean(),
             "release/time_sd_ms": release_ms.std(0).mean() if release_ms.shape[1] > 0 and release_ms.shape[0] > 1
             else release_ms.std(),
@@ -185,9 +239,10 @@ class ThrowingModule(pl.LightningModule):
         learner = self.task.learner
         if tb is None or not hasattr(tb, "add_histogram"):
             return
+        active = self.task.active
         if hasattr(learner, "w_exc"):
-            tb.add_histogram("weights/release_excitatory", learner.w_exc[..., 0].float().cpu(), step)
-            tb.add_histogram("weights/release_inhibitory", learner.w_inh[..., 0].float().cpu(), step)
+            tb.add_histogram("weights/release_excitatory", learner.w_exc[active, :, 0].float().cpu(), step)
+            tb.add_histogram("weights/release_inhibitory", learner.w_inh[active, :, 0].float().cpu(), step)
         else:
             for name, param in learner.named_parameters():
                 tb.add_histogram(f"weights/{name}", param.detach().float().cpu(), step)
@@ -239,10 +294,48 @@ class ThrowingModule(pl.LightningModule):
         df = pd.read_csv(self.run_dir / "trials.csv")
         last = df[df.trial >= df.trial.max() - 99]
         tb.add_scalar("final/hit_rate_last100", float(last.hit.mean()), int(self.task.trial_count))
-        tb.add_scalar("final/gain_alpha_per_s", float(self.task.alpha_per_s.mean()), int(self.task.trial_count))
-        tb.add_scalar("final/window_half_width_m", float(self.task.half_width_m.mean()),
+        active = self.task.active
+        tb.add_scalar("final/gain_alpha_per_s", float(self.task.alpha_per_s[active].mean()),
+                      int(self.task.trial_count))
+        tb.add_scalar("final/window_half_width_m", float(self.task.half_width_m[active].mean()),
                       int(self.task.trial_count))
         tb.flush()
 
     def configure_optimizers(self):
         return None
+
+
+def _active_index(task: ThrowingTask) -> list[int] | None:
+    """Learner numbers of the active learners (None: all are active)."""
+    return None if bool(task.active.all()) else task.active.nonzero().flatten().tolist()
+
+
+def _active_only(result: TrialResult) -> TrialResult:
+    """``result`` restricted to the learners still active after it (dropped ones have no rows)."""
+    if result.active is None:
+        return result
+    keep = result.active
+    return result._replace(**{name: value[keep] for name, value in result._asdict().items()
+                              if isinstance(value, torch.Tensor) and name != "active"})
+
+
+def _weights(learner) -> list[torch.Tensor]:
+    """The learner's synaptic weights, (B, ...) each (for the health scalars)."""
+    if hasattr(learner, "w_exc"):
+        return [learner.w_exc, learner.w_inh]
+    B = getattr(learner, "n_learners", None)
+    return [p.detach() for p in learner.parameters() if p.dim() >= 1 and p.shape[0] == B]
+
+
+def _rss_mb() -> float:
+    """Resident set size of this process now (MiB; 0 where /proc is missing)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident set size of this process so far (MiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -25,8 +25,9 @@ class RunFileError(RuntimeError):
     """A run-directory file that cannot be read as what it should be (names the file)."""
 
 
-def result_rows(result: TrialResult, learner_offset: int = 0) -> list[list]:
-    """Rows (as lists, in COLUMNS order) for one trial's result."""
+def result_rows(result: TrialResult, learner_offset: int = 0, index: list[int] | None = None) -> list[list]:
+    """Rows (as lists, in COLUMNS order) for one trial's result; ``index`` numbers the learners
+    (default ``learner_offset + 0, 1, ...``), for a result restricted to the active learners."""
     names = outcome_names()
     deg = 180.0 / math.pi
     cols = [result.alpha_per_s.tolist(), result.gain_level.tolist(),
@@ -38,7 +39,7 @@ def result_rows(result: TrialResult, learner_offset: int = 0) -> list[list]:
             else [-1] * len(result.hit)]
     rows = []
     for b, (alpha, level, t, a, v, h, o, hit, high, wh, hw, n) in enumerate(zip(*cols)):
-        rows.append([b + learner_offset, result.trial, f"{alpha:.6g}", level, f"{t:.6f}", f"{a:.5f}",
+        rows.append([b + learner_offset if index is None else index[b], result.trial, f"{alpha:.6g}", level, f"{t:.6f}", f"{a:.5f}",
                      f"{v:.4f}", f"{h:.6f}", names[o], int(hit), int(high), int(wh), f"{hw:.6f}", int(n)])
     return rows
 
@@ -51,10 +52,18 @@ class TrialCsv:
         self._file = None
         self._writer = None
 
-    def open(self, resume_from_trial: int = 0) -> None:
-        """Open for appending; keep only rows with ``trial < resume_from_trial`` if the file exists."""
+    def open(self, resume_from_trial: int = 0, expected_rows: int | None = None) -> None:
+        """Open for appending; keep only rows with ``trial < resume_from_trial`` if the file exists.
+
+        ``expected_rows``: how many such rows the checkpoint implies; a file holding another number
+        (a foreign or heavily truncated trials.csv) raises :class:`RunFileError` and is left as it is.
+        """
         if self.path.exists() and resume_from_trial > 0:
             kept = self._rows_before(resume_from_trial)
+            if expected_rows is not None and len(kept) != expected_rows:
+                raise RunFileError(f"{self.path}: holds {len(kept)} rows before trial {resume_from_trial}, "
+                                   f"the checkpoint expects {expected_rows} (this trials.csv does not belong "
+                                   "to that checkpoint)")
             tmp = self.path.with_suffix(".csv.tmp")
             with open(tmp, "w", newline="") as f:
                 w = csv.writer(f)

@@ -1,0 +1,25 @@
+# The soak (docs/reliability.md): 64 learners for 100,000 trials with noise on, checkpointing as
+# it goes. Run by:  bash scripts/test.sh -m slow tests/reliability/test_soak.py
+# or directly:      cerebtorch fit --config configs/soak.yaml
+# Noise: release-timing jitter only. Sensory and motor noise re-encode every swing (no cached
+# swings): measured 18.9 s per trial at B = 64 on this host, i.e. weeks for 100,000 trials.
+model:
+  n_learners: 64
+  seed: 1000
+  n_trials: 100000
+  log_every_n_trials: 100
+  histogram_every_n_trials: 5000
+  figure_every_n_trials: 10000
+  checkpoint_every_n_trials: 500
+  snapshot_learners: 8
+  on_nonfinite: drop_learner
+  config:
+    noise:
+      release_jitter_s: 0.002
+trainer:
+  accelerator: cpu
+  enable_progress_bar: false
+run:
+  root: runs
+  name: soak
+  figures: true
