@@ -1,0 +1,68 @@
+r"""REINFORCE comparator: the same MLP release distribution, told only what the CF tells.
+
+After each throw learner b gets the CF error (outside its target window) and the too-high signal,
+nothing else (``observes``). Its reward is
+
+.. math::  r_b = \mathbb 1[\text{no CF error}] - \lambda\,\mathbb 1[\text{too high}]
+
+(:math:`\lambda` = ``comparator.too_high_penalty``, default 0: the hit/miss alone), and the
+score-function (REINFORCE) update with a per-learner running-mean baseline :math:`\bar r_b`,
+
+.. math::
+
+    \nabla_\phi J_b = (r_b - \bar r_b)\,\nabla_\phi \log p_b(k_b), \qquad
+    \bar r_b \leftarrow \bar r_b + \beta (r_b - \bar r_b),
+
+with :math:`k_b` the step it released at (the task drew it from :math:`p_b`) and :math:`\beta`
+= ``comparator.baseline_rate``; Adam ascends :math:`\sum_b J_b`. The baseline starts at 0.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from cerebtorch.comparators.release import AdamState, ReleaseMLP, released_step
+
+
+class ReinforceComparator(AdamState, torch.nn.Module):
+    """B MLP release distributions trained by REINFORCE with a running-mean baseline."""
+
+    observes = ("cf_error", "too_high")
+    """exactly what the cerebellar learner is told"""
+
+    def __init__(self, config, n_learners: int, seed: int = 0, device: str | torch.device = "cpu"):
+        super().__init__()
+        self.config, self.n_learners = config, n_learners
+        self.policy = ReleaseMLP(config, n_learners, seed, device)
+        self.register_buffer("baseline", torch.zeros(n_learners, dtype=torch.float64, device=device))
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.comparator.learning_rate)
+
+    def get_extra_state(self) -> dict:
+        return {**super().get_extra_state(), "baseline": self.baseline.clone()}
+
+    def set_extra_state(self, state: dict) -> None:
+        super().set_extra_state(state)
+        self.baseline.copy_(state["baseline"])
+
+    def reward(self, feedback) -> torch.Tensor:
+        """(B,) float64 reward from the CF error and the too-high signal."""
+        hit = (~feedback.cf_error).to(torch.float64)
+        return hit - self.config.comparator.too_high_penalty * feedback.too_high.to(torch.float64)
+
+    @torch.no_grad()
+    def release_probability(self, batch) -> tuple[torch.Tensor, None]:
+        return self.policy.log_probability(batch.mossy).exp(), None
+
+    def learn(self, batch, context, release_time_s: torch.Tensor, feedback) -> None:
+        """One (or ``updates_per_trial``) REINFORCE step(s), then the baseline moves toward r."""
+        reward = self.reward(feedback)                                              # (B,)
+        advantage = reward - self.baseline                                          # (B,)
+        step = released_step(batch.t_s, release_time_s)                            # (B,)
+        with torch.enable_grad():
+            for _ in range(self.config.comparator.updates_per_trial):
+                self.optimizer.zero_grad(set_to_none=True)
+                log_p = self.policy.log_probability(batch.mossy)                   # (B, T)
+                chosen = log_p.gather(1, step[:, None])[:, 0]                       # (B,)
+                (-(advantage * chosen).sum()).backward()
+                self.optimizer.step()
+        self.baseline += self.config.comparator.baseline_rate * (reward - self.baseline)

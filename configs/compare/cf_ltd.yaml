@@ -1,0 +1,22 @@
+# Comparison run 'cf_ltd' (docs/comparators.md; all five: python -m cerebtorch.comparators.compare).
+# Ablation, classic Marr-Albus: no AB LTP on the release PC; a miss depresses the PF synapses active at the release.
+# Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
+model:
+  n_learners: 32
+  seed: 0
+  n_trials: 1000
+  log_every_n_trials: 10
+  histogram_every_n_trials: 100
+  figure_every_n_trials: 250
+  checkpoint_every_n_trials: 100
+  config:
+    learner: cerebellum
+    plasticity:
+      rule: cf_ltd
+trainer:
+  accelerator: cpu
+  enable_progress_bar: false
+run:
+  root: runs/compare
+  name: cf_ltd
+  figures: false

@@ -1,0 +1,20 @@
+# Comparison run 'reinforce' (docs/comparators.md; all five: python -m cerebtorch.comparators.compare).
+# Comparator: the same MLP, REINFORCE with a running-mean baseline, told only the CF error and too-high.
+# Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
+model:
+  n_learners: 32
+  seed: 0
+  n_trials: 1000
+  log_every_n_trials: 10
+  histogram_every_n_trials: 100
+  figure_every_n_trials: 250
+  checkpoint_every_n_trials: 100
+  config:
+    learner: reinforce
+trainer:
+  accelerator: cpu
+  enable_progress_bar: false
+run:
+  root: runs/compare
+  name: reinforce
+  figures: false
