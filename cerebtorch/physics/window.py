@@ -98,12 +98,15 @@ class GoodWindow:
         }
 
 
-def _window_functions(alpha_per_s: float, target: TargetParams, arm: SerialArm):
-    """Vectorised level functions of release time whose zeros bound the window, (..., 4)."""
+def _window_functions(release_fn, target: TargetParams, gravity_m_s2: float):
+    """Vectorised level functions of release time whose zeros bound the window, (..., 4).
+
+    ``release_fn(t) -> (position, velocity)`` (..., 2) gives the ball's state at release.
+    """
 
     def levels(t: torch.Tensor) -> torch.Tensor:
-        flight = throw_from_release(t, alpha_per_s, target, arm)
-        _, velocity, _, _ = release_state(t, alpha_per_s, arm)
+        position, velocity = release_fn(t)
+        flight = flight_to_wall(position, velocity, target.distance_m, gravity_m_s2)
         h = flight.parabola_height_at_wall_m
         return torch.stack(
             (velocity[..., 0], flight.landing_x_m - target.distance_m, h - target.top_m, h - target.bottom_m), -1
@@ -132,7 +135,19 @@ def good_window(
     if not (math.isfinite(tol_s) and tol_s > 0):
         raise ValueError(f"tol_s must be finite and > 0, got {tol_s!r}")
     arm = _single_link(SerialArm(arm_params))
-    levels = _window_functions(alpha_per_s, target, arm)
+    intervals = window_intervals(lambda t: release_state(t, alpha_per_s, arm)[:2], target,
+                                 arm_params.gravity_m_s2, t_start_s, t_end_s, tol_s)
+    return GoodWindow(float(alpha_per_s), float(target.height_m), intervals)
+
+
+def window_intervals(release_fn, target: TargetParams, gravity_m_s2: float, t_start_s: float,
+                     t_end_s: float, tol_s: float = 1e-10) -> tuple[tuple[float, float], ...]:
+    """Exact release-time intervals that hit, for any release state ``release_fn(t) -> (pos, vel)``.
+
+    The single link's window (:func:`good_window`) and any other arm's window along a given
+    trajectory (e.g. :mod:`cerebtorch.physics.two_link`) are this same root-finding.
+    """
+    levels = _window_functions(release_fn, target, gravity_m_s2)
     n_grid = max(3, int(math.ceil((t_end_s - t_start_s) / GRID_STEP_S)) + 1)
     t_grid = np.linspace(t_start_s, t_end_s, n_grid)
     values = levels(torch.from_numpy(t_grid)).numpy()  # (N, 4)
@@ -165,8 +180,9 @@ def good_window(
                 breaks.add(float(brentq(f, a, b, xtol=tol_s, rtol=4 * np.finfo(float).eps)))
     edges = np.array(sorted(breaks))
     mids = torch.from_numpy(0.5 * (edges[:-1] + edges[1:]))
-    hits = (classify(throw_from_release(mids, alpha_per_s, target, arm), target.height_m, target.radius_m)
-            == int(Outcome.HIT)).numpy()
+    position, velocity = release_fn(mids)
+    flight = flight_to_wall(position, velocity, target.distance_m, gravity_m_s2)
+    hits = (classify(flight, target.height_m, target.radius_m) == int(Outcome.HIT)).numpy()
     intervals: list[tuple[float, float]] = []
     for k in np.nonzero(hits)[0]:
         t0, t1 = float(edges[k]), float(edges[k + 1])
@@ -174,7 +190,7 @@ def good_window(
             intervals[-1] = (intervals[-1][0], t1)
         else:
             intervals.append((t0, t1))
-    return GoodWindow(float(alpha_per_s), float(target.height_m), tuple(intervals))
+    return tuple(intervals)
 
 
 def max_height_at_wall(alpha_per_s: float, target: TargetParams = TargetParams(),
