@@ -49,10 +49,13 @@ from cerebtorch.physics.target import Outcome, TargetParams, classify
 from cerebtorch.physics.trajectory import paper_torque, paper_trajectory, swing_times
 from cerebtorch.task.comparator_params import ComparatorParams
 from cerebtorch.task.curriculum import CurriculumParams, update_curriculum
-from cerebtorch.validation import ConfigError, check_choice, check_positive
+from cerebtorch.validation import ConfigError, check_choice, check_positive, check_range
 
 NONFINITE_POLICIES = ("drop_learner", "stop")
 """what :class:`ThrowingTask` does when a learner's state becomes NaN or infinite"""
+
+MIN_DT_S = 1e-4
+"""smallest simulation step (s)"""
 
 N_UNIFORMS = 2
 """uniforms drawn per learner per trial: release bin, position within the bin"""
@@ -113,7 +116,9 @@ class ThrowingConfig:
     """cached swings, grouped products and compiled kernels (False: the straightforward path)"""
 
     def __post_init__(self) -> None:
-        check_positive("dt_s", self.dt_s, upper=0.01)
+        # below 0.1 ms a swing has > 5000 steps and its cached traces grow past memory (a hostile
+        # dt_s = 1e-5 once took 21 GB for one learner); above 10 ms the neurons are not resolved
+        check_range("dt_s", self.dt_s, MIN_DT_S, 0.01, reason="at most 5000 steps per 0.5 s swing")
         steps = 0.5 / self.dt_s
         if abs(steps - round(steps)) > 1e-6:
             raise ConfigError(f"dt_s must divide the 0.5 s swing into whole steps, got {self.dt_s!r}")

@@ -24,6 +24,12 @@ def from_dict(cls, data, path: str = ""):
     unknown = sorted(set(data) - names)
     if unknown:
         raise ConfigError(f"{path or cls.__name__}: unknown key(s) {unknown}; allowed: {sorted(names)}")
+    required = sorted(f.name for f in dataclasses.fields(cls)
+                      if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+    absent = [name for name in required if name not in data]
+    if absent:
+        where = ", ".join(f"{path}.{name}" if path else name for name in absent)
+        raise ConfigError(f"{where}: required key(s) missing ({cls.__name__} has no default for them)")
     kwargs = {k: _convert(hints[k], v, f"{path}.{k}" if path else k) for k, v in data.items()}
     return cls(**kwargs)
 

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import pytorch_lightning as pl
 import torch
+from pytorch_lightning.utilities.exceptions import SIGTERMException
 
 from cerebtorch.task.throwing import (NonFiniteWarning, ThrowingConfig, ThrowingTask, TrialResult,
                                       UnreachableTargetWarning, reachability_warning, snapshot)
@@ -303,6 +304,26 @@ class ThrowingModule(pl.LightningModule):
 
     def configure_optimizers(self):
         return None
+
+    def configure_callbacks(self):
+        return [SaveOnInterrupt()]
+
+
+class SaveOnInterrupt(pl.Callback):
+    """Save ``checkpoints/last.ckpt`` when Lightning stops the fit for SIGTERM.
+
+    Lightning raises its ``SIGTERMException`` at the end of the batch in which SIGTERM came, so
+    the trial has finished and its rows are written: the state is at a trial boundary and safe to
+    save. A ``KeyboardInterrupt`` can come mid-trial, so it is never saved (the CLI turns the
+    first Ctrl-C into a stop at the next boundary; a second one leaves the last periodic
+    checkpoint, which resume trims trials.csv back to).
+    """
+
+    def on_exception(self, trainer, pl_module, exception) -> None:
+        if (isinstance(exception, SIGTERMException) and isinstance(pl_module, ThrowingModule)
+                and pl_module.saved_at_stop is None and int(pl_module.task.trial_count) > 0):
+            pl_module.save_run_state()
+            pl_module.saved_at_stop = int(pl_module.task.trial_count)
 
 
 def _active_index(task: ThrowingTask) -> list[int] | None:

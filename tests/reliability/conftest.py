@@ -1,0 +1,30 @@
+"""Helpers for the reliability tests: `cerebtorch fit` subprocesses started side by side."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+TINY = str(ROOT / "configs" / "tiny.yaml")
+
+
+def start_fit(*args: str, log: Path) -> subprocess.Popen:
+    """``python -m cerebtorch fit ARGS`` in the background, stdout and stderr to ``log``."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    out = open(log, "w")
+    return subprocess.Popen([sys.executable, "-m", "cerebtorch", "fit", *args], cwd=ROOT, env=env,
+                            stdout=out, stderr=subprocess.STDOUT, text=True)
+
+
+def finish(proc: subprocess.Popen, log: Path, timeout: float = 300) -> tuple[int, str]:
+    """Wait for ``proc`` (killing it past ``timeout``); its exit status and output."""
+    try:
+        rc = proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise
+    return rc, log.read_text()
