@@ -178,10 +178,9 @@ class ThrowingModule(pl.LightningModule):
             print(f"cerebtorch fit: learner {b} (seed {self.task.seed + b}): {what} became non-finite "
                   f"(NaN or inf) at trial {at}; dropped, {int(self.task.active.sum())} of "
                   f"{self.task.n_learners} learners go on", file=sys.stderr)
-        result = _active_only(result)
         if self.csv is not None:
-            self.csv.write(result_rows(result, index=_active_index(self.task)))
-        self._pending.append(result)
+            self.csv.write(result_rows(_active_only(result), index=_active_index(self.task)))
+        self._pending.append(result)            # all B learners; the aggregates mask the dropped ones
         self._history_height.append(result.height_at_wall_m.detach().cpu())
         self._history_height = self._history_height[-2000:]
         done = trial + 1
@@ -207,11 +206,11 @@ class ThrowingModule(pl.LightningModule):
         tb = self._experiment()
         if tb is None or not results:
             return
-        stack = lambda name: torch.stack([getattr(r, name).double() for r in results])  # (n, B)
+        active = self.task.active
+        stack = lambda name: torch.stack([getattr(r, name).double()[active] for r in results])  # (n, B')
         release_ms = stack("release_time_s") * 1e3
         height = stack("height_at_wall_m")
         last = results[-1]
-        active = self.task.active
         weights = [w[active] for w in _weights(self.task.learner)]
         scalars = {
             "health/active_learners": active.sum(),
@@ -229,7 +228,7 @@ class ThrowingModule(pl.LightningModule):
             else release_ms.std(),
         }
         if last.spikes is not None:
-            rate_hz = last.spikes.sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
+            rate_hz = last.spikes[active].sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
             for j, name in enumerate(pc_names(self.config)):
                 scalars[f"pc/rate_hz/{j}_{name}"] = rate_hz[j]
         for tag, value in scalars.items():
@@ -259,7 +258,7 @@ class ThrowingModule(pl.LightningModule):
                  **({"before": self.snapshots["before"]} if "before" in self.snapshots else {})}
         tb.add_figure("figures/release_pc_rate" if "spikes" in now else "figures/release_probability",
                       figures.release_rate_figure(snaps, self.config), global_step=step, close=True)
-        heights = torch.stack(self._history_height[-2000:])                        # (n, B)
+        heights = torch.stack(self._history_height[-2000:])[:, self.task.active.cpu()]  # (n, B')
         tb.add_figure("figures/height_at_wall", figures.height_figure(
             heights, self.config.target, first_trial=step - heights.shape[0]), global_step=step, close=True)
         self._history_height = self._history_height[-2000:]

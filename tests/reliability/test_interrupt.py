@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from conftest import TINY, finish, start_fit
+from fitproc import TINY, finish, start_fit
 
 N_TRIALS = "40"
 EXTRA = ["--model.n_trials", N_TRIALS, "--model.checkpoint_every_n_trials", "7",

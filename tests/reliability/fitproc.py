@@ -1,4 +1,5 @@
-"""Helpers for the reliability tests: `cerebtorch fit` subprocesses started side by side."""
+"""Helpers for the reliability tests: `cerebtorch fit` subprocesses started side by side (not a
+conftest.py: tests/conftest.py is imported as `conftest` by tests/training)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,89 @@
+"""Numerical guard: NaN injected into one learner's weights mid-run is reported by index and trial;
+that learner is dropped and the others go on exactly as without it, or the run stops (by config)."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+import pytorch_lightning as pl
+import torch
+
+from cerebtorch.task.throwing import NonFiniteError, NonFiniteWarning, ThrowingConfig, ThrowingTask
+from cerebtorch.training.data import TrialDataModule
+from cerebtorch.training.lit_module import ThrowingModule
+
+
+def _run(task: ThrowingTask, n: int, inject_at: int | None = None, learner: int = 1):
+    results = []
+    for k in range(n):
+        if k == inject_at:
+            task.learner.w_exc[learner, 3, 0] = float("nan")
+        results.append(task.trial())
+    return results
+
+
+def test_a_nan_learner_is_dropped_and_the_others_are_untouched():
+    clean = _run(ThrowingTask(ThrowingConfig(), n_learners=3, seed=5), 6)
+    task = ThrowingTask(ThrowingConfig(), n_learners=3, seed=5)
+    with pytest.warns(NonFiniteWarning, match=r"learner 1 \(seed 6\).*non-finite.*at trial 3"):
+        dirty = _run(task, 6, inject_at=3)
+    assert task.nonfinite_events == [(1, 3, "state")]
+    assert task.active.tolist() == [True, False, True]
+    for c, d in zip(clean, dirty):
+        for name in ("release_time_s", "height_at_wall_m", "hit", "window_half_width_m", "gain_level"):
+            a, b = getattr(c, name), getattr(d, name)
+            assert torch.equal(a[[0, 2]], b[[0, 2]]), name
+    assert dirty[2].active is None and dirty[3].active.tolist() == [True, False, True]
+    restored = ThrowingTask(ThrowingConfig(), n_learners=3, seed=5)
+    restored.load_state_dict(task.state_dict())          # the checkpoint carries who was dropped
+    assert restored.active.tolist() == [True, False, True] and restored.nonfinite_events == [(1, 3, "state")]
+
+
+def test_stop_policy_raises_naming_learner_and_trial():
+    task = ThrowingTask(ThrowingConfig(), n_learners=2, seed=0, on_nonfinite="stop")
+    with pytest.raises(NonFiniteError, match=r"learner 0 \(seed 0\).*at trial 2") as info:
+        _run(task, 4, inject_at=2, learner=0)
+    assert info.value.learners == [0] and info.value.trial == 2
+
+
+def test_on_nonfinite_is_validated():
+    with pytest.raises(ValueError, match="on_nonfinite"):
+        ThrowingTask(ThrowingConfig(), n_learners=1, on_nonfinite="ignore")
+
+
+class _Inject(pl.Callback):
+    def __init__(self, at: int, learner: int):
+        self.at, self.learner = at, learner
+
+    def on_train_batch_start(self, trainer, module, batch, batch_idx):
+        if int(module.task.trial_count) == self.at:
+            module.task.learner.w_inh[self.learner, 0, 0] = float("inf")
+
+
+def _fit(tmp_path, policy: str):
+    module = ThrowingModule(n_learners=3, seed=0, n_trials=8, checkpoint_every_n_trials=4,
+                            log_every_n_trials=2, histogram_every_n_trials=4, figure_every_n_trials=1000,
+                            snapshot_learners=3, on_nonfinite=policy)
+    trainer = pl.Trainer(max_epochs=1, logger=pl.loggers.TensorBoardLogger(str(tmp_path), name="nan"),
+                         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+                         num_sanity_val_steps=0, callbacks=[_Inject(at=5, learner=2)])
+    trainer.fit(module, datamodule=TrialDataModule(8))
+    return module, tmp_path / "nan" / "version_0"
+
+
+@pytest.mark.timeout(120)
+def test_fit_drops_the_learner_its_rows_stop_the_others_go_on(tmp_path, capsys):
+    module, run = _fit(tmp_path, "drop_learner")
+    assert "learner 2 (seed 2): state became non-finite (NaN or inf) at trial 5" in capsys.readouterr().err
+    df = pd.read_csv(run / "trials.csv")
+    assert sorted(df[df.learner == 2].trial) == list(range(5))
+    assert sorted(df[df.learner == 0].trial) == list(range(8)) == sorted(df[df.learner == 1].trial)
+    assert df.height_at_wall_m.notna().all()
+
+
+@pytest.mark.timeout(120)
+def test_fit_stops_with_the_message_when_asked(tmp_path):
+    with pytest.raises(NonFiniteError, match=r"learner 2 \(seed 2\).*at trial 5"):
+        _fit(tmp_path, "stop")
+    ckpt = torch.load(tmp_path / "nan" / "version_0" / "checkpoints" / "last.ckpt", weights_only=False)
+    assert int(ckpt["state_dict"]["task.trial_count"]) == 4          # the last good state, not the NaN one
