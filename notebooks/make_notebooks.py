@@ -385,7 +385,7 @@ for ax, part, name in ((axes[0], spikes_pf[:, :n_gc], "granule"), (axes[1], spik
 active_gc = torch.nonzero(swing.granule.amax(0) > 0).squeeze(1)
 order_gc = active_gc[torch.argsort(swing.granule[:, active_gc].argmax(0))]   # by time of peak trace
 im = axes[2].imshow(swing.granule[:, order_gc].T, aspect="auto", cmap="Greys", interpolation="nearest",
-                    extent=(t_ms[0], t_ms[-1], len(order_gc), 0))
+                    origin="lower", extent=(t_ms[0], t_ms[-1], 0, len(order_gc)))
 axes[2].set_title("their traces x(t), the PF input to the PCs"); axes[2].set_xlabel("t (ms)")
 fig.colorbar(im, ax=axes[2]); plt.show()
 """),
