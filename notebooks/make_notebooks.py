@@ -1025,7 +1025,10 @@ NOTEBOOKS = {
 
 def main() -> None:
     for name, build in NOTEBOOKS.items():
-        nb = new_notebook(cells=build(), metadata=KERNEL)
+        cells = build()
+        for i, cell in enumerate(cells):
+            cell.id = f"cell-{i:02d}"            # stable ids: regenerating changes nothing
+        nb = new_notebook(cells=cells, metadata=KERNEL)
         nbformat.validate(nb)
         path = HERE / name
         nbformat.write(nb, path)
