@@ -12,7 +12,7 @@ in ``compare_timing.json`` next to ``trials.csv``. The report is made from ``tri
 
 - learning curves: the hit rate on the real target per 10-trial bin, mean over learners and the
   band between the 25th and 75th percentile of the learners, all models on one plot;
-- per learner: trials to 50 % hits (the first trial at which the hit rate of the trailing 50
+- per learner: the spread of its release times over the last 100 trials (IQR, ms: robust to the uniform floor's outliers), trials to 50 % hits (the first trial at which the hit rate of the trailing 50
   trials is >= 0.5; 'never' counted), final hit rate (the last 100 trials), final window
   half-width and torque gain (the last trial's); each as median [IQR] over learners;
 - wall and CPU time per 1000 trials of the batched run (one number per run, not per learner).
@@ -96,6 +96,9 @@ def summarise(df, timing: dict | None = None) -> dict:
     to50 = trials_to_criterion(hits)
     final = hits[:, max(0, N - 100):].mean(1)
     last = df[df.trial == df.trial.max()].sort_values("learner")
+    late = df[df.trial > df.trial.max() - 100]
+    spread = late.groupby("learner").release_time_ms.quantile([0.25, 0.75]).unstack().sort_index()
+    release_iqr = (spread[0.75] - spread[0.25]).to_numpy(np.float64)    # robust to the floor's outliers
     per_1000 = lambda s: None if timing is None else s * 1000.0 / N
     return {
         "learners": B, "trials": N,
@@ -103,6 +106,7 @@ def summarise(df, timing: dict | None = None) -> dict:
         "final_hit": final,
         "final_half_width_m": last.window_half_width_m.to_numpy(np.float64),
         "final_alpha_per_s": last.alpha_per_s.to_numpy(np.float64),
+        "release_iqr_ms": release_iqr,
         "wall_s_per_1000": per_1000(timing["wall_s"]) if timing else None,
         "cpu_s_per_1000": per_1000(timing["cpu_s"]) if timing else None,
         "curve": binned(hits),
@@ -118,6 +122,8 @@ def run_model(name: str, root: Path, n_learners: int, n_trials: int, seed: int) 
     # one thread per run unless told otherwise: on a small shared CPU torch's thread pool
     # spinning against other work costs far more than it gains for these small tensors
     env = {"OMP_NUM_THREADS": "1", **os.environ, "PYTHONWARNINGS": "ignore"}
+    commit = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip() or None
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out = proc.stdout.read()
@@ -133,7 +139,7 @@ def run_model(name: str, root: Path, n_learners: int, n_trials: int, seed: int) 
     run_dir = Path(match.group(1).strip())
     cpu = usage.ru_utime + usage.ru_stime
     (run_dir / "compare_timing.json").write_text(json.dumps(
-        {"wall_s": wall, "cpu_s": cpu, "omp_num_threads": env["OMP_NUM_THREADS"], "n_learners": n_learners, "n_trials": n_trials, "seed": seed,
+        {"wall_s": wall, "cpu_s": cpu, "omp_num_threads": env["OMP_NUM_THREADS"], "git": commit, "n_learners": n_learners, "n_trials": n_trials, "seed": seed,
          "load_average_at_end": os.getloadavg()[0], "command": " ".join(cmd[1:])}, indent=1))
     print(f"{name}: {wall:.0f} s wall -> {run_dir}", flush=True)
     return run_dir
@@ -164,7 +170,7 @@ def plot_curves(rows: dict, path: Path) -> None:
     ax.set_ylabel(f"hit rate, real target ({BIN}-trial bins)")
     ax.set_ylim(-0.02, 1.02)
     ax.set_title("mean over learners; band: 25th-75th percentile of learners")
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -175,8 +181,8 @@ def plot_curves(rows: dict, path: Path) -> None:
 def table(rows: dict) -> str:
     head = ("| model | observes | trials to 50 % hits, median [IQR] | never | final hit rate (last 100), "
             "median [IQR] | mean ± sd | final window half-width (m) | final gain α (1/s) | "
-            "wall s / 1000 trials | CPU s / 1000 trials |")
-    lines = [head, "|" + " --- |" * 10]
+            "release-time IQR, last 100 (ms) | wall s / 1000 trials | CPU s / 1000 trials |")
+    lines = [head, "|" + " --- |" * 11]
     for name, r in rows.items():
         f = r["final_hit"]
         wall = "n/a" if r["wall_s_per_1000"] is None else f"{r['wall_s_per_1000']:.0f}"
@@ -185,7 +191,7 @@ def table(rows: dict) -> str:
             f"| {LABELS.get(name, name)} | {OBSERVES.get(name, '?')} | {median_iqr(r['to50'], '{:.0f}')} | "
             f"{r['never']}/{r['learners']} | {median_iqr(f, '{:.2f}')} | {f.mean():.2f} ± {f.std(ddof=1) if f.size > 1 else 0:.2f} | "
             f"{median_iqr(r['final_half_width_m'], '{:.3f}')} | {median_iqr(r['final_alpha_per_s'], '{:.1f}')} | "
-            f"{wall} | {cpu} |")
+            f"{median_iqr(r['release_iqr_ms'], '{:.1f}')} | {wall} | {cpu} |")
     return "\n".join(lines)
 
 
@@ -205,7 +211,8 @@ def report(runs: dict, docs: Path, figure: Path, command: str) -> str:
     block = "\n".join([
         BEGIN,
         f"Generated by `{command}` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}: "
-        f"{first['learners']} learners (seeds 0..{first['learners'] - 1}) x {first['trials']} trials per model.",
+        f"{first['learners']} learners (seeds 0..{first['learners'] - 1}) x {first['trials']} trials per model "
+        "(each run's own command, thread count and load are in its `compare_timing.json`).",
         "",
         f"![learning curves]({os.path.relpath(figure, docs.parent)})",
         "",
