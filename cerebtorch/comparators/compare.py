@@ -12,9 +12,11 @@ in ``compare_timing.json`` next to ``trials.csv``. The report is made from ``tri
 
 - learning curves: the hit rate on the real target per 10-trial bin, mean over learners and the
   band between the 25th and 75th percentile of the learners, all models on one plot;
-- per learner: the spread of its release times over the last 100 trials (IQR, ms: robust to the uniform floor's outliers), trials to 50 % hits (the first trial at which the hit rate of the trailing 50
+- per learner: trials to 50 % hits (the first trial at which the hit rate of the trailing 50
   trials is >= 0.5; 'never' counted), final hit rate (the last 100 trials), final window
-  half-width and torque gain (the last trial's); each as median [IQR] over learners;
+  half-width and torque gain (the last trial's), and the spread of its release times over the
+  last 100 trials (IQR, ms: robust to the uniform floor's outliers); each as median [IQR] over
+  learners;
 - wall and CPU time per 1000 trials of the batched run (one number per run, not per learner).
 
 The generated part of ``docs/comparators.md`` sits between the ``<!-- results -->`` markers; the
@@ -139,8 +141,8 @@ def run_model(name: str, root: Path, n_learners: int, n_trials: int, seed: int) 
     run_dir = Path(match.group(1).strip())
     cpu = usage.ru_utime + usage.ru_stime
     (run_dir / "compare_timing.json").write_text(json.dumps(
-        {"wall_s": wall, "cpu_s": cpu, "omp_num_threads": env["OMP_NUM_THREADS"], "git": commit, "n_learners": n_learners, "n_trials": n_trials, "seed": seed,
-         "load_average_at_end": os.getloadavg()[0], "command": " ".join(cmd[1:])}, indent=1))
+        {"wall_s": wall, "cpu_s": cpu, "omp_num_threads": env["OMP_NUM_THREADS"], "git": commit,
+         "n_learners": n_learners, "n_trials": n_trials, "seed": seed, "load_average_at_end": os.getloadavg()[0], "command": " ".join(cmd[1:])}, indent=1))
     print(f"{name}: {wall:.0f} s wall -> {run_dir}", flush=True)
     return run_dir
 
