@@ -15,6 +15,10 @@ score-function (REINFORCE) update with a per-learner running-mean baseline :math
 
 with :math:`k_b` the step it released at (the task drew it from :math:`p_b`) and :math:`\beta`
 = ``comparator.baseline_rate``; Adam ascends :math:`\sum_b J_b`. The baseline starts at 0.
+
+:math:`k_b` is recovered from the release time the task hands to ``learn``; with release jitter
+(``noise.release_jitter_s > 0``) that is the step the jittered time fell in, not the step drawn
+from :math:`p_b`, so the update is then slightly off-policy (the task does not pass the drawn step).
 """
 
 from __future__ import annotations
