@@ -57,6 +57,13 @@ NONFINITE_POLICIES = ("drop_learner", "stop")
 MIN_DT_S = 1e-4
 """smallest simulation step (s)"""
 
+MAX_PARALLEL_FIBRES = 100_000
+"""most granule + stellate cells (the paper: 3680 + 600)"""
+MAX_TRACE_VALUES = 50_000_000
+"""most steps x parallel fibres in one swing's traces (the paper: 500 x 4280 = 2.1e6)"""
+MAX_STATE_CELLS = 64
+"""most state Purkinje cells (the paper: 5)"""
+
 N_UNIFORMS = 2
 """uniforms drawn per learner per trial: release bin, position within the bin"""
 
@@ -125,6 +132,20 @@ class ThrowingConfig:
         self.encoding.check_dt(self.dt_s)
         self.purkinje.neuron.check_dt(self.dt_s, "dt_s (Purkinje cells)")
         self.purkinje.state_neuron.check_dt(self.dt_s, "dt_s (state Purkinje cells)")
+        # counts against the paper's layout (3680 granule + 600 stellate cells, 6 Purkinje cells):
+        # each grid is bounded on its own, these bound the whole, so a config cannot ask for more
+        # memory than a workstation has (a cached swing holds steps x n_pf traces per gain level)
+        n_pf = self.encoding.n_granule + self.encoding.n_stellate
+        if n_pf > MAX_PARALLEL_FIBRES:
+            raise ConfigError(f"encoding.granule_grids + encoding.stellate_grids: {n_pf} cells in all, allowed at "
+                              f"most {MAX_PARALLEL_FIBRES} (the paper has 4280)")
+        if round(0.5 / self.dt_s) * n_pf > MAX_TRACE_VALUES:
+            raise ConfigError(f"dt_s={self.dt_s:g} with {n_pf} granule and stellate cells needs "
+                              f"{round(0.5 / self.dt_s) * n_pf:.3g} trace values per swing, allowed at most "
+                              f"{MAX_TRACE_VALUES:.3g} (raise dt_s or shrink encoding.*_grids)")
+        if len(self.purkinje.state_cells) > MAX_STATE_CELLS:
+            raise ConfigError(f"purkinje.state_cells: {len(self.purkinje.state_cells)} cells, allowed at most "
+                              f"{MAX_STATE_CELLS} (the paper has 5)")
         check_choice("dtype", self.dtype, ("float32", "float64"))
         check_choice("learner", self.learner, LEARNERS)
         if len(self.arm.links) != 1:

@@ -51,3 +51,20 @@ def test_a_learner_with_an_optimiser_must_checkpoint_it():
         ThrowingTask(ThrowingConfig(), n_learners=1, learner=_OptimisingLearner())
     task = ThrowingTask(ThrowingConfig(), n_learners=1, learner=_CheckpointedLearner())
     assert "learner._extra_state" in task.state_dict()
+
+
+def test_counts_beyond_the_layout_bounds_are_named():
+    from cerebtorch.training.configs import to_dict
+
+    data = to_dict(ThrowingConfig())
+    data["encoding"]["granule_grids"][0]["shape"] = [1000, 1000]
+    with pytest.raises(ConfigError, match=r"encoding\.granule_grids.*at most 100000"):
+        from_dict(ThrowingConfig, data)
+    data = to_dict(ThrowingConfig())
+    data["dt_s"], data["encoding"]["granule_grids"][0]["shape"] = 1e-4, [100, 100]
+    with pytest.raises(ConfigError, match=r"dt_s=0\.0001 .*trace values"):
+        from_dict(ThrowingConfig, data)
+    data = to_dict(ThrowingConfig())
+    data["purkinje"]["state_cells"] = [{"variable": "theta"}] * 65
+    with pytest.raises(ConfigError, match=r"purkinje\.state_cells: 65"):
+        from_dict(ThrowingConfig, data)
