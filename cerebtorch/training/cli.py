@@ -195,10 +195,12 @@ def fit_command(argv: list[str]) -> int:
     if model.stop_requested is not None:
         reason = model.stop_requested
         saved = model.saved_at_stop
+        last = Path(cli.trainer.log_dir) / "checkpoints" / "last.ckpt"
         where = (f"checkpoints/last.ckpt saved at trial {saved}" if saved is not None
-                 else "the last periodic checkpoint is intact")
-        print(f"cerebtorch fit: stopped by {reason} after trial {int(model.task.trial_count)}; {where}; resume "
-              f"with --ckpt_path {Path(cli.trainer.log_dir) / 'checkpoints' / 'last.ckpt'}", file=sys.stderr)
+                 else "the last periodic checkpoint is intact" if last.is_file() else "no checkpoint yet")
+        hint = f"; resume with --ckpt_path {last}" if last.is_file() else ""
+        print(f"cerebtorch fit: stopped by {reason} after trial {int(model.task.trial_count)}; {where}{hint}",
+              file=sys.stderr)
         return 128 + int(getattr(signal, reason, signal.SIGINT))
     cli.after_fit()
     return 0
