@@ -863,13 +863,10 @@ import pandas as pd
 from IPython.display import display
 
 from cerebtorch.analysis.run import load_trials
+from cerebtorch.comparators.compare import (CRITERION_WINDOW, hit_matrix, latest_run, median_iqr,
+                                            trials_to_criterion)
 from cerebtorch.physics import good_window
 """ + FIND_ROOT + """
-
-def newest_version(folder: Path) -> Path | None:
-    runs = [p for p in folder.glob("version_*") if (p / "trials.csv").is_file()]
-    return max(runs, key=lambda p: int(p.name.split("_")[1])) if runs else None
-
 
 REPO = find_repo_root()
 run_dirs = {}
@@ -895,7 +892,7 @@ else:
     if not root.is_absolute() and not root.exists():
         root = REPO / root
     for name in CONDITIONS:
-        found = newest_version(root / name)
+        found = latest_run(root, name)
         if found is None:
             print(f"{name}: skipped, no {root / name}/version_*/trials.csv")
             continue
@@ -929,7 +926,7 @@ their 25th and 75th percentiles. Left: the real target; right: the learner's own
 """),
         code("""
 n_trials = int(trials.trial.max()) + 1 if len(trials) else N_TRIALS
-WINDOW = min(50, max(5, n_trials // 8))        # trailing window of the running hit rate (trials)
+WINDOW = min(CRITERION_WINDOW, max(5, n_trials // 8))   # trailing window of the hit rate (trials)
 FINAL = min(100, max(n_trials // 4, 1))        # the "final" hit rate: the last FINAL trials
 
 
@@ -964,33 +961,27 @@ plt.show()
 Per learner: **trials to 50 % hits**, the first trial at which its hit rate over the trailing
 window above reaches 50 % (missing where it never does); its **final hit rate** over the last
 quarter of the trials (the last 100 in a long run); and its target **window** and torque **gain**
-after the last trial, with the good window that gain gives. These follow the definitions of
-`docs/comparators.md` (50-trial window, last 100 trials) for runs of 400 trials or more. Then per
+after the last trial, with the good window that gain gives. The metrics are the comparison's own
+(`cerebtorch.comparators.compare`, as in `docs/comparators.md`: 50-trial window, last 100 trials)
+for runs of 400 trials or more; shorter runs scale the window down. Then per
 condition: the median [25th, 75th percentile] over learners, and how many learners reached 50 %.
 """),
         code("""
 def per_learner_table(trials: pd.DataFrame, window: int, final: int) -> pd.DataFrame:
-    rates = trailing_rate(trials, window)
+    # one row per (condition, learner), with the comparison's own metrics
+    # (cerebtorch.comparators.compare: hit_matrix, trials_to_criterion)
     rows = []
-    for (name, b), part in rates.groupby(["condition", "learner"], observed=True):
-        part = part.sort_values("trial")
-        reached = part[part.rate >= 0.5 - 1e-12]
-        last = part.iloc[-1]
-        rows.append({"condition": name, "learner": b,
-                     "trials_to_50pct": int(reached.trial.iloc[0]) + 1 if len(reached) else np.nan,
-                     "final_hit_rate": part.hit.iloc[-final:].mean(),
-                     "final_window_half_width_m": float(last.window_half_width_m),
-                     "final_alpha_per_s": float(last.alpha_per_s),
-                     "final_good_window_ms": good_window(float(last.alpha_per_s)).width_ms})
+    for name, part in trials.groupby("condition", observed=True):
+        hits = hit_matrix(part)                                   # (B, N): learners by id, trials in order
+        to50 = trials_to_criterion(hits, window=window)           # (B,) 1-based trial, NaN: never
+        last = part[part.trial == part.trial.max()].sort_values("learner")
+        for k, row in enumerate(last.itertuples()):
+            rows.append({"condition": name, "learner": row.learner, "trials_to_50pct": to50[k],
+                         "final_hit_rate": hits[k, -final:].mean(),
+                         "final_window_half_width_m": row.window_half_width_m,
+                         "final_alpha_per_s": row.alpha_per_s,
+                         "final_good_window_ms": good_window(float(row.alpha_per_s)).width_ms})
     return pd.DataFrame(rows)
-
-
-def median_iqr(values: pd.Series, digits: int = 3) -> str:
-    v = values.dropna()
-    if v.empty:
-        return "n/a"
-    q25, q50, q75 = v.quantile([0.25, 0.5, 0.75])
-    return f"{q50:.{digits}g} [{q25:.{digits}g}, {q75:.{digits}g}]"
 
 
 per_learner = per_learner_table(trials, WINDOW, FINAL)
@@ -999,11 +990,12 @@ if len(per_learner):
     summary = pd.DataFrame({
         "learners": g.learner.count(),
         "reached 50 %": g.trials_to_50pct.count(),
-        "trials to 50 %": g.trials_to_50pct.agg(median_iqr),
-        f"final hit rate (last {FINAL})": g.final_hit_rate.agg(median_iqr),
-        "final window ± (m)": g.final_window_half_width_m.agg(median_iqr),
-        "final α (1/s)": g.final_alpha_per_s.agg(median_iqr),
-        "final good window (ms)": g.final_good_window_ms.agg(median_iqr),
+        **{label: g[column].agg(lambda s: median_iqr(s.to_numpy(dtype=float)))
+           for label, column in (("trials to 50 %", "trials_to_50pct"),
+                                 (f"final hit rate (last {FINAL})", "final_hit_rate"),
+                                 ("final window ± (m)", "final_window_half_width_m"),
+                                 ("final α (1/s)", "final_alpha_per_s"),
+                                 ("final good window (ms)", "final_good_window_ms"))},
     })
     print(f"{n_trials} trials per learner; trailing window {WINDOW} trials; median [25 %, 75 %] over learners")
     display(summary)
