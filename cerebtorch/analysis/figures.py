@@ -209,12 +209,20 @@ def fig_4ab(alpha: float, target: TargetParams, probability: np.ndarray | None, 
     return fig
 
 
+def _first_last(df, n: int = 100) -> tuple[int, int, int]:
+    """(k, first, last): the first and last ``k`` trials, k = min(n, half the run), 0-based ends."""
+    total = int(df.trial.max()) + 1
+    k = max(1, min(n, total // 2))
+    return k, k - 1, total - k
+
+
 def fig_4d(df, target: TargetParams) -> Figure:
     fig, ax = _figure(6.5, 3.5)
     ax = ax[0, 0]
-    last = df.trial.max()
-    for part, color, label in ((df[df.trial < 100], "0.6", "trials 1–100"),
-                               (df[df.trial > last - 100], "k", f"trials {last - 98}–{last + 1}")):
+    k, first_end, last_start = _first_last(df)
+    total = int(df.trial.max()) + 1
+    for part, color, label in ((df[df.trial <= first_end], "0.6", f"trials 1–{k}"),
+                               (df[df.trial >= last_start], "k", f"trials {last_start + 1}–{total}")):
         h = part.height_at_wall_m.clip(0, 2 * target.height_m + 1)
         ax.hist(h, bins=60, range=(0, 2 * target.height_m + 1), histtype="step", lw=2, color=color,
                 label=label, weights=np.full(len(h), 1.0 / max(len(h), 1)))
@@ -228,17 +236,29 @@ def fig_4d(df, target: TargetParams) -> Figure:
 
 # ----------------------------------------------------------------------- a whole run
 def representative_learner(df) -> int:
-    """The learner whose hit rate over the last 100 trials is the median one."""
-    last = df[df.trial > df.trial.max() - 100].groupby("learner").hit.mean().sort_values()
+    """The learner whose hit rate over the last 100 trials (or last half, if shorter) is the median."""
+    _, _, last_start = _first_last(df)
+    last = df[df.trial >= last_start].groupby("learner").hit.mean().sort_values()
     return int(last.index[len(last) // 2])
 
 
 def write_paper_figures(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
     """Write fig_3a.png … fig_4d.png for a finished run; returns the paths."""
+    out = Path(out_dir) if out_dir is not None else Path(run_dir) / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in paper_figures(run_dir).items():
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths
+
+
+def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
+    """The paper's figures for a finished run, ``{"fig_3a": Figure, …, "fig_4d": Figure}``."""
     from cerebtorch.analysis.run import load_config, load_snapshots, load_trials
 
     run_dir = Path(run_dir)
-    out = Path(out_dir) if out_dir is not None else run_dir / "figures"
     config = load_config(run_dir)
     df = load_trials(run_dir)
     snaps = load_snapshots(run_dir / "snapshots.pt")
@@ -265,13 +285,7 @@ def write_paper_figures(run_dir: str | Path, out_dir: str | Path | None = None) 
         "fig_4c": height_figure(heights, target, learner=int(df.learner.unique().tolist().index(learner))),
         "fig_4d": fig_4d(df, target),
     }
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, fig in figs.items():
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        paths.append(path)
-    return paths
+    return figs
 
 
 def figures_command(argv: list[str] | None = None) -> int:

@@ -83,7 +83,9 @@ def update_curriculum(params: CurriculumParams, half_width_m: torch.Tensor, gain
                       ) -> tuple[torch.Tensor, torch.Tensor]:
     """New (half_width_m, gain_level) for each learner, (B,) each; inputs are not modified."""
     lo = params.min_half_width_m if params.min_half_width_m is not None else floor_m
-    factor = torch.where(window_hit, params.shrink_factor, params.growth_factor).to(half_width_m.dtype)
+    shrink = torch.tensor(params.shrink_factor, dtype=half_width_m.dtype, device=half_width_m.device)
+    grow = torch.tensor(params.growth_factor, dtype=half_width_m.dtype, device=half_width_m.device)
+    factor = torch.where(window_hit, shrink, grow)           # in the window's own dtype, not float32
     new_width = (half_width_m * factor).clamp(min=lo, max=params.max_half_width_m)
     new_level = torch.where(too_high, (gain_level + 1).clamp(max=params.max_level), gain_level)
     return new_width, new_level

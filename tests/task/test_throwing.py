@@ -102,7 +102,7 @@ def test_curriculum_window_and_gain_rules():
     hit = torch.tensor([True, False, True, False])
     high = torch.tensor([False, True, False, True])
     new_w, new_l = update_curriculum(p, width, level, hit, high, floor_m=0.25)
-    torch.testing.assert_close(new_w, torch.tensor([0.9, 1.1, 0.25, 10.0], dtype=torch.float64))
+    assert new_w.tolist() == [1.0 * 0.9, 1.0 * 1.1, 0.25, 10.0]      # exact: float64 factors
     assert new_l.tolist() == [0, 4, 5, 1]
     torch.testing.assert_close(p.alpha(torch.tensor([0, 1, 10])),
                                torch.tensor([30.0, 28.5, 30 * 0.95 ** 10], dtype=torch.float64))
