@@ -33,6 +33,7 @@ from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.training.records import RunFileError
+from cerebtorch.validation import ConfigError
 
 TRAINER_DEFAULTS = {
     "max_epochs": 1,
@@ -184,7 +185,7 @@ def fit_command(argv: list[str]) -> int:
         print(f"cerebtorch fit: stopped: {e} (on_nonfinite=stop); checkpoints/last.ckpt holds the last "
               "state saved before it", file=sys.stderr)
         return 3
-    except (RunFileError, ValueError) as e:  # a run file found wrong while resuming
+    except (RunFileError, ConfigError) as e:  # a run file found wrong while resuming (not other bugs)
         print(f"cerebtorch fit: {e}", file=sys.stderr)
         return 2
     finally:
