@@ -224,7 +224,12 @@ class MossyFibreEncoder(torch.nn.Module):
         """Parallel-fibre traces (B, T, n_pf): filtered spikes, or field activity in rate mode."""
         if self.params.mode == "rate":
             return self.receptive_fields(mossy)
-        return exponential_filter(self.spikes(mossy, fast), self.params.trace_tau_s, self.dt_s)
+        spikes = self.spikes(mossy, fast)
+        if fast and spikes.device.type == "cpu":   # the recursion, O(T n) (see fast.py)
+            from cerebtorch.network.fast import exponential_filter_cpu
+
+            return exponential_filter_cpu(spikes, self.params.trace_tau_s, self.dt_s)
+        return exponential_filter(spikes, self.params.trace_tau_s, self.dt_s)
 
 
 def exponential_filter(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.Tensor:

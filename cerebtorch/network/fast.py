@@ -10,6 +10,7 @@ hold them to that. They operate on the tensors' memory through zero-copy NumPy v
 from __future__ import annotations
 
 import contextlib
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -18,8 +19,26 @@ import torch
 from cerebtorch.network.neurons import AdaptiveThresholdParams, AdaptiveThresholdState
 
 
-@numba.njit(cache=True, parallel=True, fastmath=False)
-def _run_kernel(drive, v, thr, spikes, margin, record, d_m, one_minus_d_m, d_th, rest, jump, reset,
+def _compile(kernel):
+    """(parallel, serial) compiled versions of a kernel whose outer loop is ``numba.prange``.
+
+    The serial one is for small batches: waking numba's thread pool costs more than a one-learner
+    loop, and on a shared 2-core host far more (a descheduled worker stalls the whole call).
+    """
+    return (numba.njit(cache=True, parallel=True, fastmath=False)(kernel),
+            numba.njit(cache=True, fastmath=False)(kernel))
+
+
+PARALLEL_MIN_ITEMS = 4
+"""outer-loop length (learners) from which the parallel version is used"""
+
+
+def _pick(kernels, n_items: int):
+    parallel, serial = kernels
+    return parallel if n_items >= PARALLEL_MIN_ITEMS and numba.get_num_threads() > 1 else serial
+
+
+def _run_kernel_py(drive, v, thr, spikes, margin, record, d_m, one_minus_d_m, d_th, rest, jump, reset,
                 v_reset):
     B, T, N = drive.shape
     for b in numba.prange(B):
@@ -40,6 +59,8 @@ def _run_kernel(drive, v, thr, spikes, margin, record, d_m, one_minus_d_m, d_th,
                 thr[b, n] = th
 
 
+
+_run_kernel = _compile(_run_kernel_py)
 def adaptive_threshold_run_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
                                state: AdaptiveThresholdState, record_margin: bool = False):
     """``drive`` (B, T, N) on the CPU -> spikes (B, T, N), final state (, margin); as the torch loop."""
@@ -52,7 +73,7 @@ def adaptive_threshold_run_cpu(drive: torch.Tensor, params: AdaptiveThresholdPar
     spikes = torch.empty_like(drive)
     margin = torch.empty_like(drive) if record_margin else torch.empty((1, 1, 1), dtype=drive.dtype)
     with _torch_thread_budget():
-        _run_kernel(drive_np, v.numpy(), thr.numpy(), spikes.numpy(), margin.numpy(), bool(record_margin),
+        _pick(_run_kernel, drive_np.shape[0])(drive_np, v.numpy(), thr.numpy(), spikes.numpy(), margin.numpy(), bool(record_margin),
                     cast(d_m), cast(1.0 - d_m),
                     cast(d_th), cast(params.threshold_rest), cast(params.threshold_jump),
                     bool(params.reset), cast(params.v_reset))
@@ -76,3 +97,194 @@ def _torch_thread_budget():
     finally:
         if torch.get_num_threads() != n_torch:
             torch.set_num_threads(n_torch)
+
+
+# ---------------------------------------------------------------------------- event-driven PC drive
+class SpikeEvents(NamedTuple):
+    """A swing's spikes as per-step lists (CSR): fibre ``index[ptr[t]:ptr[t+1]]`` spiked at step t."""
+
+    ptr: np.ndarray               # (T + 1,) int64
+    index: np.ndarray             # (n_spikes,) int64, fibre index within its population
+
+
+def spike_events(spikes: torch.Tensor) -> SpikeEvents:
+    """(T, n) spikes in {0, 1} -> :class:`SpikeEvents` (row-major, so sorted by step)."""
+    T = spikes.shape[0]
+    nz = torch.nonzero(spikes.detach().cpu() > 0)                                  # (n_spikes, 2)
+    counts = torch.bincount(nz[:, 0], minlength=T)
+    ptr = torch.zeros(T + 1, dtype=torch.int64)
+    ptr[1:] = torch.cumsum(counts, 0)
+    return SpikeEvents(ptr.numpy(), nz[:, 1].contiguous().numpy())
+
+
+def _event_drive_kernel_py(ptr_e, idx_e, inv_e, w_e, ptr_i, idx_i, inv_i, w_i, learners, decay,
+                        one_minus_decay, gain_e, gain_i, bias, normalise, out):
+    T = ptr_e.shape[0] - 1
+    n_pc = out.shape[2]
+    for k in numba.prange(learners.shape[0]):
+        b = learners[k]
+        y_e = np.zeros(n_pc)                       # float64 running traces . weights
+        y_i = np.zeros(n_pc)
+        exc = np.empty(n_pc, out.dtype)
+        inh = np.empty(n_pc, out.dtype)
+        for t in range(T):
+            for j in range(n_pc):
+                y_e[j] *= decay
+                y_i[j] *= decay
+            for p in range(ptr_e[t], ptr_e[t + 1]):
+                i = idx_e[p]
+                for j in range(n_pc):
+                    y_e[j] += one_minus_decay * w_e[b, i, j]
+            for p in range(ptr_i[t], ptr_i[t + 1]):
+                i = idx_i[p]
+                for j in range(n_pc):
+                    y_i[j] += one_minus_decay * w_i[b, i, j]
+            for j in range(n_pc):
+                exc[j] = y_e[j]                    # cast to the network dtype, as the dense product
+                inh[j] = y_i[j]
+                if normalise:
+                    exc[j] = exc[j] * inv_e[t]
+                    inh[j] = inh[j] * inv_i[t]
+                out[b, t, j] = gain_e[j] * exc[j] - gain_i[j] * inh[j] + bias[j]
+
+
+
+_event_drive_kernel = _compile(_event_drive_kernel_py)
+def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, inv_norm_granule: torch.Tensor,
+                    inv_norm_stellate: torch.Tensor, w_exc: torch.Tensor, w_inh: torch.Tensor,
+                    learners: torch.Tensor, trace_decay: float, gain_exc: torch.Tensor,
+                    gain_inh: torch.Tensor, bias: torch.Tensor, normalise: bool, out: torch.Tensor) -> None:
+    r"""PC drive of the learners ``learners`` on one swing, written into ``out`` (B, T, n_pc).
+
+    The PF trace is a linear filter of the spikes, :math:`x_t = d x_{t-1} + (1 - d) s_t`, so the
+    dense product :math:`\sum_i x_i(t) w_{ij}` equals :math:`y_t = d\,y_{t-1} + (1-d)\sum_{i \in
+    s_t} w_{ij}`: one weight row per spike (spikes are ~0.2 % of fibre-steps) instead of
+    ``n_pf`` multiply-adds per step. ``y`` runs in float64 and is cast to the network dtype where
+    the dense product would round, then normalised and gained as in
+    :meth:`cerebtorch.task.cerebellar.CerebellarLearner.drive`; same value to rounding.
+    """
+    with _torch_thread_budget():
+        _pick(_event_drive_kernel, len(learners))(granule.ptr, granule.index, inv_norm_granule.contiguous().numpy(),
+                            w_exc.numpy(), stellate.ptr, stellate.index,
+                            inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
+                            learners.to(torch.int64).cpu().contiguous().numpy(), float(trace_decay),
+                            float(1.0 - trace_decay), gain_exc.contiguous().numpy(),
+                            gain_inh.contiguous().numpy(), bias.contiguous().numpy(), bool(normalise),
+                            out.numpy())
+
+
+# ---------------------------------------------------------------------------- fused AB-PF LTP + commit
+def _ltp_commit_kernel_py(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc, w_inh,
+                          rate_exc, rate_inh, keep, a0, one_minus_a0, dt, tiny, zero, one):
+    n_pc = w_exc.shape[2]
+    L = rows.shape[1]
+    for k in numba.prange(learners.shape[0]):
+        b = learners[k]
+        for pop in range(2):
+            traces = granule if pop == 0 else stellate
+            G = G_exc if pop == 0 else G_inh
+            A = A_exc if pop == 0 else A_inh
+            w = w_exc if pop == 0 else w_inh
+            rate = rate_exc if pop == 0 else rate_inh
+            n = traces.shape[1]
+            burst = np.empty(n, traces.dtype)              # sum_l e_l x_i(t_l) over the window
+            for i in range(n):
+                burst[i] = traces[rows[k, 0], i] * e[k, 0]
+            for m in range(1, L):
+                r = rows[k, m]
+                for i in range(n):
+                    burst[i] += e[k, m] * traces[r, i]
+            for i in range(n):
+                g = G[i]
+                if not g > 0:
+                    continue
+                bi = dt * burst[i]
+                for j in range(n_pc):
+                    if not keep[b, j]:
+                        continue
+                    if j == 0:
+                        a = a0 * g + one_minus_a0 * bi if pop == 0 else one_minus_a0 * (g - bi)
+                    else:
+                        a = A[i, j - 1]
+                    kappa = min(rate[j] * g, one)
+                    dw = kappa * (a / max(g, tiny) - w[b, i, j])
+                    w[b, i, j] = min(max(w[b, i, j] + dw, zero), one)
+
+
+_ltp_commit_kernel = _compile(_ltp_commit_kernel_py)
+def ltp_commit_cpu(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc, w_inh,
+                   rate_exc, rate_inh, keep, a0: float, dt_s: float) -> None:
+    r"""The AB-PF instar change of one swing's learners, committed in place where ``keep`` (B, n_pc).
+
+    Fuses :meth:`cerebtorch.task.cerebellar.CerebellarLearner._pending_fast`,
+    :func:`cerebtorch.network.plasticity.instar_update` and
+    :func:`cerebtorch.network.plasticity.commit` (same arithmetic in the weights' dtype, one pass
+    over the weights instead of a dozen temporaries). ``rows`` (n_g, L) are the swing steps of
+    each learner's release window (clamped) and ``e`` (n_g, L) the release command there (0 off
+    the swing). A synapse whose learner does not keep, or whose PF was silent (``G = 0``), is not
+    written, so a discarded change leaves it bit-for-bit as it was.
+    """
+    np_dtype = w_exc.numpy().dtype.type
+    with _torch_thread_budget():
+        _pick(_ltp_commit_kernel, len(learners))(granule.contiguous().numpy(), stellate.contiguous().numpy(),
+                           G_exc.contiguous().numpy(), A_exc.contiguous().numpy(),
+                           G_inh.contiguous().numpy(), A_inh.contiguous().numpy(),
+                           learners.to(torch.int64).contiguous().numpy(), rows.contiguous().numpy(),
+                           e.contiguous().numpy(), w_exc.numpy(), w_inh.numpy(),
+                           rate_exc.contiguous().numpy(), rate_inh.contiguous().numpy(),
+                           keep.contiguous().numpy(), np_dtype(a0), np_dtype(1.0 - a0), np_dtype(dt_s),
+                           np_dtype(torch.finfo(w_exc.dtype).tiny), np_dtype(0.0), np_dtype(1.0))
+
+
+def _all_finite_kernel_py(w, out):
+    for b in numba.prange(w.shape[0]):
+        ok = True
+        for i in range(w.shape[1]):
+            for j in range(w.shape[2]):
+                if not np.isfinite(w[b, i, j]):
+                    ok = False
+                    break
+            if not ok:
+                break
+        out[b] = out[b] and ok
+
+
+_all_finite_kernel = _compile(_all_finite_kernel_py)
+
+
+def all_finite_cpu(*weights: torch.Tensor) -> torch.Tensor:
+    """(B,) True where every entry of each (B, ...) tensor is finite; one pass, no temporaries."""
+    out = np.ones(weights[0].shape[0], dtype=np.bool_)
+    with _torch_thread_budget():
+        for w in weights:
+            w3 = w.detach().reshape(w.shape[0], -1, 1).numpy()
+            _pick(_all_finite_kernel, w.shape[0])(w3, out)
+    return torch.from_numpy(out)
+
+
+# ---------------------------------------------------------------------------- recursive trace filter
+def _filter_kernel_py(x, y, decay, one_minus_decay):
+    B, T, N = x.shape
+    for b in numba.prange(B):
+        acc = np.zeros(N)                          # float64 state, cast on store
+        for t in range(T):
+            for n in range(N):
+                acc[n] = decay * acc[n] + one_minus_decay * x[b, t, n]
+                y[b, t, n] = acc[n]
+
+
+_filter_kernel = _compile(_filter_kernel_py)
+
+
+def exponential_filter_cpu(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.Tensor:
+    r""":math:`y_t = d\,y_{t-1} + (1-d)\,x_t` along dim 1 of (B, T, N), by the recursion itself:
+    O(T N) instead of the (T, T) kernel product's O(T^2 N); float64 state, so it is at least as
+    close to the exact filter as :func:`cerebtorch.network.encoding.exponential_filter`."""
+    import math
+
+    d = math.exp(-dt_s / tau_s)
+    x = x.detach().contiguous()
+    y = torch.empty_like(x)
+    with _torch_thread_budget():
+        _pick(_filter_kernel, x.shape[0])(x.numpy(), y.numpy(), float(d), float(1.0 - d))
+    return y

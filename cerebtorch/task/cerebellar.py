@@ -26,6 +26,8 @@ import torch
 from cerebtorch.network.cerebellum import (inverse_norm, purkinje_drive, release_ab,
                                            release_distribution, spike_probability)
 from cerebtorch.network.encoding import MossyFibreEncoder
+from cerebtorch.network.fast import (all_finite_cpu, event_drive_cpu, exponential_filter_cpu, ltp_commit_cpu,
+                                     spike_events)
 from cerebtorch.network.neurons import AdaptiveThresholdState, adaptive_threshold_run
 from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update
 
@@ -43,6 +45,8 @@ class Swing(NamedTuple):
     G_exc: torch.Tensor           # (n_gc,)          dt * granule^T 1
     A_inh: torch.Tensor           # (n_sc, n_state)  dt * stellate^T (1 - state_ab)
     G_inh: torch.Tensor           # (n_sc,)
+    events: tuple | None = None   # (granule, stellate) :class:`~cerebtorch.network.fast.SpikeEvents`
+    #                               on the CPU fast path in spiking mode, for the event-driven drive
 
 
 class CerebellarContext(NamedTuple):
@@ -101,15 +105,22 @@ class CerebellarLearner(torch.nn.Module):
     def _compute_swing(self, t_s: torch.Tensor, mossy: torch.Tensor) -> Swing:
         cfg, dtype = self.config, self.config.torch_dtype
         fast = cfg.fast and self.device.type == "cpu"
-        traces = self.encoder.traces(mossy.to(dtype)[None], fast=fast)[0]        # (T, n_pf)
         n_gc = cfg.encoding.n_granule
+        events = None
+        if fast and cfg.encoding.mode == "spiking":   # what encoder.traces does, keeping the spikes
+            spikes = self.encoder.spikes(mossy.to(dtype)[None], fast=True)          # (1, T, n_pf)
+            traces = exponential_filter_cpu(spikes, cfg.encoding.trace_tau_s, cfg.dt_s)[0]
+            events = (spike_events(spikes[0, :, :n_gc]), spike_events(spikes[0, :, n_gc:]))
+        else:
+            traces = self.encoder.traces(mossy.to(dtype)[None], fast=fast)[0]    # (T, n_pf)
         granule, stellate = traces[:, :n_gc].contiguous(), traces[:, n_gc:].contiguous()
         state_ab = self.state_ab(mossy).to(dtype)                                  # (T, n_state)
         dt = cfg.dt_s
         return Swing(t_s=t_s, granule=granule, stellate=stellate,
                      inv_norm_granule=inverse_norm(granule), inv_norm_stellate=inverse_norm(stellate),
                      state_ab=state_ab, A_exc=dt * granule.T @ state_ab, G_exc=dt * granule.sum(0),
-                     A_inh=dt * stellate.T @ (1.0 - state_ab), G_inh=dt * stellate.sum(0))
+                     A_inh=dt * stellate.T @ (1.0 - state_ab), G_inh=dt * stellate.sum(0),
+                     events=events)
 
     def state_ab(self, mossy: torch.Tensor) -> torch.Tensor:
         """AB inputs of the state PCs, (T, n_vars) mossy values -> (T, n_state) in [a_0, 1].
@@ -145,6 +156,13 @@ class CerebellarLearner(torch.nn.Module):
         U = torch.empty(self.n_learners, T, self.config.purkinje.n_purkinje,
                         dtype=self.w_exc.dtype, device=self.device)
         normalise = self.config.purkinje.normalise
+        if self.device.type == "cpu" and all(swing.events is not None for swing, _ in groups):
+            decay = math.exp(-self.config.dt_s / self.config.encoding.trace_tau_s)
+            for swing, idx in groups:
+                event_drive_cpu(swing.events[0], swing.events[1], swing.inv_norm_granule,
+                                swing.inv_norm_stellate, self.w_exc, self.w_inh, idx, decay,
+                                self.gain_exc, self.gain_inh, self.bias, normalise, U)
+            return U
         for swing, idx in groups:
             exc = _shared_product(swing.granule, self.w_exc[idx])                  # (n_g, T, n_pc)
             inh = _shared_product(swing.stellate, self.w_inh[idx])
@@ -203,6 +221,10 @@ class CerebellarLearner(torch.nn.Module):
                           device=self.device)
         if q.cf_forgets or q.rule == "cf_ltd":
             keep[:, 0] = ~feedback.cf_error
+        if (self.config.fast and self.config.purkinje.ab_spontaneous > 0 and q.rule == "ab_ltp"
+                and self.device.type == "cpu"):
+            self._learn_fused(ctx.groups, release_time_s, keep)
+            return
         if self.config.fast and self.config.purkinje.ab_spontaneous > 0:
             dw_exc, dw_inh, burst_exc = self._pending_fast(ctx.groups, release_time_s)
         else:
@@ -235,6 +257,29 @@ class CerebellarLearner(torch.nn.Module):
         return (ab_pf_ltp(gran, ab, self.w_exc, self.rate_exc, dt),
                 ab_pf_ltp(stel, ab, self.w_inh, self.rate_inh, dt, complement=True), burst_exc)
 
+    def _release_window(self, swing, release_time):
+        """Each learner's release window on its swing: rows (n_g, L) clamped to the swing and the
+        release command e (n_g, L) there, 0 off the swing (the Gaussian is negligible past 8 sigma)."""
+        p, dt = self.config.purkinje, self.config.dt_s
+        half = int(math.ceil(8 * p.release_ab_sigma_s / dt))
+        offsets = torch.arange(-half, half + 1, device=self.device)                 # (L,)
+        T = swing.t_s.shape[0]
+        steps = torch.round((release_time - swing.t_s[0]) / dt).long()             # (n_g,)
+        rows = steps[:, None] + offsets                                               # (n_g, L)
+        valid = (rows >= 0) & (rows < T)
+        rows = rows.clamp(0, T - 1)
+        e = torch.exp(-0.5 * ((swing.t_s[rows] - release_time[:, None]) / p.release_ab_sigma_s) ** 2)
+        return rows, torch.where(valid, e, torch.zeros_like(e)).to(self.w_exc.dtype)
+
+    def _learn_fused(self, groups, release_time, keep) -> None:
+        """:meth:`_pending_fast` + :func:`commit` in one compiled pass per swing (CPU, AB LTP)."""
+        a0 = self.config.purkinje.ab_spontaneous
+        for swing, idx in groups:
+            rows, e = self._release_window(swing, release_time[idx])
+            ltp_commit_cpu(swing.granule, swing.stellate, swing.G_exc, swing.A_exc, swing.G_inh,
+                           swing.A_inh, idx, rows, e, self.w_exc, self.w_inh, self.rate_exc,
+                           self.rate_inh, keep, a0, self.config.dt_s)
+
     def _pending_fast(self, groups, release_time):
         """Same change as the reference, from per-swing sums and a window around the release.
 
@@ -243,21 +288,12 @@ class CerebellarLearner(torch.nn.Module):
         per-learner work: ``A = a_0 G + (1 - a_0) dt sum_t x(t) e(t)`` with the Gaussian ``e``
         non-negligible only within a few sigma of the release.
         """
-        p, dt = self.config.purkinje, self.config.dt_s
-        a0, sigma = p.ab_spontaneous, p.release_ab_sigma_s
-        half = int(math.ceil(8 * sigma / dt))
-        offsets = torch.arange(-half, half + 1, device=self.device)                 # (L,)
+        a0, dt = self.config.purkinje.ab_spontaneous, self.config.dt_s
         A_e, G_e = torch.empty_like(self.w_exc), torch.empty_like(self.w_exc)
         A_i, G_i = torch.empty_like(self.w_inh), torch.empty_like(self.w_inh)
         burst_exc = torch.empty_like(self.w_exc[..., 0])
         for swing, idx in groups:
-            T = swing.t_s.shape[0]
-            steps = torch.round((release_time[idx] - swing.t_s[0]) / dt).long()    # (n_g,)
-            rows = steps[:, None] + offsets                                           # (n_g, L)
-            valid = (rows >= 0) & (rows < T)
-            rows = rows.clamp(0, T - 1)
-            e = torch.exp(-0.5 * ((swing.t_s[rows] - release_time[idx, None]) / sigma) ** 2)
-            e = torch.where(valid, e, torch.zeros_like(e)).to(self.w_exc.dtype)     # (n_g, L)
+            rows, e = self._release_window(swing, release_time[idx])                 # (n_g, L)
             b_e = dt * torch.einsum("gl,gln->gn", e, swing.granule[rows])             # (n_g, n_gc)
             b_i = dt * torch.einsum("gl,gln->gn", e, swing.stellate[rows])            # (n_g, n_sc)
             burst_exc[idx] = b_e
@@ -272,6 +308,8 @@ class CerebellarLearner(torch.nn.Module):
 
     def finite(self) -> torch.Tensor:
         """(B,) True where every weight of the learner is finite."""
+        if self.config.fast and self.device.type == "cpu":
+            return all_finite_cpu(self.w_exc, self.w_inh)
         return torch.isfinite(self.w_exc).flatten(1).all(1) & torch.isfinite(self.w_inh).flatten(1).all(1)
 
     # ------------------------------------------------------------------ figures
