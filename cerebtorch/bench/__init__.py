@@ -1,0 +1,2 @@
+"""Benchmarks: ``cerebtorch bench`` (:mod:`cerebtorch.bench.bench`), the issue's reference network
+(:mod:`cerebtorch.bench.reference`) and its Brian2 / BindsNET versions (:mod:`cerebtorch.bench.peers`)."""

@@ -1,0 +1,69 @@
+"""The benchmark command runs and reports; the reference network's fast path == its eager path.
+
+No timing is asserted: speed is measured by ``cerebtorch bench``, never tested.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import torch
+
+from cerebtorch.bench import reference as ref
+
+
+def test_bench_json_runs_and_has_the_keys():
+    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--json", "--batch-sizes", "1,2",
+                           "--trials", "2", "--warmup", "0"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)              # exactly one JSON object on stdout
+    assert {"device", "torch", "threads", "results"} <= set(report)
+    assert [r["B"] for r in report["results"]] == [1, 2]
+    for r in report["results"]:
+        assert "error" not in r, r
+        for key in ("ms_per_trial", "learner_trials_per_s", "peak_mem_mb"):
+            assert isinstance(r[key], float) and r[key] > 0, (key, r)
+
+
+def test_bench_rejects_bad_batch_sizes():
+    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--batch-sizes", "0,x"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--batch-sizes" in proc.stderr
+
+
+def test_reference_fast_path_gives_the_eager_spikes_and_weights():
+    params = ref.ReferenceParams(n_inputs=600, n_steps=200, drive_gain=1.5 / (600 * 0.02 * 0.5))
+    w_fast = ref.initial_weights(params, 3, seed=4)
+    w_eager = w_fast.clone()
+    g = torch.Generator().manual_seed(7)
+    total = 0.0
+    for _ in range(3):
+        seeds = ref.trial_seeds(3, g)
+        fast = ref.run_fast(params, w_fast, seeds)
+        eager = ref.run_eager(params, w_eager, ref.dense_inputs(params, ref.poisson_events(params, seeds)))
+        assert torch.equal(fast, eager)
+        torch.testing.assert_close(w_fast, w_eager, rtol=0, atol=1e-6)
+        total += float(fast.sum())
+    assert total > 0                              # the cells do fire: the comparison is not vacuous
+    assert not torch.equal(w_fast, ref.initial_weights(params, 3, seed=4))    # and learning happened
+
+
+def test_poisson_events_have_the_rate():
+    params = ref.ReferenceParams()
+    ptr, index = ref.poisson_events(params, ref.trial_seeds(2, torch.Generator().manual_seed(0)))
+    n = params.n_inputs * params.n_steps * 2
+    assert ptr.shape == (2 * params.n_steps + 1,) and ptr[-1] == index.shape[0]
+    assert abs(index.shape[0] / n - params.p_spike) < 5 * (params.p_spike / n) ** 0.5
+    assert index.min() >= 0 and index.max() < params.n_inputs
+
+
+def test_peers_report_missing_peers_and_carry_on():
+    from cerebtorch.bench.peers import format_peers, run_peers
+
+    peers = run_peers([1], trials=1, eager_max_b=0)
+    assert peers["ms_per_learner_trial"]["cerebtorch (event-driven, numba)"][1] > 0
+    text = format_peers(peers)
+    for name, err in peers["errors"].items():    # e.g. Brian2 absent from the default venv
+        assert name in text and err in text
