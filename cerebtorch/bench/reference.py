@@ -81,14 +81,31 @@ def trial_seeds(n_learners: int, generator: torch.Generator) -> np.ndarray:
     return torch.randint(0, 2**62, (n_learners,), generator=generator).numpy()
 
 
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+
+
 @numba.njit(cache=True)
 def _draw_positions(seed, p, size, out):
     """Spike positions on the flattened (T, n_inputs) grid of one learner: geometric gaps, so
-    each position spikes i.i.d. with probability p. Returns the count (-1: ``out`` too small)."""
-    np.random.seed(seed)
+    each position spikes i.i.d. with probability p. Returns the count (-1: ``out`` too small).
+
+    Uniforms from splitmix64 (a counter hashed; 64-bit state, passes BigCrush): a few ns a draw,
+    against ~30 ns for numba's Mersenne-Twister ``np.random.geometric``, which was most of a
+    learner-trial.
+    """
+    state = np.uint64(seed)
+    inv_log_q = 1.0 / np.log1p(-p)
     pos, k = -1, 0
     while True:
-        pos += np.random.geometric(p)
+        state = state + _GOLDEN
+        z = state
+        z = (z ^ (z >> np.uint64(30))) * _MIX1
+        z = (z ^ (z >> np.uint64(27))) * _MIX2
+        z = z ^ (z >> np.uint64(31))
+        u = 1.0 - (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)      # (0, 1]
+        pos += int(np.log(u) * inv_log_q) + 1
         if pos >= size:
             return k
         if k == out.shape[0]:
