@@ -220,7 +220,8 @@ def run_peers(batch_sizes, trials: int, log=None, eager_max_b: int = EAGER_MAX_B
             mod = import_bindsnet() if module == "bindsnet" else importlib.import_module(module)
             versions[name] = getattr(mod, "__version__", None) or importlib.metadata.version(module)
         except Exception as e:      # noqa: BLE001 - any import failure means: not installed here
-            errors[name] = f"not installed or not importable: {type(e).__name__}: {e}".splitlines()[0]
+            errors[name] = (f"not installed or not importable: {type(e).__name__}: {e}".splitlines()[0]
+                            + " (set up: bash scripts/peers_env.sh; run: .venv/peers/bin/cerebtorch bench --peers)")
     for B in batch_sizes:
         for name, fn in systems.items():
             if name in errors:
