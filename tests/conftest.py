@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,3 +30,13 @@ def tiny_run(tmp_path_factory) -> Path:
     run_dir = root / "tiny" / "version_0"
     assert run_dir.is_dir(), proc.stdout
     return run_dir
+
+
+@pytest.fixture
+def one_thread():
+    """Torch on one thread for the test: these tensors are small, and on a shared 2-core machine
+    torch's thread pool costs ~10x. Use with ``pytestmark = pytest.mark.usefixtures("one_thread")``."""
+    saved = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(saved)

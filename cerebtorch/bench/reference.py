@@ -36,7 +36,7 @@ import numba  # noqa: F401 - the kernels below are numba code
 import numpy as np
 import torch
 
-from cerebtorch.network.fast import _compile, _pick, _torch_thread_budget
+from cerebtorch.network.fast import _compile, _pick, _torch_thread_budget, neuron_step
 from cerebtorch.network.neurons import AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_step
 
 
@@ -200,15 +200,9 @@ def _fast_kernel_py(seeds, p_spike, capacity, w, T, gain, d_x, d_m, one_minus_d_
                     y[j] += w[b, i, j]
             for j in range(n_cells):
                 drive[j] = gain * y[j]
-                vb = v[j] * d_m + drive[j] * one_minus_d_m
-                th = rest + (thr[j] - rest) * d_th
-                if vb >= th:
-                    spikes[b, t, j] = 1.0
-                    th = th + jump
-                    if reset:
-                        vb = v_reset
-                else:
-                    spikes[b, t, j] = 0.0
+                vb, th, spiked, _ = neuron_step(v[j], thr[j], drive[j], d_m, one_minus_d_m, d_th, rest,
+                                                jump, reset, v_reset)
+                spikes[b, t, j] = 1.0 if spiked else 0.0
                 v[j] = vb
                 thr[j] = th
         # sum_t x_i(t) z_j(t) = (1 - d) sum_{spikes of i at s} Q_j(s), Q_j(s) = sum_{t >= s} d^(t-s) z_j(t):

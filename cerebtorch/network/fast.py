@@ -38,23 +38,32 @@ def _pick(kernels, n_items: int):
     return parallel if n_items >= PARALLEL_MIN_ITEMS and numba.get_num_threads() > 1 else serial
 
 
+@numba.njit(inline="always", fastmath=False)
+def neuron_step(v, thr, drive, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset):
+    """One adaptive-threshold step for one cell, the arithmetic of ``adaptive_threshold_step``:
+    returns (v, threshold, spiked, margin before the jump). Shared by every compiled kernel."""
+    vb = v * d_m + drive * one_minus_d_m
+    th = rest + (thr - rest) * d_th
+    margin = vb - th
+    spiked = vb >= th
+    if spiked:
+        th = th + jump
+        if reset:
+            vb = v_reset
+    return vb, th, spiked, margin
+
+
 def _run_kernel_py(drive, v, thr, spikes, margin, record, d_m, one_minus_d_m, d_th, rest, jump, reset,
                 v_reset):
     B, T, N = drive.shape
     for b in numba.prange(B):
         for t in range(T):
             for n in range(N):
-                vb = v[b, n] * d_m + drive[b, t, n] * one_minus_d_m
-                th = rest + (thr[b, n] - rest) * d_th
+                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
+                                                d_th, rest, jump, reset, v_reset)
                 if record:
-                    margin[b, t, n] = vb - th
-                if vb >= th:
-                    spikes[b, t, n] = 1.0
-                    th = th + jump
-                    if reset:
-                        vb = v_reset
-                else:
-                    spikes[b, t, n] = 0.0
+                    margin[b, t, n] = m
+                spikes[b, t, n] = 1.0 if spiked else 0.0
                 v[b, n] = vb
                 thr[b, n] = th
 

@@ -17,12 +17,7 @@ from cerebtorch.network.plasticity import PlasticityParams
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    saved = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(saved)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def trials(plasticity: PlasticityParams, n: int, B: int = 4, seed: int = 0):

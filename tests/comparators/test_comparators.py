@@ -20,13 +20,7 @@ from cerebtorch.task.throwing import Feedback, ThrowingConfig, ThrowingTask
 from cerebtorch.validation import ConfigError
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """These tensors are small: on a shared 2-core machine torch's thread pool costs ~10x."""
-    saved = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(saved)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def config(learner: str, dtype: str = "float64", **comparator) -> ThrowingConfig:
