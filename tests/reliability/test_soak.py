@@ -4,7 +4,7 @@
 
 ``SOAK_TRIALS=20000`` runs a prefix; ``SOAK_RUN_DIR=runs/soak/version_0`` checks an existing
 (possibly still running or stopped) soak run instead of starting one. Prints the numbers.
-At ~0.2 s per trial on a shared 2-core host, the full soak takes about 6 hours.
+At ~23 ms per trial (64 learners, one thread, shared 2-core host) the full soak takes ~40 min.
 """
 
 from __future__ import annotations
