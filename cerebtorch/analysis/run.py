@@ -24,6 +24,9 @@ def load_trials(run_dir: str | Path):
         df = pd.read_csv(path)
     except Exception as e:  # pandas raises several types for malformed files
         raise RunFileError(f"{path}: cannot be read as CSV ({e})") from e
+    if "target_height_m" not in df.columns and "release_pc_spikes" in df.columns:
+        # runs written before several target heights aimed at the one configured target
+        df["target_height_m"] = load_config(run_dir).target.height_m
     missing = [c for c in COLUMNS if c not in df.columns]
     if missing:
         raise RunFileError(f"{path}: not a cerebtorch trials.csv (missing columns {missing})")

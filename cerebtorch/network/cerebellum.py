@@ -97,6 +97,10 @@ class PurkinjeParams:
     """a_0: spontaneous AB level during the swing"""
     release_ab_sigma_s: float = 0.002
     """width of the release command on the release PC's AB (s)"""
+    release_ab_lead_s: float = 0.0
+    """how long before the release the release command on the AB is centred (s; the paper: 0).
+    A release learned at time t recurs a little off t, by an amount that depends on the swing; the
+    paper's swing learns at 0, the two-link swing drifts late and needs 3 ms (docs/extensions.md)"""
     release_floor: float = 0.02
     """probability mass of the uniform floor mixed into the release distribution"""
     release_noise_beta: float = 0.05
@@ -114,6 +118,7 @@ class PurkinjeParams:
         check_range("purkinje.state_bias", self.state_bias, -1e3, 1e3)
         check_range("purkinje.ab_spontaneous", self.ab_spontaneous, 0.0, 1.0, upper_open=True)
         check_positive("purkinje.release_ab_sigma_s", self.release_ab_sigma_s, upper=0.1)
+        check_range("purkinje.release_ab_lead_s", self.release_ab_lead_s, -0.05, 0.05)
         check_range("purkinje.release_floor", self.release_floor, 0.0, 1.0)
         check_positive("purkinje.release_noise_beta", self.release_noise_beta, upper=100.0)
 

@@ -38,6 +38,48 @@ def two_link_arm() -> ArmParams:
 
 
 @dataclass(frozen=True)
+class ElbowParams:
+    """The elbow's part of the desired swing; the shoulder's gain comes from the curriculum.
+
+    The elbow's gain is ``gain_ratio`` times the shoulder's, so lowering the torque gain slows the
+    whole throw and keeps its shape (the gain heuristic of the two-link task)."""
+
+    start_rad: float = -math.pi / 2
+    """elbow angle at the start of the swing (flexed back, so that its extension whips the tip
+    forward)"""
+    end_rad: float = 0.0
+    """elbow angle at the end (extended)"""
+    gain_ratio: float = 1.25
+    """elbow gain / shoulder gain"""
+    lag_s: float = 0.01
+    """how much later than the shoulder the elbow extends (s)"""
+
+    def __post_init__(self) -> None:
+        check_range("elbow.start_rad", self.start_rad, -math.pi, math.pi)
+        check_range("elbow.end_rad", self.end_rad, -math.pi, math.pi)
+        check_range("elbow.gain_ratio", self.gain_ratio, 0.0, 10.0, lower_open=True)
+        check_range("elbow.lag_s", self.lag_s, -0.25, 0.25)
+
+
+def _profile(t, start, end, gain, lag):
+    """``start + (end - start)(1 + tanh(gain (t - lag))) / 2`` and its exact first two derivatives."""
+    u = torch.tanh(gain * (t - lag))
+    s2 = 1.0 - u * u                                                             # sech²
+    half = 0.5 * (end - start)
+    return start + half * (1.0 + u), half * gain * s2, -2.0 * half * gain * gain * s2 * u
+
+
+def two_link_joints(t_s, alpha_per_s, elbow: ElbowParams = ElbowParams()):
+    """q, q̇, q̈, each (..., 2), of the desired two-joint swing; ``t_s`` and ``alpha_per_s``
+    (the shoulder's gain, 1/s) broadcast like :func:`cerebtorch.physics.trajectory.paper_trajectory`."""
+    t = torch.as_tensor(t_s, dtype=torch.float64)
+    alpha = torch.as_tensor(alpha_per_s, dtype=torch.float64, device=t.device)
+    q1, qd1, qdd1 = _profile(t, 0.0, math.pi, alpha, 0.0)
+    q2, qd2, qdd2 = _profile(t, elbow.start_rad, elbow.end_rad, elbow.gain_ratio * alpha, elbow.lag_s)
+    return torch.stack([q1, q2], -1), torch.stack([qd1, qd2], -1), torch.stack([qdd1, qdd2], -1)
+
+
+@dataclass(frozen=True)
 class TwoLinkSwing:
     """The desired two-joint swing."""
 
@@ -60,19 +102,18 @@ class TwoLinkSwing:
         check_range("two_link.elbow_end_rad", self.elbow_end_rad, -math.pi, math.pi)
         check_range("two_link.elbow_lag_s", self.elbow_lag_s, -0.25, 0.25)
 
+    @classmethod
+    def from_elbow(cls, alpha_per_s: float, elbow: ElbowParams = ElbowParams()) -> "TwoLinkSwing":
+        """The swing the two-link task drives at shoulder gain ``alpha_per_s``."""
+        return cls(alpha_per_s=alpha_per_s, elbow_start_rad=elbow.start_rad, elbow_end_rad=elbow.end_rad,
+                   elbow_alpha_per_s=elbow.gain_ratio * alpha_per_s, elbow_lag_s=elbow.lag_s)
+
     def joints(self, t_s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """q, q̇, q̈, each (..., 2), at times ``t_s`` (...)."""
         t = torch.as_tensor(t_s, dtype=torch.float64)
-
-        def profile(start, end, gain, lag):
-            u = torch.tanh(gain * (t - lag))
-            s2 = 1.0 - u * u                                                     # sech²
-            half = 0.5 * (end - start)
-            return start + half * (1.0 + u), half * gain * s2, -2.0 * half * gain * gain * s2 * u
-
-        q1, qd1, qdd1 = profile(0.0, math.pi, self.alpha_per_s, 0.0)
-        q2, qd2, qdd2 = profile(self.elbow_start_rad, self.elbow_end_rad, self.elbow_alpha_per_s,
-                                self.elbow_lag_s)
+        q1, qd1, qdd1 = _profile(t, 0.0, math.pi, self.alpha_per_s, 0.0)
+        q2, qd2, qdd2 = _profile(t, self.elbow_start_rad, self.elbow_end_rad, self.elbow_alpha_per_s,
+                                 self.elbow_lag_s)
         return (torch.stack([q1, q2], -1), torch.stack([qd1, qd2], -1), torch.stack([qdd1, qdd2], -1))
 
     def release_state(self, t_s: torch.Tensor, arm: SerialArm) -> tuple[torch.Tensor, torch.Tensor]:

@@ -215,8 +215,12 @@ class CerebellarLearner(torch.nn.Module):
     # ------------------------------------------------------------------ learning
     @torch.no_grad()
     def learn(self, batch, ctx: CerebellarContext, release_time_s: torch.Tensor, feedback) -> None:
-        """Pending AB-PF changes for all PCs; the release PC keeps its change only without CF error."""
+        """Pending AB-PF changes for all PCs; the release PC keeps its change only without CF error.
+
+        The release command on the release PC's AB is centred ``purkinje.release_ab_lead_s``
+        before the release (0 in the paper)."""
         q = self.config.plasticity
+        release_time_s = release_time_s - self.config.purkinje.release_ab_lead_s
         keep = torch.ones(self.n_learners, self.config.purkinje.n_purkinje, dtype=torch.bool,
                           device=self.device)
         if q.cf_forgets or q.rule == "cf_ltd":

@@ -47,8 +47,10 @@ from cerebtorch.physics.arm import ArmParams, SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
 from cerebtorch.physics.target import Outcome, TargetParams, classify
 from cerebtorch.physics.trajectory import paper_torque, paper_trajectory, swing_times
+from cerebtorch.physics.two_link import ElbowParams, two_link_joints
 from cerebtorch.task.comparator_params import ComparatorParams
 from cerebtorch.task.curriculum import CurriculumParams, update_curriculum
+from cerebtorch.task.targets import TargetHeights, aimed_heights
 from cerebtorch.validation import ConfigError, check_choice, check_positive, check_range
 
 NONFINITE_POLICIES = ("drop_learner", "stop")
@@ -99,9 +101,13 @@ class ThrowingConfig:
     dt_s: float = 0.001
     """simulation time step (s)"""
     arm: ArmParams = field(default_factory=ArmParams)
-    """the arm (default: the paper's single link)"""
+    """the arm: the paper's single link (default), or two links (shoulder + elbow, see ``elbow``)"""
+    elbow: ElbowParams = field(default_factory=ElbowParams)
+    """the elbow's desired swing (used only with a two-link arm)"""
     target: TargetParams = field(default_factory=TargetParams)
     """the wall and target"""
+    targets: TargetHeights = field(default_factory=TargetHeights)
+    """several target heights per learner or per trial (default: the one ``target.height_m``)"""
     encoding: EncodingParams = field(default_factory=EncodingParams)
     """mossy fibres -> granule and stellate cells"""
     purkinje: PurkinjeParams = field(default_factory=PurkinjeParams)
@@ -148,26 +154,44 @@ class ThrowingConfig:
                               f"{MAX_STATE_CELLS} (the paper has 5)")
         check_choice("dtype", self.dtype, ("float32", "float64"))
         check_choice("learner", self.learner, LEARNERS)
-        if len(self.arm.links) != 1:
-            raise ConfigError("the throwing task drives a single-link arm (arm.links must have one "
-                              f"link), got {len(self.arm.links)}")
+        if len(self.arm.links) not in (1, 2):
+            raise ConfigError("the throwing task drives a one-link (the paper's) or a two-link arm: arm.links "
+                              f"must have 1 or 2 links, got {len(self.arm.links)}")
+        if len(self.arm.links) == 2 and self.noise.motor_sd_nm > 0:
+            raise ConfigError("noise.motor_sd_nm: motor noise is implemented for the one-link arm only; "
+                              "set it to 0 with a two-link arm")
         names = [v.name for v in self.encoding.variables]
         for cell in self.purkinje.state_cells:
             if cell.variable not in names:
                 raise ConfigError(f"purkinje.state_cells: variable {cell.variable!r} is not a mossy "
                                   f"variable {names}")
+        produced = self.swing_variables
         for name in names:
-            if name not in SWING_VARIABLES:
-                raise ConfigError(f"encoding.variables: {name!r} is not produced by the task; "
-                                  f"choose from {list(SWING_VARIABLES)}")
+            if name not in produced:
+                raise ConfigError(f"encoding.variables: {name!r} is not produced by the task with a "
+                                  f"{len(self.arm.links)}-link arm; choose from {list(produced)}")
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.arm.links)
+
+    @property
+    def swing_variables(self) -> tuple[str, ...]:
+        """Mossy-fibre variables this configuration's task provides."""
+        return KINEMATIC_VARIABLES[self.n_joints] + ("target_height",)
 
     @property
     def torch_dtype(self) -> torch.dtype:
         return getattr(torch, self.dtype)
 
 
-SWING_VARIABLES = ("theta", "theta_dot", "theta_ddot", "torque")
-"""mossy-fibre variables the task provides, in this order"""
+KINEMATIC_VARIABLES = {1: ("theta", "theta_dot", "theta_ddot", "torque"),
+                       2: ("theta", "theta_dot", "theta_ddot", "torque",
+                           "theta2", "theta2_dot", "theta2_ddot", "torque2")}
+"""the arm's state and command along the swing, per number of joints (joint 1 is the shoulder,
+``*2`` the elbow); the columns of :meth:`ThrowingTask.kinematics`"""
+SWING_VARIABLES = KINEMATIC_VARIABLES[2] + ("target_height",)
+"""every mossy-fibre variable the task can provide: the kinematics and the trial's target height"""
 LEARNERS = ("cerebellum", "gradient", "reinforce")
 
 
@@ -201,7 +225,7 @@ class TrialResult(NamedTuple):
     gain_level: torch.Tensor
     release_step: torch.Tensor
     release_time_s: torch.Tensor
-    release_theta_rad: torch.Tensor
+    release_theta_rad: torch.Tensor   # joint 1 (the shoulder of a two-link arm)
     release_theta_dot_rad_s: torch.Tensor
     height_at_wall_m: torch.Tensor
     outcome: torch.Tensor         # Outcome code against the real target
@@ -211,6 +235,7 @@ class TrialResult(NamedTuple):
     window_half_width_m: torch.Tensor  # the window the throw was judged against
     spikes: torch.Tensor | None   # (B, T, n_pc) Purkinje spikes of this trial (cerebellar learners)
     active: torch.Tensor | None = None  # bool: learners still running after this trial (None: all)
+    target_height_m: torch.Tensor | None = None  # float64: the target centre this trial aimed at
 
 
 class NonFiniteError(RuntimeError):
@@ -252,12 +277,23 @@ class ThrowingTask(torch.nn.Module):
         self.arm = SerialArm(config.arm)
         self.learner = learner if learner is not None else build_learner(config, n_learners, seed, device)
         _check_checkpointable(self.learner)
-        B = n_learners
-        self.register_buffer("half_width_m", torch.full(
-            (B,), config.curriculum.initial_half_width_m, dtype=torch.float64, device=device))
-        self.register_buffer("gain_level", torch.zeros(B, dtype=torch.int64, device=device))
+        B, K = n_learners, config.targets.n_slots
+        # one target window and one gain level per curriculum slot (a target height, see
+        # cerebtorch.task.targets); the paper has one slot
+        self.register_buffer("half_widths_m", torch.full(
+            (B, K), config.curriculum.initial_half_width_m, dtype=torch.float64, device=device))
+        self.register_buffer("gain_levels", torch.zeros(B, K, dtype=torch.int64, device=device))
         self.register_buffer("trial_count", torch.zeros((), dtype=torch.int64))
         self.generators = [torch.Generator().manual_seed(seed + b) for b in range(B)]
+        # the target each learner aims at now, and its slot
+        self.register_buffer("target_height_m", torch.full((B,), config.target.height_m, dtype=torch.float64,
+                                                           device=device))
+        self.register_buffer("target_slot", torch.zeros(B, dtype=torch.int64, device=device))
+        if config.targets.draws and not config.targets.per_trial:
+            self._draw_targets()
+        elif config.targets.heights_m:       # one height: nothing to draw
+            self.target_height_m.fill_(config.targets.heights_m[0])
+        self.register_load_state_dict_pre_hook(_upgrade_state_dict)
         # learners still running (False: dropped after becoming non-finite); the checkpoint
         # carries it in the extra state, so checkpoints from before the guard still load
         self.register_buffer("active", torch.ones(B, dtype=torch.bool, device=device), persistent=False)
@@ -268,11 +304,31 @@ class ThrowingTask(torch.nn.Module):
     # ------------------------------------------------------------------ state
     @property
     def device(self) -> torch.device:
-        return self.half_width_m.device
+        return self.half_widths_m.device
+
+    @property
+    def gain_level(self) -> torch.Tensor:
+        """(B,) int64: each learner's gain level for its current target (with one target: a view)."""
+        if self.gain_levels.shape[1] == 1:
+            return self.gain_levels[:, 0]
+        return self.gain_levels.gather(1, self.target_slot[:, None])[:, 0]
+
+    @property
+    def half_width_m(self) -> torch.Tensor:
+        """(B,) float64: each learner's target window for its current target (one target: a view)."""
+        if self.half_widths_m.shape[1] == 1:
+            return self.half_widths_m[:, 0]
+        return self.half_widths_m.gather(1, self.target_slot[:, None])[:, 0]
 
     @property
     def alpha_per_s(self) -> torch.Tensor:  # (B,) float64
         return self.config.curriculum.alpha(self.gain_level)
+
+    def _draw_targets(self) -> None:
+        """Each learner draws its target from its own stream (one uniform)."""
+        u = torch.stack([torch.rand((), generator=g, dtype=torch.float64) for g in self.generators])
+        height, slot = self.config.targets.pick(u.to(self.device), self.config.target.height_m)
+        self.target_height_m, self.target_slot = height, slot
 
     def get_extra_state(self) -> dict:
         return {"generators": [g.get_state() for g in self.generators],
@@ -329,48 +385,78 @@ class ThrowingTask(torch.nn.Module):
 
     # ------------------------------------------------------------------ the arm
     def kinematics(self, t_s: torch.Tensor, alpha_per_s: float | torch.Tensor) -> torch.Tensor:
-        """Times -> (..., 4): θ, θ̇, θ̈ and the paper's torque τ along the desired swing, float64."""
-        link = self.config.arm.links[0]
-        theta, theta_dot, theta_ddot = paper_trajectory(t_s, alpha_per_s)
-        torque = paper_torque(theta, theta_ddot, link, self.config.arm.gravity_m_s2)
-        return torch.stack([theta, theta_dot, theta_ddot, torque], dim=-1)
+        """Times -> (..., 4 per joint): θ, θ̇, θ̈ and the torque τ of each joint along the desired
+        swing (columns :data:`KINEMATIC_VARIABLES`), float64.
+
+        One link: the paper's swing and torque. Two links: the shoulder follows the paper's profile,
+        the elbow :class:`~cerebtorch.physics.two_link.ElbowParams`; torques by inverse dynamics.
+        """
+        if self.config.n_joints == 1:
+            link = self.config.arm.links[0]
+            theta, theta_dot, theta_ddot = paper_trajectory(t_s, alpha_per_s)
+            torque = paper_torque(theta, theta_ddot, link, self.config.arm.gravity_m_s2)
+            return torch.stack([theta, theta_dot, theta_ddot, torque], dim=-1)
+        q, qd, qdd = two_link_joints(t_s, alpha_per_s, self.config.elbow)            # (..., 2) each
+        tau = self.arm.inverse_dynamics(q, qd, qdd)
+        return torch.stack([q[..., 0], qd[..., 0], qdd[..., 0], tau[..., 0],
+                            q[..., 1], qd[..., 1], qdd[..., 1], tau[..., 1]], dim=-1)
 
     def mossy_names(self) -> list[str]:
         return [v.name for v in self.config.encoding.variables]
 
     def swing_batch(self, noise: torch.Tensor | None = None) -> SwingBatch:
-        """This trial's swings, grouped by gain level (identical swings share their work).
+        """This trial's swings, grouped by gain level and target (identical swings share their work).
 
         ``noise`` (B, T, 1 + n_vars) standard normals per learner: column 0 perturbs the torque
         (motor noise), the rest the mossy values (sensory noise); None for noise-free swings.
         """
         cfg = self.config
         t = swing_times(cfg.dt_s, device=self.device)                              # (T,)
-        cols = [SWING_VARIABLES.index(n) for n in self.mossy_names()]
-        groups: dict[int, list[int]] = {}
-        for b, level in enumerate(self.gain_level.tolist()):
-            groups.setdefault(level, []).append(b)
-        mossy = torch.empty(self.n_learners, t.shape[0], len(cols), dtype=torch.float64, device=self.device)
+        names = self.mossy_names()
+        kin_names = KINEMATIC_VARIABLES[cfg.n_joints]
+        kin_cols = [kin_names.index(n) for n in names if n != "target_height"]
+        sees_height = "target_height" in names
+        keys: dict = {}
+        for b, (level, slot) in enumerate(zip(self.gain_level.tolist(), self.target_slot.tolist())):
+            # a swing is fixed by its gain level, and by the target when the mossy fibres carry it
+            # (a range of heights gives every learner its own: not cached)
+            key = (level, slot) if sees_height else level
+            keys.setdefault(None if sees_height and cfg.targets.is_range else key, []).append((b, level))
+        kin = torch.empty(self.n_learners, t.shape[0], len(kin_cols), dtype=torch.float64, device=self.device)
         out = []
-        for level, idx in sorted(groups.items()):
-            if level not in self._kinematics:
-                alpha = float(cfg.curriculum.alpha(torch.tensor(level)))
-                self._kinematics[level] = self.kinematics(t, alpha)[:, cols]
-            index = torch.tensor(idx, device=self.device)
-            mossy[index] = self._kinematics[level]
-            out.append((level, index))
-        if noise is None or not cfg.noise.swing_is_noisy:
-            return SwingBatch(t_s=t, alpha_per_s=self.alpha_per_s, mossy=mossy, groups=out, actual=None)
+        for key, members in keys.items():
+            for level in {level for _, level in members}:
+                if level not in self._kinematics:
+                    alpha = float(cfg.curriculum.alpha(torch.tensor(level)))
+                    self._kinematics[level] = self.kinematics(t, alpha)[:, kin_cols]
+                index = torch.tensor([b for b, lv in members if lv == level], device=self.device)
+                kin[index] = self._kinematics[level]
+            if key is None:
+                out += [(None, torch.tensor([b], device=self.device)) for b, _ in members]
+            else:
+                out.append((key, torch.tensor([b for b, _ in members], device=self.device)))
+        out.sort(key=lambda group: int(group[1][0]))
+        noisy = noise is not None and cfg.noise.swing_is_noisy
         actual = None
-        if cfg.noise.motor_sd_nm > 0:
-            kin, actual = self.noisy_swing(t, self.alpha_per_s, cfg.noise.motor_sd_nm * noise[..., 0])
-            mossy = kin[..., cols]
-        if cfg.noise.sensory_sd > 0:
+        if noisy and cfg.noise.motor_sd_nm > 0:
+            full, actual = self.noisy_swing(t, self.alpha_per_s, cfg.noise.motor_sd_nm * noise[..., 0])
+            kin = full[..., kin_cols]
+        mossy = self._with_height(kin, names)
+        if noisy and cfg.noise.sensory_sd > 0:
             span = torch.tensor([v.high - v.low for v in cfg.encoding.variables], dtype=torch.float64,
                                 device=self.device)
             mossy = mossy + cfg.noise.sensory_sd * span * noise[..., 1:]
-        singles = [(None, torch.tensor([b], device=self.device)) for b in range(self.n_learners)]
-        return SwingBatch(t_s=t, alpha_per_s=self.alpha_per_s, mossy=mossy, groups=singles, actual=actual)
+        if noisy:
+            out = [(None, torch.tensor([b], device=self.device)) for b in range(self.n_learners)]
+        return SwingBatch(t_s=t, alpha_per_s=self.alpha_per_s, mossy=mossy, groups=out, actual=actual)
+
+    def _with_height(self, kin: torch.Tensor, names: list[str]) -> torch.Tensor:
+        """(B, T, n_kin) kinematics -> (B, T, n_vars) mossy values, the target height inserted."""
+        if "target_height" not in names:
+            return kin
+        k = names.index("target_height")
+        height = self.target_height_m[:, None, None].expand(-1, kin.shape[1], 1)
+        return torch.cat([kin[..., :k], height, kin[..., k:]], dim=-1)
 
     def noisy_swing(self, t_s: torch.Tensor, alpha_per_s: torch.Tensor, torque_noise_nm: torch.Tensor):
         """The swing under a noisy torque: the paper's torque at each step's midpoint plus
@@ -390,9 +476,10 @@ class ThrowingTask(torch.nn.Module):
         return kin, torch.cat([q, qd], dim=-1)
 
     def _state_at(self, batch: SwingBatch, release_time_s: torch.Tensor) -> torch.Tensor:
-        """(θ, θ̇) (B, 2) at the release: the ideal swing, or the real one interpolated."""
+        """(q, q̇) (B, 2 J) at the release, J joints: the ideal swing, or the real one interpolated."""
         if batch.actual is None:
-            return self.kinematics(release_time_s[:, None], batch.alpha_per_s[:, None])[:, 0, :2]
+            kin = self.kinematics(release_time_s[:, None], batch.alpha_per_s[:, None])[:, 0]  # (B, 4 J)
+            return torch.cat([kin[:, 0::4], kin[:, 1::4]], dim=-1)
         dt = self.config.dt_s
         x = ((release_time_s - batch.t_s[0]) / dt).clamp(0, batch.t_s.shape[0] - 1e-9)
         k = x.floor().long()
@@ -401,9 +488,10 @@ class ThrowingTask(torch.nn.Module):
         return (1 - f) * batch.actual[rows, k] + f * batch.actual[rows, k + 1]
 
     def throw(self, state: torch.Tensor):
-        """Release at arm states (θ, θ̇) (B, 2) -> the ball's flight to the wall."""
+        """Release at arm states (q, q̇) (B, 2 J) -> the ball's flight to the wall."""
         cfg = self.config
-        theta, theta_dot = state[:, :1], state[:, 1:2]
+        J = cfg.n_joints
+        theta, theta_dot = state[:, :J], state[:, J:]
         return flight_to_wall(self.arm.forward_kinematics(theta), self.arm.tip_velocity(theta, theta_dot),
                               cfg.target.distance_m, cfg.arm.gravity_m_s2)
 
@@ -433,6 +521,8 @@ class ThrowingTask(torch.nn.Module):
     def trial(self) -> TrialResult:
         """Run one trial for every learner, let each learn, and return what happened."""
         cfg = self.config
+        if cfg.targets.per_trial:            # this trial's target, before the trial's other draws
+            self._draw_targets()
         uniforms, normals = self._draws()
         batch = self.swing_batch(normals)
         probs, context = self.learner.release_probability(batch)                 # (B, T)
@@ -448,28 +538,32 @@ class ThrowingTask(torch.nn.Module):
         alpha = batch.alpha_per_s
         state = self._state_at(batch, release_time)                                # (B, 2)
         flight = self.throw(state)
-        outcome = classify(flight, cfg.target.height_m, cfg.target.radius_m)
+        centre = self.target_height_m.clone()
+        outcome = classify(flight, centre, cfg.target.radius_m)
         window, level = self.half_width_m.clone(), self.gain_level.clone()
-        window_hit = classify(flight, cfg.target.height_m, window) == int(Outcome.HIT)
+        window_hit = classify(flight, centre, window) == int(Outcome.HIT)
         too_high = outcome == int(Outcome.TOO_HIGH)
         feedback = self.feedback(cf_error=~window_hit, too_high=too_high,
                                  height_at_wall_m=flight.height_at_wall_m,
-                                 window_centre_m=torch.full_like(window, cfg.target.height_m),
-                                 window_half_width_m=window)
+                                 window_centre_m=centre, window_half_width_m=window)
         with torch.enable_grad():           # gradient-trained comparators learn here
             self.learner.learn(batch, context, release_time, feedback)
-        self.half_width_m, self.gain_level = update_curriculum(
-            cfg.curriculum, self.half_width_m, self.gain_level, window_hit, too_high, cfg.target.radius_m)
+        new_window, new_level = update_curriculum(cfg.curriculum, window, level, window_hit, too_high,
+                                                  cfg.target.radius_m)
+        slot = self.target_slot[:, None]
+        self.half_widths_m = self.half_widths_m.scatter(1, slot, new_window[:, None])
+        self.gain_levels = self.gain_levels.scatter(1, slot, new_level[:, None])
         self._guard(self.learner_finite() & torch.isfinite(release_time) & torch.isfinite(state).all(-1)
                     & torch.isfinite(flight.height_at_wall_m), trial, "state")
         self.trial_count += 1
         return TrialResult(
             trial=trial, alpha_per_s=alpha, gain_level=level, release_step=step,
-            release_time_s=release_time, release_theta_rad=state[:, 0], release_theta_dot_rad_s=state[:, 1],
+            release_time_s=release_time, release_theta_rad=state[:, 0],
+            release_theta_dot_rad_s=state[:, cfg.n_joints],
             height_at_wall_m=flight.height_at_wall_m, outcome=outcome,
             hit=outcome == int(Outcome.HIT), too_high=too_high, window_hit=window_hit,
             window_half_width_m=window, spikes=getattr(context, "spikes", None),
-            active=None if bool(self.active.all()) else self.active.clone())
+            active=None if bool(self.active.all()) else self.active.clone(), target_height_m=centre)
 
 
 class UnreachableTargetWarning(UserWarning):
@@ -477,21 +571,39 @@ class UnreachableTargetWarning(UserWarning):
     the gain, but the configuration is probably not what was meant."""
 
 
-def reachability_warning(config: ThrowingConfig) -> str | None:
-    """A message when the good release window at ``curriculum.alpha0_per_s`` is empty, else None.
+def release_window(config: ThrowingConfig, alpha_per_s: float, height_m: float | None = None):
+    """The exact good release window (:class:`~cerebtorch.physics.window.GoodWindow`) of this
+    configuration's noise-free swing at gain ``alpha_per_s``, for a target centre ``height_m``
+    (default ``target.height_m``): one link or two, the same root-finding along the swing."""
+    import dataclasses
 
-    Uses the exact window (:func:`cerebtorch.physics.window.good_window`, about a second), so it is
-    called once at the entry point rather than in ``__post_init__``.
-    """
+    from cerebtorch.physics.two_link import TwoLinkSwing, two_link_window
     from cerebtorch.physics.window import good_window
 
+    target = config.target if height_m is None else dataclasses.replace(config.target, height_m=height_m)
+    if config.n_joints == 2:
+        return two_link_window(TwoLinkSwing.from_elbow(alpha_per_s, config.elbow), target, config.arm)
+    return good_window(alpha_per_s, target, config.arm)
+
+
+def reachability_warning(config: ThrowingConfig) -> str | None:
+    """A message when the good release window at ``curriculum.alpha0_per_s`` is empty for a target
+    the run aims at, else None.
+
+    Uses the exact window (:func:`release_window`, about a second per height), so it is called once
+    at the entry point rather than in ``__post_init__``.
+    """
     alpha0 = config.curriculum.alpha0_per_s
-    window = good_window(alpha0, config.target, config.arm)
-    if window.intervals_s:
+    empty = [h for h in aimed_heights(config.targets, config.target.height_m)
+             if not release_window(config, alpha0, h).intervals_s]
+    if not empty:
         return None
+    field = ("targets.range_m" if config.targets.is_range else
+             "targets.heights_m" if config.targets.heights_m else "target.height_m")
+    heights = ", ".join(f"{h:g}" for h in empty)
     return (f"no release time on the swing of gain curriculum.alpha0_per_s={alpha0:g} 1/s hits the target "
-            f"at target.height_m={config.target.height_m:g} m, target.distance_m={config.target.distance_m:g} m "
-            "(the good window is empty); the run starts with every throw missing")
+            f"at {field}={heights} m (target.distance_m={config.target.distance_m:g} m; the good window is "
+            "empty); the run starts with every throw at that height missing")
 
 
 class NonFiniteWarning(UserWarning):
@@ -527,3 +639,16 @@ def snapshot(task: ThrowingTask, learners: int | None = None) -> dict:
         probs, _ = task.learner.release_probability(batch)
         out["release_probability"] = probs[:n].detach().cpu()
     return out
+
+
+def _upgrade_state_dict(module, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
+                        error_msgs) -> None:
+    """Checkpoints from before several targets held one window and one gain per learner (B,)."""
+    for old, new in (("half_width_m", "half_widths_m"), ("gain_level", "gain_levels")):
+        if prefix + old in state_dict and prefix + new not in state_dict:
+            state_dict[prefix + new] = state_dict.pop(prefix + old)[:, None]
+    if prefix + "target_height_m" not in state_dict and prefix + "half_widths_m" in state_dict:
+        B = state_dict[prefix + "half_widths_m"].shape[0]
+        state_dict[prefix + "target_height_m"] = torch.full((B,), module.config.target.height_m,
+                                                            dtype=torch.float64)
+        state_dict[prefix + "target_slot"] = torch.zeros(B, dtype=torch.int64)

@@ -17,8 +17,9 @@ from cerebtorch.task.throwing import TrialResult
 
 COLUMNS = ("learner", "trial", "alpha_per_s", "gain_level", "release_time_ms", "release_angle_deg",
            "release_velocity_deg_s", "height_at_wall_m", "outcome", "hit", "too_high",
-           "window_hit", "window_half_width_m", "release_pc_spikes")
-"""``release_pc_spikes`` is -1 for learners without a release PC (comparators)"""
+           "window_hit", "window_half_width_m", "release_pc_spikes", "target_height_m")
+"""``release_pc_spikes`` is -1 for learners without a release PC (comparators); ``target_height_m``
+is the centre of the target the trial aimed at; the release angle and velocity are joint 1's"""
 
 
 class RunFileError(RuntimeError):
@@ -36,11 +37,14 @@ def result_rows(result: TrialResult, learner_offset: int = 0, index: list[int] |
             result.outcome.tolist(), result.hit.tolist(), result.too_high.tolist(),
             result.window_hit.tolist(), result.window_half_width_m.tolist(),
             result.spikes[..., 0].sum(-1).tolist() if result.spikes is not None
-            else [-1] * len(result.hit)]
+            else [-1] * len(result.hit),
+            result.target_height_m.tolist() if result.target_height_m is not None
+            else [float("nan")] * len(result.hit)]
     rows = []
-    for b, (alpha, level, t, a, v, h, o, hit, high, wh, hw, n) in enumerate(zip(*cols)):
-        rows.append([b + learner_offset if index is None else index[b], result.trial, f"{alpha:.6g}", level, f"{t:.6f}", f"{a:.5f}",
-                     f"{v:.4f}", f"{h:.6f}", names[o], int(hit), int(high), int(wh), f"{hw:.6f}", int(n)])
+    for b, (alpha, level, t, a, v, h, o, hit, high, wh, hw, n, c) in enumerate(zip(*cols)):
+        rows.append([b + learner_offset if index is None else index[b], result.trial, f"{alpha:.6g}", level,
+                     f"{t:.6f}", f"{a:.5f}", f"{v:.4f}", f"{h:.6f}", names[o], int(hit), int(high), int(wh),
+                     f"{hw:.6f}", int(n), f"{c:.6g}"])
     return rows
 
 

@@ -1,0 +1,180 @@
+r"""Several target heights learned together by one learner, against each height learned alone.
+
+``python -m cerebtorch.studies.heights --out DIR`` runs, on the paper's model with the target height
+on the mossy fibres (:func:`heights_config`, the same as ``configs/heights.yaml``):
+
+- **together**: every learner aims, trial by trial, at a height drawn from the set (``per: trial``),
+  for ``n_heights x trials_per_height`` trials, each height with its own window and gain;
+- **together, height not sensed**: the same, with the ``target_height`` mossy fibres removed (the
+  network can tell the targets apart only through the swings of their different gains);
+- **alone**: for each height, learners that only ever aim at it, for ``trials_per_height`` trials.
+
+So every condition spends the same trial budget per height (on average, for the random draws).
+For each height and condition: the hit rate against the number of trials thrown at that height
+(mean over learners, in bins), the final hit rate (last ``final_window`` trials at that height)
+and the final gain. Writes ``heights.json`` and ``heights.png`` to DIR.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cerebtorch.network.encoding import PAIRS, EncodingParams, FieldGrid, MossyVariable, _default_variables
+from cerebtorch.task.targets import TargetHeights
+from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
+
+HEIGHTS_M = (2.0, 3.0, 4.0)
+"""the study's target centres (m): the paper's 3 m and a metre either side"""
+HEIGHT_RANGE_M = (1.5, 4.5)
+"""range of the target-height mossy fibres' receptive fields (m)"""
+
+
+def heights_encoding(sense_height: bool = True) -> EncodingParams:
+    """The paper's layout plus granule cells over (height, θ) and (height, θ̇), 7 x 60 each, and
+    stellate cells over (height, θ), 7 x 12: cells tuned to one height (0.5 m apart, so the
+    study's heights, 1 m apart, overlap at exp(-2))."""
+    variables = _default_variables()
+    granule = [FieldGrid(PAIRS[0], (32, 40))] + [FieldGrid(p, (24, 25)) for p in PAIRS[1:]]
+    stellate = [FieldGrid(p, (10, 12)) for p in PAIRS]
+    if sense_height:
+        variables.append(MossyVariable("target_height", *HEIGHT_RANGE_M))
+        granule += [FieldGrid(("target_height", "theta"), (7, 60)),
+                    FieldGrid(("target_height", "theta_dot"), (7, 60))]
+        stellate += [FieldGrid(("target_height", "theta"), (7, 12))]
+    return EncodingParams(variables=variables, granule_grids=granule, stellate_grids=stellate)
+
+
+def heights_config(heights_m=HEIGHTS_M, per: str = "trial", sense_height: bool = True) -> ThrowingConfig:
+    """The paper's model and task aiming at ``heights_m``, each with its own window and gain."""
+    return ThrowingConfig(targets=TargetHeights(heights_m=list(heights_m), per=per),
+                          encoding=heights_encoding(sense_height))
+
+
+def run_condition(config: ThrowingConfig, n_learners: int, n_trials: int, seed: int = 0):
+    """Run ``n_trials`` trials; returns (hit (n_trials, B) bool, height (n_trials, B), final gain
+    level per slot (B, K))."""
+    task = ThrowingTask(config, n_learners=n_learners, seed=seed)
+    hits, heights = [], []
+    for _ in range(n_trials):
+        result = task.trial()
+        hits.append(result.hit.cpu())
+        heights.append(result.target_height_m.cpu())
+    return torch.stack(hits).numpy(), torch.stack(heights).numpy(), task.gain_levels.cpu().numpy()
+
+
+def per_height_curve(hit: np.ndarray, height: np.ndarray, h: float, n: int) -> np.ndarray:
+    """(B, n) hits of each learner's first ``n`` trials at height ``h`` (NaN past its last one)."""
+    out = np.full((hit.shape[1], n), np.nan)
+    for b in range(hit.shape[1]):
+        mine = hit[height[:, b] == h, b][:n]
+        out[b, :len(mine)] = mine
+    return out
+
+
+def binned(curve: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over learners and ``width``-trial bins: (bin centres (trial numbers), hit rate)."""
+    n_bins = curve.shape[1] // width
+    rates = np.array([np.nanmean(curve[:, k * width:(k + 1) * width]) for k in range(n_bins)])
+    return (np.arange(n_bins) + 0.5) * width, rates
+
+
+def study(n_learners: int = 16, trials_per_height: int = 500, seed: int = 0, bin_trials: int = 50,
+          final_window: int = 100, heights_m=HEIGHTS_M, log=print) -> dict:
+    """Run the three conditions; return the summary (see the module docstring)."""
+    K, n = len(heights_m), trials_per_height
+    runs = {}
+    for name, cfg, trials in (("together", heights_config(heights_m), K * n),
+                              ("together_unsensed", heights_config(heights_m, sense_height=False), K * n)):
+        start = time.perf_counter()
+        runs[name] = run_condition(cfg, n_learners, trials, seed)
+        log(f"{name}: {n_learners} learners x {trials} trials in {time.perf_counter() - start:.1f} s")
+    alone = []
+    for h in heights_m:
+        start = time.perf_counter()
+        alone.append(run_condition(heights_config([h], per="learner"), n_learners, n, seed))
+        log(f"alone at {h:g} m: {n_learners} learners x {n} trials in {time.perf_counter() - start:.1f} s")
+    out = {"heights_m": list(heights_m), "n_learners": n_learners, "trials_per_height": n, "seed": seed,
+           "bin_trials": bin_trials, "final_window": final_window, "conditions": {}}
+    for name in ("together", "together_unsensed", "alone"):
+        per_height = {}
+        for k, h in enumerate(heights_m):
+            hit, height, levels = alone[k] if name == "alone" else runs[name]
+            slot = 0 if name == "alone" else k
+            # a learner draws each height about n times in K * n trials; curves stop where the
+            # least-drawn learner does
+            counts = (height == h).sum(0)
+            m = int(min(n, counts.min()))
+            curve = per_height_curve(hit, height, h, m)
+            x, rate = binned(curve, bin_trials)
+            final = np.nanmean(curve[:, max(0, m - final_window):m], axis=1)
+            per_height[f"{h:g}"] = {
+                "trials": x.tolist(), "hit_rate": rate.tolist(),
+                "final_hit_rate_mean": float(final.mean()), "final_hit_rate_median": float(np.median(final)),
+                "final_hit_rate_iqr": [float(q) for q in np.percentile(final, [25, 75])],
+                "final_gain_level_median": float(np.median(levels[:, slot])),
+                "trials_at_height_min": m}
+        out["conditions"][name] = per_height
+    return out
+
+
+def plot(summary: dict, path) -> None:
+    """Hit rate vs trials at each height, one panel per height, one line per condition."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    heights = summary["heights_m"]
+    fig = Figure(figsize=(4 * len(heights), 3.4), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(heights), sharey=True)
+    styles = {"alone": ("k", "alone"), "together": ("tab:blue", "3 together, height sensed"),
+              "together_unsensed": ("tab:orange", "3 together, height not sensed")}
+    for ax, h in zip(np.atleast_1d(axes), heights):
+        for name, (colour, label) in styles.items():
+            data = summary["conditions"][name][f"{h:g}"]
+            ax.plot(data["trials"], data["hit_rate"], color=colour, label=label)
+        ax.set_title(f"target at {h:g} m")
+        ax.set_xlabel("trials thrown at this height")
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel(f"hit rate (mean of {summary['n_learners']} learners)")
+    np.atleast_1d(axes)[0].legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m cerebtorch.studies.heights", description=__doc__.split("\n")[0])
+    p.add_argument("--out", required=True, help="directory for heights.json and heights.png")
+    p.add_argument("--learners", type=int, default=16, help="learners per condition (1..1024), default 16")
+    p.add_argument("--trials-per-height", type=int, default=500, help="trial budget per height (>= 10), default 500")
+    p.add_argument("--seed", type=int, default=0, help="learner b uses seed + b, default 0")
+    p.add_argument("--quick", action="store_true", help="4 learners x 30 trials per height (a smoke run)")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.learners, args.trials_per_height = 4, 30
+    if not 1 <= args.learners <= 1024:
+        p.error(f"--learners must be in [1, 1024], got {args.learners}")
+    if args.trials_per_height < 10:
+        p.error(f"--trials-per-height must be >= 10, got {args.trials_per_height}")
+    bin_trials = 10 if args.quick else 50
+    summary = study(args.learners, args.trials_per_height, args.seed, bin_trials=bin_trials,
+                    final_window=min(100, args.trials_per_height // 2),
+                    log=lambda m: print(m, file=sys.stderr, flush=True))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "heights.json").write_text(json.dumps(summary, indent=1))
+    plot(summary, out / "heights.png")
+    for name, per_height in summary["conditions"].items():
+        finals = ", ".join(f"{h} m {d['final_hit_rate_median']:.2f}" for h, d in per_height.items())
+        print(f"{name:>18}: final hit rate (median) {finals}")
+    print(f"wrote {out / 'heights.json'} and {out / 'heights.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
