@@ -44,14 +44,14 @@ class ElbowParams:
     The elbow's gain is ``gain_ratio`` times the shoulder's, so lowering the torque gain slows the
     whole throw and keeps its shape (the gain heuristic of the two-link task)."""
 
-    start_rad: float = -math.pi / 2
-    """elbow angle at the start of the swing (flexed back, so that its extension whips the tip
-    forward)"""
+    start_rad: float = -math.pi / 4
+    """elbow angle at the start of the swing (flexed back 45 deg, so that its extension whips the
+    tip forward)"""
     end_rad: float = 0.0
     """elbow angle at the end (extended)"""
-    gain_ratio: float = 1.25
+    gain_ratio: float = 1.0
     """elbow gain / shoulder gain"""
-    lag_s: float = 0.01
+    lag_s: float = 0.0
     """how much later than the shoulder the elbow extends (s)"""
 
     def __post_init__(self) -> None:
@@ -137,6 +137,25 @@ def two_link_window(swing: TwoLinkSwing = TwoLinkSwing(), target: TargetParams =
     intervals = window_intervals(lambda t: swing.release_state(t, arm), target, params.gravity_m_s2,
                                  SWING_START_S, SWING_END_S, tol_s)
     return GoodWindow(float(swing.alpha_per_s), float(target.height_m), intervals)
+
+
+def two_link_window_at(alpha_per_s: float, target: TargetParams = TargetParams(),
+                       elbow: ElbowParams = ElbowParams()) -> GoodWindow:
+    """:func:`two_link_window` of the task's swing at shoulder gain ``alpha_per_s``."""
+    return two_link_window(TwoLinkSwing.from_elbow(alpha_per_s, elbow), target)
+
+
+def two_link_max_height(alpha_per_s: float, target: TargetParams = TargetParams(),
+                        elbow: ElbowParams = ElbowParams(), n_grid: int = 20001) -> float:
+    """Highest crossing height (m) at the wall over releases on the task's swing (0.0: none reach),
+    on a grid of ``n_grid`` release times."""
+    from cerebtorch.physics.ballistics import flight_to_wall
+
+    arm = SerialArm(two_link_arm())
+    t = torch.linspace(SWING_START_S, SWING_END_S, n_grid, dtype=torch.float64)
+    position, velocity = TwoLinkSwing.from_elbow(alpha_per_s, elbow).release_state(t, arm)
+    flight = flight_to_wall(position, velocity, target.distance_m, arm.params.gravity_m_s2)
+    return float(flight.height_at_wall_m.max())
 
 
 def plot_two_link_window(path=None, swing: TwoLinkSwing = TwoLinkSwing(), target: TargetParams = TargetParams()):

@@ -288,6 +288,9 @@ def window_command(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=14, help="sweep steps k = 0..steps (0..1000), default 14")
     p.add_argument("--save", metavar="PATH", help="with --sweep: write the table to PATH.csv or PATH.json")
     p.add_argument("--plot", metavar="PATH.png", help="write the state-space good region figure")
+    p.add_argument("--two-link", action="store_true",
+                   help="the two-link arm's swing (shoulder gain --alpha-per-s, the default elbow of "
+                        "cerebtorch.physics.two_link.ElbowParams): the window in release time along it")
     try:
         args = p.parse_args(argv)
         _finite("--alpha-per-s", args.alpha_per_s)
@@ -304,14 +307,25 @@ def window_command(argv: list[str] | None = None) -> int:
         print(f"cerebtorch window: error: {err}", file=sys.stderr)
         return 2
     target = TargetParams(height_m=args.target_height)
+    window_at, highest = good_window, max_height_at_wall
+    if args.two_link:
+        from cerebtorch.physics.two_link import two_link_max_height, two_link_window_at
+
+        window_at, highest = two_link_window_at, two_link_max_height
     if args.plot:
-        plot_good_region(args.plot, target=target)
+        if args.two_link:
+            from cerebtorch.physics.two_link import ElbowParams, TwoLinkSwing, plot_two_link_window
+
+            plot_two_link_window(args.plot, TwoLinkSwing.from_elbow(args.alpha_per_s, ElbowParams()), target)
+        else:
+            plot_good_region(args.plot, target=target)
         print(f"wrote {args.plot}")
         return 0
     if args.sweep:
         rows = []
-        for k, w in enumerate(window_sweep(args.alpha0, args.factor, args.steps, target)):
-            h_max = max_height_at_wall(w.alpha_per_s, target)
+        alphas = [args.alpha0 * args.factor ** k for k in range(args.steps + 1)]
+        for k, w in enumerate(window_at(a, target) for a in alphas):
+            h_max = highest(w.alpha_per_s, target)
             rows.append({"k": k, "alpha_per_s": round(w.alpha_per_s, 6), "window_ms": round(w.width_ms, 6),
                          "n_intervals": len(w.intervals_s), "max_height_at_wall_m": round(h_max, 6),
                          "can_go_too_high": h_max > target.top_m})
@@ -334,11 +348,12 @@ def window_command(argv: list[str] | None = None) -> int:
             best = max(rows, key=lambda r: r["window_ms"])
             print(f"widest window: {best['window_ms']:.4f} ms at alpha = {best['alpha_per_s']:.4f} 1/s (k = {best['k']})")
         return 0
-    w = good_window(args.alpha_per_s, target)
+    w = window_at(args.alpha_per_s, target)
     if args.json:
         print(json.dumps(w.to_json()))
         return 0
-    print(f"good release window for alpha = {w.alpha_per_s:g} 1/s, target centre {w.target_height_m:g} m "
+    arm = "two-link arm, shoulder" if args.two_link else "the paper's arm,"
+    print(f"good release window ({arm} alpha = {w.alpha_per_s:g} 1/s), target centre {w.target_height_m:g} m "
           f"(diameter {target.diameter_m:g} m, wall at {target.distance_m:g} m)")
     print(f"total width: {w.width_ms:.4f} ms in {len(w.intervals_s)} interval(s)")
     for t0, t1 in w.intervals_ms:

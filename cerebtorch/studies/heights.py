@@ -153,15 +153,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--learners", type=int, default=16, help="learners per condition (1..1024), default 16")
     p.add_argument("--trials-per-height", type=int, default=500, help="trial budget per height (>= 10), default 500")
     p.add_argument("--seed", type=int, default=0, help="learner b uses seed + b, default 0")
-    p.add_argument("--quick", action="store_true", help="4 learners x 30 trials per height (a smoke run)")
+    p.add_argument("--quick", action="store_true", help="2 learners x 12 trials per height (a smoke run)")
     args = p.parse_args(argv)
     if args.quick:
-        args.learners, args.trials_per_height = 4, 30
+        args.learners, args.trials_per_height = 2, 12
     if not 1 <= args.learners <= 1024:
         p.error(f"--learners must be in [1, 1024], got {args.learners}")
     if args.trials_per_height < 10:
         p.error(f"--trials-per-height must be >= 10, got {args.trials_per_height}")
-    bin_trials = 10 if args.quick else 50
+    bin_trials = 4 if args.quick else 50
     summary = study(args.learners, args.trials_per_height, args.seed, bin_trials=bin_trials,
                     final_window=min(100, args.trials_per_height // 2),
                     log=lambda m: print(m, file=sys.stderr, flush=True))

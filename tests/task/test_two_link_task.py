@@ -1,0 +1,101 @@
+"""The throwing task with a two-link arm: reduces to the paper's arm with the elbow locked, its
+throws agree with the exact window, and the model learns its release timing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from cerebtorch.physics.arm import ArmParams, LinkParams
+from cerebtorch.physics.target import Outcome
+from cerebtorch.physics.two_link import ElbowParams, two_link_arm
+from cerebtorch.physics.window import release_state
+from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask, release_window
+from cerebtorch.training.configs import from_dict
+from cerebtorch.validation import ConfigError
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+ROOT = Path(__file__).resolve().parents[2]
+LOCKED = ElbowParams(start_rad=0.0, end_rad=0.0)
+
+
+def two_link_config() -> ThrowingConfig:
+    return from_dict(ThrowingConfig, yaml.safe_load((ROOT / "configs" / "two_link.yaml").read_text())["model"]["config"])
+
+
+def test_a_locked_elbow_is_the_paper_rod():
+    """Two 0.25 m, 0.5 kg uniform rods held straight are the paper's 0.5 m, 1 kg rod: the shoulder's
+    angle, speed, acceleration and torque are the paper's closed forms, the elbow's are zero."""
+    one = ThrowingTask(ThrowingConfig(), n_learners=1)
+    two = ThrowingTask(ThrowingConfig(arm=two_link_arm(), elbow=LOCKED), n_learners=1)
+    t = torch.linspace(-0.25, 0.25, 101, dtype=torch.float64)
+    k1, k2 = one.kinematics(t, 30.0), two.kinematics(t, 30.0)
+    torch.testing.assert_close(k2[:, :4], k1, rtol=1e-9, atol=1e-9)
+    torch.testing.assert_close(k2[:, 4:7], torch.zeros(101, 3, dtype=torch.float64))
+
+
+def test_a_locked_elbow_throws_as_the_paper_arm():
+    """Same release times -> the same ball at the wall as the paper's single link."""
+    two = ThrowingTask(ThrowingConfig(arm=two_link_arm(), elbow=LOCKED), n_learners=5)
+    release = torch.linspace(-0.03, 0.0, 5, dtype=torch.float64)
+    state = two._state_at(two.swing_batch(), release)
+    flight = two.throw(state)
+    position, velocity, *_ = release_state(release, 30.0)
+    from cerebtorch.physics.ballistics import flight_to_wall
+
+    expected = flight_to_wall(position, velocity, 5.0, 9.81)
+    torch.testing.assert_close(flight.height_at_wall_m, expected.height_at_wall_m, rtol=1e-9, atol=1e-9)
+
+
+def test_releases_inside_the_exact_window_hit_and_just_outside_miss():
+    cfg = two_link_config()
+    task = ThrowingTask(cfg, n_learners=1)
+    window = release_window(cfg, 30.0)
+    t0, t1 = max(window.intervals_s, key=lambda iv: iv[1] - iv[0])
+    times = torch.tensor([t0 - 1e-5, 0.5 * (t0 + t1), t1 + 1e-5], dtype=torch.float64)
+    task = ThrowingTask(cfg, n_learners=3)
+    flight = task.throw(task._state_at(task.swing_batch(), times))
+    from cerebtorch.physics.target import classify
+
+    codes = classify(flight, 3.0, 0.25).tolist()
+    assert codes[1] == int(Outcome.HIT) and codes[0] != int(Outcome.HIT) and codes[2] != int(Outcome.HIT)
+
+
+def test_the_mossy_fibres_carry_both_joints():
+    cfg = two_link_config()
+    task = ThrowingTask(cfg, n_learners=1)
+    batch = task.swing_batch()
+    names = task.mossy_names()
+    elbow = batch.mossy[0, :, names.index("theta2")]
+    assert float(elbow[0]) == pytest.approx(cfg.elbow.start_rad, abs=1e-6)
+    assert float(elbow[-1]) == pytest.approx(cfg.elbow.end_rad, abs=1e-3)
+
+
+def test_the_model_learns_the_two_link_release():
+    """4 learners x 150 trials: the last 50 trials hit far above a uniform release's rate at each
+    learner's final gain (the window's share of the swing)."""
+    cfg = two_link_config()
+    task = ThrowingTask(cfg, n_learners=4, seed=0)
+    hits = torch.stack([task.trial().hit for _ in range(150)])
+    rate = hits[-50:].double().mean(0)
+    chance = torch.tensor([release_window(cfg, float(a)).width_s / 0.5 for a in task.alpha_per_s])
+    assert bool((rate > 5 * chance).all()), (rate, chance)
+    assert float(rate.mean()) > 0.5
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(arm=ArmParams(links=[LinkParams()] * 3)), "arm.links must have 1 or 2 links, got 3"),
+    (dict(arm=two_link_arm(), noise=NoiseParams(motor_sd_nm=1.0)), "noise.motor_sd_nm"),
+])
+def test_unsupported_arms_are_refused_naming_the_field(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        ThrowingConfig(**kwargs)
+
+
+def test_elbow_variables_need_the_elbow():
+    cfg = two_link_config()
+    with pytest.raises(ConfigError, match="'theta2' is not produced by the task with a 1-link arm"):
+        ThrowingConfig(encoding=cfg.encoding)
