@@ -1,0 +1,45 @@
+# Three target heights learned together (docs/extensions.md): every trial aims at 2, 3 or 4 m, drawn
+# from each learner's own stream; each height keeps its own target window and torque gain. The
+# target height is a mossy-fibre variable, and granule/stellate cells tuned to (height, theta) and
+# (height, theta_dot) let the Purkinje cells learn height-specific release states.
+# The same configuration as cerebtorch.studies.heights.heights_config().
+model:
+  n_learners: 16
+  seed: 0
+  n_trials: 1500
+  log_every_n_trials: 10
+  histogram_every_n_trials: 100
+  figure_every_n_trials: 500
+  checkpoint_every_n_trials: 100
+  config:
+    targets:
+      heights_m: [2.0, 3.0, 4.0]
+      per: trial
+    encoding:
+      variables:
+        - {name: theta, low: 0.0, high: 3.14159265}
+        - {name: theta_dot, low: 0.0, high: 48.0}
+        - {name: theta_ddot, low: -1100.0, high: 1100.0}
+        - {name: torque, low: -95.0, high: 95.0}
+        - {name: target_height, low: 1.5, high: 4.5}
+      granule_grids:
+        - {variables: [theta, theta_dot], shape: [32, 40]}
+        - {variables: [theta, theta_ddot], shape: [24, 25]}
+        - {variables: [theta_dot, theta_ddot], shape: [24, 25]}
+        - {variables: [theta, torque], shape: [24, 25]}
+        - {variables: [theta_dot, torque], shape: [24, 25]}
+        - {variables: [target_height, theta], shape: [7, 60]}
+        - {variables: [target_height, theta_dot], shape: [7, 60]}
+      stellate_grids:
+        - {variables: [theta, theta_dot], shape: [10, 12]}
+        - {variables: [theta, theta_ddot], shape: [10, 12]}
+        - {variables: [theta_dot, theta_ddot], shape: [10, 12]}
+        - {variables: [theta, torque], shape: [10, 12]}
+        - {variables: [theta_dot, torque], shape: [10, 12]}
+        - {variables: [target_height, theta], shape: [7, 12]}
+trainer:
+  accelerator: cpu
+  enable_progress_bar: false
+run:
+  root: runs
+  name: heights
