@@ -18,6 +18,7 @@ and the final gain. Writes ``heights.json`` and ``heights.png`` to DIR.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cerebtorch.network.cerebellum import PurkinjeParams
 from cerebtorch.network.encoding import PAIRS, EncodingParams, FieldGrid, MossyVariable, _default_variables
 from cerebtorch.task.targets import TargetHeights
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
@@ -51,10 +53,13 @@ def heights_encoding(sense_height: bool = True) -> EncodingParams:
     return EncodingParams(variables=variables, granule_grids=granule, stellate_grids=stellate)
 
 
-def heights_config(heights_m=HEIGHTS_M, per: str = "trial", sense_height: bool = True) -> ThrowingConfig:
-    """The paper's model and task aiming at ``heights_m``, each with its own window and gain."""
+def heights_config(heights_m=HEIGHTS_M, per: str = "trial", sense_height: bool = True,
+                   lead_s: float = 0.0) -> ThrowingConfig:
+    """The paper's model and task aiming at ``heights_m``, each with its own window and gain;
+    ``lead_s``: the release command's lead (``purkinje.release_ab_lead_s``, 0 in the paper)."""
     return ThrowingConfig(targets=TargetHeights(heights_m=list(heights_m), per=per),
-                          encoding=heights_encoding(sense_height))
+                          encoding=heights_encoding(sense_height),
+                          purkinje=dataclasses.replace(PurkinjeParams(), release_ab_lead_s=lead_s))
 
 
 def run_condition(config: ThrowingConfig, n_learners: int, n_trials: int, seed: int = 0):
@@ -86,21 +91,22 @@ def binned(curve: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def study(n_learners: int = 16, trials_per_height: int = 500, seed: int = 0, bin_trials: int = 50,
-          final_window: int = 100, heights_m=HEIGHTS_M, log=print) -> dict:
+          final_window: int = 100, heights_m=HEIGHTS_M, lead_s: float = 0.0, log=print) -> dict:
     """Run the three conditions; return the summary (see the module docstring)."""
     K, n = len(heights_m), trials_per_height
     runs = {}
-    for name, cfg, trials in (("together", heights_config(heights_m), K * n),
-                              ("together_unsensed", heights_config(heights_m, sense_height=False), K * n)):
+    for name, cfg, trials in (("together", heights_config(heights_m, lead_s=lead_s), K * n),
+                              ("together_unsensed", heights_config(heights_m, sense_height=False, lead_s=lead_s),
+                               K * n)):
         start = time.perf_counter()
         runs[name] = run_condition(cfg, n_learners, trials, seed)
         log(f"{name}: {n_learners} learners x {trials} trials in {time.perf_counter() - start:.1f} s")
     alone = []
     for h in heights_m:
         start = time.perf_counter()
-        alone.append(run_condition(heights_config([h], per="learner"), n_learners, n, seed))
+        alone.append(run_condition(heights_config([h], per="learner", lead_s=lead_s), n_learners, n, seed))
         log(f"alone at {h:g} m: {n_learners} learners x {n} trials in {time.perf_counter() - start:.1f} s")
-    out = {"heights_m": list(heights_m), "n_learners": n_learners, "trials_per_height": n, "seed": seed,
+    out = {"heights_m": list(heights_m), "lead_s": lead_s, "n_learners": n_learners, "trials_per_height": n, "seed": seed,
            "bin_trials": bin_trials, "final_window": final_window, "conditions": {}}
     for name in ("together", "together_unsensed", "alone"):
         per_height = {}
@@ -139,7 +145,7 @@ def plot(summary: dict, path) -> None:
         for name, (colour, label) in styles.items():
             data = summary["conditions"][name][f"{h:g}"]
             ax.plot(data["trials"], data["hit_rate"], color=colour, label=label)
-        ax.set_title(f"target at {h:g} m")
+        ax.set_title(f"target at {h:g} m (release command lead {summary['lead_s'] * 1e3:g} ms)")
         ax.set_xlabel("trials thrown at this height")
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].set_ylabel(f"hit rate (mean of {summary['n_learners']} learners)")
@@ -153,6 +159,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--learners", type=int, default=16, help="learners per condition (1..1024), default 16")
     p.add_argument("--trials-per-height", type=int, default=500, help="trial budget per height (>= 10), default 500")
     p.add_argument("--seed", type=int, default=0, help="learner b uses seed + b, default 0")
+    p.add_argument("--lead-ms", type=float, default=0.0,
+                   help="the release command's lead, purkinje.release_ab_lead_s in ms (-50..50), default 0")
     p.add_argument("--quick", action="store_true", help="2 learners x 12 trials per height (a smoke run)")
     args = p.parse_args(argv)
     if args.quick:
@@ -161,9 +169,11 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--learners must be in [1, 1024], got {args.learners}")
     if args.trials_per_height < 10:
         p.error(f"--trials-per-height must be >= 10, got {args.trials_per_height}")
+    if not -50 <= args.lead_ms <= 50:
+        p.error(f"--lead-ms must be in [-50, 50], got {args.lead_ms}")
     bin_trials = 4 if args.quick else 50
     summary = study(args.learners, args.trials_per_height, args.seed, bin_trials=bin_trials,
-                    final_window=min(100, args.trials_per_height // 2),
+                    final_window=min(100, args.trials_per_height // 2), lead_s=args.lead_ms / 1e3,
                     log=lambda m: print(m, file=sys.stderr, flush=True))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
