@@ -2,7 +2,9 @@
 # from each learner's own stream; each height keeps its own target window and torque gain. The
 # target height is a mossy-fibre variable, and granule/stellate cells tuned to (height, theta) and
 # (height, theta_dot) let the Purkinje cells learn height-specific release states.
-# The same configuration as cerebtorch.studies.heights.heights_config().
+# The release command leads the release by 2 ms: at 0 (the paper's value) the learners first learn
+# the three heights and then lose them (docs/extensions.md).
+# The same configuration as cerebtorch.studies.heights.heights_config(lead_s=0.002).
 model:
   n_learners: 16
   seed: 0
@@ -37,6 +39,8 @@ model:
         - {variables: [theta, torque], shape: [10, 12]}
         - {variables: [theta_dot, torque], shape: [10, 12]}
         - {variables: [target_height, theta], shape: [7, 12]}
+    purkinje:
+      release_ab_lead_s: 0.002
 trainer:
   accelerator: cpu
   enable_progress_bar: false
