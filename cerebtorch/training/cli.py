@@ -11,6 +11,10 @@ A run writes ``<run.root>/<run.name>/version_<N>/``: TensorBoard events, ``confi
 resolved config), ``checkpoints/last.ckpt``, ``trials.csv``, ``snapshots.pt`` and ``figures/``.
 ``--ckpt_path <run>/checkpoints/last.ckpt`` resumes that run in its own directory.
 
+Several processes (``--trainer.devices N``, ``--trainer.num_nodes M``) shard the learners with
+the ``ddp_learners`` strategy (:mod:`cerebtorch.training.distributed`, ``docs/distributed.md``);
+the run directory is the one a single process writes.
+
 Exit status: 0 done; 2 a bad configuration, or a corrupt, truncated or foreign run file (one
 line naming the field or the file; nothing is created for a rejected configuration); 3 the run
 stopped because a learner became non-finite (``--model.on_nonfinite stop``); 130 / 143 stopped
@@ -27,10 +31,12 @@ import warnings
 from pathlib import Path
 
 import torch
+from pytorch_lightning.accelerators import CPUAccelerator, CUDAAccelerator
 from pytorch_lightning.cli import LightningCLI
 
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.data import TrialDataModule
+from cerebtorch.training.distributed import STRATEGY_NAME
 from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.training.records import RunFileError
 from cerebtorch.validation import ConfigError
@@ -64,6 +70,7 @@ class CerebCLI(LightningCLI):
 
     def before_instantiate_classes(self) -> None:
         cfg = self.config
+        choose_strategy(cfg.trainer)
         run = cfg.run
         logger = cfg.trainer.logger
         init = logger.init_args if hasattr(logger, "init_args") else None
@@ -84,7 +91,7 @@ class CerebCLI(LightningCLI):
     def after_fit(self) -> None:
         if not self.trainer.is_global_zero:
             return
-        run_dir = Path(self.trainer.log_dir)
+        run_dir = self.model.run_dir
         cfg = self.config
         if cfg.run.figures and int(self.model.task.trial_count) >= self.model.n_trials:
             from cerebtorch.analysis.figures import write_paper_figures
@@ -96,6 +103,47 @@ class CerebCLI(LightningCLI):
         if (run_dir / "figures").is_dir():
             print(f"  figures:     {run_dir / 'figures'}")
         print(f"TensorBoard:   tensorboard --logdir {run_dir.parent.parent}")
+
+
+def processes_per_node(accelerator, devices) -> int | None:
+    """How many processes Lightning starts per node for ``trainer.accelerator`` and
+    ``trainer.devices`` (None: an accelerator this function does not know; Lightning decides)."""
+    if not isinstance(accelerator, str):
+        return None
+    kind = {"gpu": "cuda"}.get(accelerator, accelerator)
+    if kind == "auto":
+        kind = "cuda" if CUDAAccelerator.is_available() else "cpu"
+    cls = {"cpu": CPUAccelerator, "cuda": CUDAAccelerator}.get(kind)
+    if cls is None:
+        return None
+    if devices == "auto":
+        return cls.auto_device_count()
+    try:
+        parsed = cls.parse_devices(devices)
+    except Exception as e:  # Lightning's MisconfigurationException or ValueError, worded for the Trainer
+        raise ConfigError(f"trainer.devices: {devices!r} is not a device count or list for accelerator "
+                          f"{accelerator!r} ({e})") from e
+    return parsed if isinstance(parsed, int) else len(parsed or ())
+
+
+def choose_strategy(trainer_cfg) -> None:
+    """More than one process in all: pick ``ddp_learners`` for ``trainer.strategy: auto`` and
+    refuse any other strategy, which would average gradients or broadcast buffers across
+    processes and so mix different learners. Trial indices are not data to shard, so Lightning's
+    distributed sampler is turned off (every process runs every trial for its own learners)."""
+    per_node = processes_per_node(trainer_cfg.accelerator, trainer_cfg.devices)
+    nodes = trainer_cfg.num_nodes
+    if (per_node is None or per_node <= 1) and nodes == 1:
+        return
+    strategy = trainer_cfg.strategy
+    if strategy == "auto":
+        trainer_cfg.strategy = STRATEGY_NAME
+    elif strategy != STRATEGY_NAME and not str(getattr(strategy, "class_path", "")).endswith("LearnerShardStrategy"):
+        name = strategy if isinstance(strategy, str) else type(strategy).__name__
+        raise ConfigError(f"trainer.strategy: {name!r} with {per_node} device(s) x {nodes} node(s) would average "
+                          f"gradients or broadcast buffers across processes, mixing different learners; use "
+                          f"{STRATEGY_NAME!r} (or leave it 'auto')")
+    trainer_cfg.use_distributed_sampler = False
 
 
 def check_checkpoint(path: str | Path, model: ThrowingModule) -> int:
@@ -196,7 +244,7 @@ def fit_command(argv: list[str]) -> int:
     if model.stop_requested is not None:
         reason = model.stop_requested
         saved = model.saved_at_stop
-        last = Path(cli.trainer.log_dir) / "checkpoints" / "last.ckpt"
+        last = model.run_dir / "checkpoints" / "last.ckpt"
         where = (f"checkpoints/last.ckpt saved at trial {saved}" if saved is not None
                  else "the last periodic checkpoint is intact" if last.is_file() else "no checkpoint yet")
         hint = f"; resume with --ckpt_path {last}" if last.is_file() else ""

@@ -22,6 +22,12 @@ with ``on_nonfinite="drop_learner"``, its rows stop while the others go on; with
 run stops with that message. :meth:`request_stop` (the CLI's SIGINT/SIGTERM handler) makes the
 next training step save ``checkpoints/last.ckpt`` at the trial boundary and end the fit, so an
 interrupted run resumes exactly where it stopped.
+
+Across processes (``trainer.strategy="ddp_learners"``, :mod:`cerebtorch.training.distributed`):
+:meth:`setup` replaces the task by this rank's slice of the learners; every trial's result, the
+per-learner state behind the scalars and the checkpoint are gathered, so rank 0 writes the same
+trials.csv, TensorBoard scalars and checkpoint a single process writes. Snapshots and the
+release-rate figure hold rank 0's first learners.
 """
 
 from __future__ import annotations
@@ -30,18 +36,21 @@ import dataclasses
 import math
 import os
 import resource
+import signal
 import sys
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import pytorch_lightning as pl
 import torch
 from pytorch_lightning.utilities.exceptions import SIGTERMException
 
-from cerebtorch.task.throwing import (NonFiniteWarning, ThrowingConfig, ThrowingTask, TrialResult,
-                                      UnreachableTargetWarning, reachability_warning, snapshot)
+from cerebtorch.task.throwing import (NonFiniteError, NonFiniteWarning, ThrowingConfig, ThrowingTask,
+                                      TrialResult, UnreachableTargetWarning, reachability_warning, snapshot)
+from cerebtorch.training.distributed import LearnerShard, LearnerShardStrategy, merge_events
 from cerebtorch.training.records import TrialCsv, result_rows
-from cerebtorch.validation import check_int
+from cerebtorch.validation import ConfigError, check_int
 
 
 def atomic_torch_save(obj, path: str | os.PathLike) -> None:
@@ -71,6 +80,15 @@ def flatten_config(obj, prefix: str = "") -> dict:
     elif isinstance(obj, (tuple, list)):
         out[prefix[:-1] + ".count"] = len(obj)
     return out
+
+
+class LearnerState(NamedTuple):
+    """Per-learner curriculum state of the whole run, (B,) each (gathered under DDP)."""
+
+    active: torch.Tensor          # bool
+    half_width_m: torch.Tensor    # float64, target window half-width
+    alpha_per_s: torch.Tensor     # float64, torque gain
+    gain_level: torch.Tensor      # int64
 
 
 class ThrowingModule(pl.LightningModule):
@@ -107,7 +125,11 @@ class ThrowingModule(pl.LightningModule):
         self.log_every, self.hist_every = log_every_n_trials, histogram_every_n_trials
         self.figure_every, self.ckpt_every = figure_every_n_trials, checkpoint_every_n_trials
         self.snapshot_learners = snapshot_learners
+        self.n_learners_total, self.base_seed, self.on_nonfinite = n_learners, seed, on_nonfinite
         self.task = ThrowingTask(config, n_learners=n_learners, seed=seed, on_nonfinite=on_nonfinite)
+        self.shard: LearnerShard | None = None      # this rank's learners, set by setup() under DDP
+        self._per_learner_keys: set[str] = set()    # state_dict keys whose first dimension is B
+        self._run_dir: Path | None = None
         message = reachability_warning(config)
         if message is not None:
             warnings.warn(message, UnreachableTargetWarning, stacklevel=2)
@@ -121,18 +143,70 @@ class ThrowingModule(pl.LightningModule):
     # --------------------------------------------------------------- run directory
     @property
     def run_dir(self) -> Path:
-        return Path(self.trainer.log_dir or ".")
+        """``trainer.log_dir``, read once in :meth:`setup` (under DDP reading it is a collective)."""
+        if self._run_dir is None:
+            self._run_dir = Path(self.trainer.log_dir or ".")
+        return self._run_dir
+
+    def setup(self, stage: str) -> None:
+        """Under several processes: agree on the run directory and keep only this rank's learners.
+
+        Rank ``r`` rebuilds its task as learners ``[lo_r, hi_r)`` with seed ``seed + lo_r``; the
+        state_dict keys whose shape changed from the full-B build are the per-learner ones that the
+        checkpoint gathers and slices.
+        """
+        if self.trainer.world_size > 1 and self.shard is None:
+            strategy = self.trainer.strategy
+            if not isinstance(strategy, LearnerShardStrategy):
+                raise ConfigError(f"trainer.strategy: {type(strategy).__name__} would average gradients or "
+                                  "broadcast buffers across processes, mixing different learners; use "
+                                  "'ddp_learners' (the default when trainer.devices > 1)")
+            for logger in self.trainer.loggers:         # a child's logger would count versions itself
+                if hasattr(logger, "_version"):
+                    logger._version = strategy.broadcast(logger.version)
+            shard = LearnerShard(strategy, self.n_learners_total)
+            full = {k: v.shape for k, v in self.state_dict().items() if isinstance(v, torch.Tensor)}
+            self.task = ThrowingTask(self.config, n_learners=shard.n_local, seed=self.base_seed + shard.lo,
+                                     on_nonfinite=self.on_nonfinite)
+            local = {k: v.shape for k, v in self.state_dict().items() if isinstance(v, torch.Tensor)}
+            self._per_learner_keys = {k for k in full if local.get(k) != full[k]}
+            self.shard = shard
+            if shard.rank == 0 and self.snapshot_learners > shard.n_local:
+                print(f"cerebtorch fit: note: snapshots.pt and the release-rate figures hold the first "
+                      f"{shard.n_local} learners (those of process 0), not model.snapshot_learners="
+                      f"{self.snapshot_learners}", file=sys.stderr)
+        self._run_dir = Path(self.trainer.log_dir or ".")
+
+    @property
+    def learner_offset(self) -> int:
+        """Global number of this process's learner 0."""
+        return 0 if self.shard is None else self.shard.lo
+
+    def _learner_state(self) -> LearnerState:
+        """The whole run's curriculum state (a collective under DDP: call it on every rank)."""
+        task = self.task
+        active, half, level = task.active, task.half_width_m, task.gain_level
+        if self.shard is not None:
+            active, half, level = (self.shard.gather(t) for t in (active, half, level))
+        return LearnerState(active.cpu(), half.cpu(), self.config.curriculum.alpha(level).cpu(), level.cpu())
+
+    def _global_events(self) -> list[tuple[int, int, str]]:
+        """Non-finite events with global learner numbers (a collective under DDP)."""
+        if self.shard is None:
+            return list(self.task.nonfinite_events)
+        return merge_events(self.shard.gather_objects(list(self.task.nonfinite_events)), self.shard.slices)
 
     def on_fit_start(self) -> None:
         self.task.clear_cache()              # swings are cached per device
         start = int(self.task.trial_count)
+        events = self._global_events()
         if self.trainer.is_global_zero:
             self.run_dir.mkdir(parents=True, exist_ok=True)
             self.csv = TrialCsv(self.run_dir / "trials.csv")
             if start > 0 and not self.csv.path.exists():
                 print(f"cerebtorch fit: warning: resuming at trial {start} into {self.run_dir}, which has no "
                       "trials.csv: the new one starts at that trial", file=sys.stderr)
-            self.csv.open(resume_from_trial=start, expected_rows=self._expected_rows(start))
+            self.csv.open(resume_from_trial=start, expected_rows=self._expected_rows(start, events))
             path = self.run_dir / "snapshots.pt"
             if start > 0 and path.exists():
                 from cerebtorch.analysis.run import load_snapshots
@@ -140,17 +214,17 @@ class ThrowingModule(pl.LightningModule):
                 self.snapshots = load_snapshots(path)
             if self.logger is not None and start == 0:
                 self.logger.log_hyperparams(
-                    {**flatten_config(self.config), "n_learners": self.task.n_learners,
-                     "seed": self.task.seed, "n_trials": self.n_trials},
+                    {**flatten_config(self.config), "n_learners": self.n_learners_total,
+                     "seed": self.base_seed, "n_trials": self.n_trials},
                     {"final/hit_rate_last100": 0.0, "final/gain_alpha_per_s": 0.0,
                      "final/window_half_width_m": 0.0})
-        if start == 0:
+        if start == 0 and self.trainer.is_global_zero:     # snapshots are rank 0's first learners
             self.snapshots["before"] = snapshot(self.task, self.snapshot_learners)
 
-    def _expected_rows(self, start: int) -> int:
+    def _expected_rows(self, start: int, events: list[tuple[int, int, str]]) -> int:
         """Rows trials.csv holds for trials ``< start``: B per trial, less the dropped learners'."""
-        rows = start * self.task.n_learners
-        for _, trial, _ in self.task.nonfinite_events:
+        rows = start * self.n_learners_total
+        for _, trial, _ in events:
             rows -= start - trial
         return rows
 
@@ -161,6 +235,10 @@ class ThrowingModule(pl.LightningModule):
 
     def training_step(self, batch, batch_idx):
         trial = int(self.task.trial_count)
+        if self.shard is not None:          # every rank stops at the same trial boundary
+            codes = self.shard.gather_values([_signal_number(self.stop_requested)])
+            if self.stop_requested is None and float(codes.max()) > 0:
+                self.stop_requested = signal.Signals(int(codes.max())).name
         if self.stop_requested is not None:
             if trial > 0 and self.saved_at_stop is None:
                 self.save_run_state()
@@ -173,13 +251,15 @@ class ThrowingModule(pl.LightningModule):
         n_events = len(self.task.nonfinite_events)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NonFiniteWarning)     # reported below, whatever the filters
-            result = self.task.trial()
+            result = self._trial()
+        active = self.task.active if result.active is None else result.active
         for b, at, what in self.task.nonfinite_events[n_events:]:
-            print(f"cerebtorch fit: learner {b} (seed {self.task.seed + b}): {what} became non-finite "
-                  f"(NaN or inf) at trial {at}; dropped, {int(self.task.active.sum())} of "
-                  f"{self.task.n_learners} learners go on", file=sys.stderr)
+            b += self.learner_offset
+            print(f"cerebtorch fit: learner {b} (seed {self.base_seed + b}): {what} became non-finite "
+                  f"(NaN or inf) at trial {at}; dropped, {int(active.sum())} of "
+                  f"{self.n_learners_total} learners go on", file=sys.stderr)
         if self.csv is not None:
-            self.csv.write(result_rows(_active_only(result), index=_active_index(self.task)))
+            self.csv.write(result_rows(_active_only(result), index=_active_index(result)))
         self._pending.append(result)            # all B learners; the aggregates mask the dropped ones
         self._history_height.append(result.height_at_wall_m.detach().cpu())
         self._history_height = self._history_height[-2000:]
@@ -188,7 +268,7 @@ class ThrowingModule(pl.LightningModule):
             self._log_scalars(done)
         if done % self.hist_every == 0 or done == self.n_trials:
             self._log_histograms(done)
-        if done == self.n_trials // 2:
+        if done == self.n_trials // 2 and self.trainer.is_global_zero:
             self.snapshots["during"] = snapshot(self.task, self.snapshot_learners)
         if done % self.figure_every == 0 or done == self.n_trials:
             self._log_figures(done)
@@ -198,6 +278,38 @@ class ThrowingModule(pl.LightningModule):
             self.trainer.should_stop = True
         return None
 
+    def _trial(self) -> TrialResult:
+        """One trial of this process's learners; under DDP the whole run's result, gathered.
+
+        A rank whose task raises :class:`NonFiniteError` (``on_nonfinite="stop"``, or its last
+        learner dropped) makes every rank raise it at this trial, so no rank waits in a collective.
+        """
+        if self.shard is None:
+            return self.task.trial()
+        trial, error = int(self.task.trial_count), None
+        try:
+            result = self.task.trial()
+        except NonFiniteError as e:
+            error = e
+        failures = self.shard.gather_objects(None if error is None else self._global_failure(error))
+        failures = [f for f in failures if f is not None]
+        if failures:
+            raise NonFiniteError("; ".join(m for m, _ in failures), sorted(b for _, bs in failures for b in bs),
+                                 trial)
+        return self.shard.gather_result(result)
+
+    def _global_failure(self, error: NonFiniteError) -> tuple[str, list[int]]:
+        """``error``'s message and learners renumbered globally (the task numbers its own from 0)."""
+        lo = self.learner_offset
+        learners = [b + lo for b in error.learners]
+        what = str(error).split(": ", 1)[1] if ": " in str(error) else str(error)
+        who = ", ".join(f"{b} (seed {self.base_seed + b})" for b in learners)
+        message = f"learner{'s' if len(learners) > 1 else ''} {who}: {what}"
+        if "no learner is left" in what:
+            message += (f" (every learner of process {self.shard.rank}, learners {self.shard.lo}.."
+                        f"{self.shard.hi - 1}, is gone: a process cannot go on without learners)")
+        return message, learners
+
     def _experiment(self):
         return None if self.logger is None else self.logger.experiment
 
@@ -206,50 +318,75 @@ class ThrowingModule(pl.LightningModule):
         tb = self._experiment()
         if tb is None or not results:
             return
-        active = self.task.active
-        stack = lambda name: torch.stack([getattr(r, name).double()[active] for r in results])  # (n, B')
+        state = self._learner_state()           # collectives first, on every rank
+        weight_min, weight_max = self._weight_range()
+        if not self.trainer.is_global_zero:
+            return
+        active = state.active
+        stack = lambda name: torch.stack([getattr(r, name).double().cpu()[active] for r in results])  # (n, B')
         release_ms = stack("release_time_s") * 1e3
         height = stack("height_at_wall_m")
         last = results[-1]
-        weights = [w[active] for w in _weights(self.task.learner)]
         scalars = {
             "health/active_learners": active.sum(),
-            "health/weight_min": min(float(w.min()) for w in weights) if weights else 0.0,
-            "health/weight_max": max(float(w.max()) for w in weights) if weights else 0.0,
+            "health/weight_min": weight_min, "health/weight_max": weight_max,
             "health/rss_mb": _rss_mb(), "health/peak_rss_mb": _peak_rss_mb(),
             "throw/hit_rate": stack("hit").mean(), "throw/window_hit_rate": stack("window_hit").mean(),
             "throw/too_high_rate": stack("too_high").mean(), "throw/height_at_wall_m": height.mean(),
             "throw/height_at_wall_sd_m": height.std() if height.numel() > 1 else torch.tensor(0.0),
-            "window/half_width_m": self.task.half_width_m[active].mean(),
-            "arm/gain_alpha_per_s": self.task.alpha_per_s[active].mean(),
-            "arm/gain_level": self.task.gain_level[active].double().mean(),
+            "window/half_width_m": state.half_width_m[active].mean(),
+            "arm/gain_alpha_per_s": state.alpha_per_s[active].mean(),
+            "arm/gain_level": state.gain_level[active].double().mean(),
             "release/time_mean_ms": release_ms.mean(),
             "release/time_sd_ms": release_ms.std(0).mean() if release_ms.shape[1] > 0 and release_ms.shape[0] > 1
             else release_ms.std(),
         }
         if last.spikes is not None:
-            rate_hz = last.spikes[active].sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
+            rate_hz = last.spikes.cpu()[active].sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
             for j, name in enumerate(pc_names(self.config)):
                 scalars[f"pc/rate_hz/{j}_{name}"] = rate_hz[j]
         for tag, value in scalars.items():
             tb.add_scalar(tag, float(value), global_step=step)
 
+    def _weight_range(self) -> tuple[float, float]:
+        """Smallest and largest synaptic weight over the active learners (0, 0: no weights);
+        a collective under DDP."""
+        weights = [w[self.task.active] for w in _weights(self.task.learner)]
+        lo = min((float(w.min()) for w in weights if w.numel()), default=math.inf)
+        hi = max((float(w.max()) for w in weights if w.numel()), default=-math.inf)
+        if self.shard is not None:
+            both = self.shard.gather_values([lo, hi])                  # (W, 2)
+            lo, hi = float(both[:, 0].min()), float(both[:, 1].max())
+        return (lo, hi) if math.isfinite(lo) else (0.0, 0.0)
+
+    def _whole(self, local: torch.Tensor) -> torch.Tensor:
+        """A per-learner (B_r, ...) tensor -> the whole run's (B, ...) (a collective under DDP)."""
+        return local if self.shard is None else self.shard.gather(local)
+
     def _log_histograms(self, step: int) -> None:
         tb = self._experiment()
         learner = self.task.learner
-        if tb is None or not hasattr(tb, "add_histogram"):
+        if tb is None:
             return
-        active = self.task.active
+        active = self._whole(self.task.active)
         if hasattr(learner, "w_exc"):
-            tb.add_histogram("weights/release_excitatory", learner.w_exc[active, :, 0].float().cpu(), step)
-            tb.add_histogram("weights/release_inhibitory", learner.w_inh[active, :, 0].float().cpu(), step)
+            hists = {"weights/release_excitatory": self._whole(learner.w_exc[:, :, 0]),
+                     "weights/release_inhibitory": self._whole(learner.w_inh[:, :, 0])}
+            hists = {tag: w[active] for tag, w in hists.items()}
         else:
-            for name, param in learner.named_parameters():
-                tb.add_histogram(f"weights/{name}", param.detach().float().cpu(), step)
+            hists = {f"weights/{name}": self._whole(p.detach()) if p.dim() >= 1 and p.shape[0] == self.task.n_learners
+                     else p.detach() for name, p in learner.named_parameters()}
+        if not self.trainer.is_global_zero or not hasattr(tb, "add_histogram"):
+            return
+        for tag, values in hists.items():
+            tb.add_histogram(tag, values.float().cpu(), step)
 
     def _log_figures(self, step: int) -> None:
         tb = self._experiment()
-        if tb is None or not hasattr(tb, "add_figure"):
+        if tb is None:
+            return
+        active = self._whole(self.task.active).cpu()
+        if not self.trainer.is_global_zero or not hasattr(tb, "add_figure"):
             return
         from cerebtorch.analysis import figures
 
@@ -258,7 +395,7 @@ class ThrowingModule(pl.LightningModule):
                  **({"before": self.snapshots["before"]} if "before" in self.snapshots else {})}
         tb.add_figure("figures/release_pc_rate" if "spikes" in now else "figures/release_probability",
                       figures.release_rate_figure(snaps, self.config), global_step=step, close=True)
-        heights = torch.stack(self._history_height[-2000:])[:, self.task.active.cpu()]  # (n, B')
+        heights = torch.stack(self._history_height[-2000:])[:, active]  # (n, B')
         tb.add_figure("figures/height_at_wall", figures.height_figure(
             heights, self.config.target, first_trial=step - heights.shape[0]), global_step=step, close=True)
         self._history_height = self._history_height[-2000:]
@@ -270,22 +407,34 @@ class ThrowingModule(pl.LightningModule):
             return
         ckpt = self.run_dir / "checkpoints" / "last.ckpt"
         tmp = ckpt.with_name("last.ckpt.tmp")
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
-        self.trainer.save_checkpoint(tmp)
+        if self.trainer.is_global_zero:
+            ckpt.parent.mkdir(parents=True, exist_ok=True)
+        self.trainer.save_checkpoint(tmp)       # a collective: on_save_checkpoint gathers under DDP
         if self.trainer.is_global_zero:
             os.replace(tmp, ckpt)
             atomic_torch_save(self.snapshots, self.run_dir / "snapshots.pt")
 
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        """Under DDP, replace this rank's state by the whole run's (every rank calls it)."""
+        if self.shard is not None:
+            checkpoint["state_dict"] = self.shard.gather_state_dict(checkpoint["state_dict"], self._per_learner_keys)
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        """Under DDP, keep this rank's learners of the whole run's saved state."""
+        if self.shard is not None:
+            checkpoint["state_dict"] = self.shard.slice_state_dict(checkpoint["state_dict"], self._per_learner_keys)
+
     def on_train_end(self) -> None:
         if int(self.task.trial_count) >= self.n_trials:
-            self.snapshots["after"] = snapshot(self.task, self.snapshot_learners)
+            state = self._learner_state()
             if self.trainer.is_global_zero:
+                self.snapshots["after"] = snapshot(self.task, self.snapshot_learners)
                 atomic_torch_save(self.snapshots, self.run_dir / "snapshots.pt")
-                self._log_final()
+                self._log_final(state)
         if self.csv is not None:
             self.csv.close()
 
-    def _log_final(self) -> None:
+    def _log_final(self, state: LearnerState) -> None:
         tb = self._experiment()
         if tb is None:
             return
@@ -294,10 +443,10 @@ class ThrowingModule(pl.LightningModule):
         df = pd.read_csv(self.run_dir / "trials.csv")
         last = df[df.trial >= df.trial.max() - 99]
         tb.add_scalar("final/hit_rate_last100", float(last.hit.mean()), int(self.task.trial_count))
-        active = self.task.active
-        tb.add_scalar("final/gain_alpha_per_s", float(self.task.alpha_per_s[active].mean()),
+        active = state.active
+        tb.add_scalar("final/gain_alpha_per_s", float(state.alpha_per_s[active].mean()),
                       int(self.task.trial_count))
-        tb.add_scalar("final/window_half_width_m", float(self.task.half_width_m[active].mean()),
+        tb.add_scalar("final/window_half_width_m", float(state.half_width_m[active].mean()),
                       int(self.task.trial_count))
         tb.flush()
 
@@ -319,15 +468,23 @@ class SaveOnInterrupt(pl.Callback):
     """
 
     def on_exception(self, trainer, pl_module, exception) -> None:
+        # under DDP the save is a collective that the other ranks may never join: not attempted
+        # (the CLI's SIGINT/SIGTERM handler stops every rank at one trial boundary instead)
         if (isinstance(exception, SIGTERMException) and isinstance(pl_module, ThrowingModule)
+                and pl_module.shard is None
                 and pl_module.saved_at_stop is None and int(pl_module.task.trial_count) > 0):
             pl_module.save_run_state()
             pl_module.saved_at_stop = int(pl_module.task.trial_count)
 
 
-def _active_index(task: ThrowingTask) -> list[int] | None:
-    """Learner numbers of the active learners (None: all are active)."""
-    return None if bool(task.active.all()) else task.active.nonzero().flatten().tolist()
+def _active_index(result: TrialResult) -> list[int] | None:
+    """Learner numbers of the learners still active after ``result`` (None: all are active)."""
+    return None if result.active is None else result.active.nonzero().flatten().tolist()
+
+
+def _signal_number(reason: str | None) -> float:
+    """A stop reason (a signal's name) as its number; 0 for none."""
+    return 0.0 if reason is None else float(getattr(signal, reason, signal.SIGINT))
 
 
 def _active_only(result: TrialResult) -> TrialResult:
