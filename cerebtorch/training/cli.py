@@ -36,7 +36,7 @@ from pytorch_lightning.cli import LightningCLI
 
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.data import TrialDataModule
-from cerebtorch.training.distributed import STRATEGY_NAME
+from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.training.records import RunFileError
 from cerebtorch.validation import ConfigError
@@ -70,7 +70,9 @@ class CerebCLI(LightningCLI):
 
     def before_instantiate_classes(self) -> None:
         cfg = self.config
-        choose_strategy(cfg.trainer)
+        processes = choose_strategy(cfg.trainer)
+        if processes > 1:
+            learner_slices(cfg.model.n_learners, processes)    # every process needs a learner
         run = cfg.run
         logger = cfg.trainer.logger
         init = logger.init_args if hasattr(logger, "init_args") else None
@@ -122,19 +124,20 @@ def processes_per_node(accelerator, devices) -> int | None:
         parsed = cls.parse_devices(devices)
     except Exception as e:  # Lightning's MisconfigurationException or ValueError, worded for the Trainer
         raise ConfigError(f"trainer.devices: {devices!r} is not a device count or list for accelerator "
-                          f"{accelerator!r} ({e})") from e
+                          f"{accelerator!r} ({' '.join(str(e).split())})") from e
     return parsed if isinstance(parsed, int) else len(parsed or ())
 
 
-def choose_strategy(trainer_cfg) -> None:
+def choose_strategy(trainer_cfg) -> int:
     """More than one process in all: pick ``ddp_learners`` for ``trainer.strategy: auto`` and
     refuse any other strategy, which would average gradients or broadcast buffers across
     processes and so mix different learners. Trial indices are not data to shard, so Lightning's
-    distributed sampler is turned off (every process runs every trial for its own learners)."""
+    distributed sampler is turned off (every process runs every trial for its own learners).
+    Returns the number of processes in all (1 where this function cannot tell)."""
     per_node = processes_per_node(trainer_cfg.accelerator, trainer_cfg.devices)
     nodes = trainer_cfg.num_nodes
     if (per_node is None or per_node <= 1) and nodes == 1:
-        return
+        return 1
     strategy = trainer_cfg.strategy
     if strategy == "auto":
         trainer_cfg.strategy = STRATEGY_NAME
@@ -144,6 +147,7 @@ def choose_strategy(trainer_cfg) -> None:
                           f"gradients or broadcast buffers across processes, mixing different learners; use "
                           f"{STRATEGY_NAME!r} (or leave it 'auto')")
     trainer_cfg.use_distributed_sampler = False
+    return (per_node or 1) * nodes
 
 
 def check_checkpoint(path: str | Path, model: ThrowingModule) -> int:
