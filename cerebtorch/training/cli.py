@@ -234,8 +234,9 @@ def fit_command(argv: list[str]) -> int:
         if model.stop_requested is None:
             raise
     except NonFiniteError as e:
-        print(f"cerebtorch fit: stopped: {e} (on_nonfinite=stop); checkpoints/last.ckpt holds the last "
-              "state saved before it", file=sys.stderr)
+        if cli.trainer.is_global_zero:      # under DDP every rank raises it; one message
+            print(f"cerebtorch fit: stopped: {e} (on_nonfinite=stop); checkpoints/last.ckpt holds the last "
+                  "state saved before it", file=sys.stderr)
         return 3
     except (RunFileError, ConfigError) as e:  # a run file found wrong while resuming (not other bugs)
         print(f"cerebtorch fit: {e}", file=sys.stderr)
@@ -252,8 +253,9 @@ def fit_command(argv: list[str]) -> int:
         where = (f"checkpoints/last.ckpt saved at trial {saved}" if saved is not None
                  else "the last periodic checkpoint is intact" if last.is_file() else "no checkpoint yet")
         hint = f"; resume with --ckpt_path {last}" if last.is_file() else ""
-        print(f"cerebtorch fit: stopped by {reason} after trial {int(model.task.trial_count)}; {where}{hint}",
-              file=sys.stderr)
+        if cli.trainer.is_global_zero:
+            print(f"cerebtorch fit: stopped by {reason} after trial {int(model.task.trial_count)}; {where}{hint}",
+                  file=sys.stderr)
         return 128 + int(getattr(signal, reason, signal.SIGINT))
     cli.after_fit()
     return 0

@@ -137,7 +137,7 @@ class LearnerShard:
             if name == "active":
                 whole = self.gather(active)
                 fields[name] = None if bool(whole.all()) else whole
-            elif isinstance(value, torch.Tensor) and value.dim() >= 1 and value.shape[0] == self.n_local:
+            elif isinstance(value, torch.Tensor):       # every tensor field is (B, ...) by contract
                 fields[name] = self.gather(value)
             else:
                 fields[name] = value

@@ -374,7 +374,8 @@ class ThrowingModule(pl.LightningModule):
                      "weights/release_inhibitory": self._whole(learner.w_inh[:, :, 0])}
             hists = {tag: w[active] for tag, w in hists.items()}
         else:
-            hists = {f"weights/{name}": self._whole(p.detach()) if p.dim() >= 1 and p.shape[0] == self.task.n_learners
+            # per-learner parameters by name (the same on every rank, so every rank gathers alike)
+            hists = {f"weights/{name}": self._whole(p.detach()) if f"task.learner.{name}" in self._per_learner_keys
                      else p.detach() for name, p in learner.named_parameters()}
         if not self.trainer.is_global_zero or not hasattr(tb, "add_histogram"):
             return

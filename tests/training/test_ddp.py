@@ -187,6 +187,17 @@ def test_a_dropped_learner_is_reported_by_its_global_number(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.timeout(600)
+def test_nonfinite_stop_ends_every_process_with_exit_3(tmp_path):
+    """on_nonfinite=stop: the process that owns learner 2 raises, the other must not wait for it."""
+    done = fit(tmp_path, "ddp", "--model.n_learners", "4", "--model.on_nonfinite", "stop", *POISON, *DDP,
+               timeout=180, expect=3)
+    assert done.stderr.count("stopped: learner 2 (seed 2): state became non-finite (NaN or inf) at trial 5") == 1
+    ckpt = load_ckpt(tmp_path / "ddp" / "version_0")
+    assert int(ckpt["state_dict"]["task.trial_count"]) == 4 and ckpt["state_dict"]["task.gain_level"].shape == (4,)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
 def test_gradient_comparator_learners_stay_separate(tmp_path):
     """Per-learner parameters (leading dim B) and their Adam moments: no gradient is averaged
     between processes, so the checkpoint (optimiser state included) equals one process's."""
