@@ -7,8 +7,9 @@ exactly (learner ``b``'s stream is seeded ``seed + b`` and its results do not de
 it runs in). Nothing is averaged between ranks; results, health values and checkpoint state are
 *gathered* so that rank 0 writes the same run directory a single-process run writes.
 
-:class:`LearnerShardStrategy` is Lightning's :class:`DDPStrategy` (its launcher, process group,
-gloo or NCCL, ``all_gather`` / ``barrier`` / ``broadcast``) with one change: the module is *not*
+:class:`LearnerShardStrategy` is Lightning's :class:`DDPStrategy` (its launcher, its process
+group over gloo or NCCL, its ``broadcast`` and ``barrier``; tensors are gathered with
+``torch.distributed`` on that group) with one change: the module is *not*
 wrapped in :class:`torch.nn.parallel.DistributedDataParallel`. DDP would broadcast rank 0's buffers
 (overwriting every other rank's learners) and all-reduce gradients (mixing the per-learner
 parameters of a gradient comparator, whose leading dimension is B); it also refuses a module with
