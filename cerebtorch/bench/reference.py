@@ -21,14 +21,23 @@ and after the trial each weight moves toward the presynaptic trace seen at the c
 Two paths give the same spikes: :func:`run_eager` (dense torch, one op sequence per step: the
 straightforward batched torch of the issue's table) and :func:`run_fast` (event-driven numba:
 an input spike adds one weight row, so the work scales with the ~2 % of input-steps that spike).
-Inputs are drawn as events (geometric gaps between spikes: exactly i.i.d. Bernoulli(rate dt) per
-input-step, in O(spikes) rather than O(inputs x steps)) from a per-learner seed
-(:func:`trial_seeds`); :func:`run_fast` draws them inside its kernel, :func:`poisson_events`
-gives the same events to the eager path.
+
+Inputs are drawn as events from a per-learner seed (:func:`trial_seeds`): fibre by fibre, the
+silent runs between spikes are geometric, drawn by an exact inverse-CDF table
+(:func:`gap_table`) from splitmix64 uniforms, so every input-step spikes i.i.d. with
+probability rate x dt, in O(spikes) rather than O(inputs x steps) and with no logarithm per
+spike. :func:`run_fast` draws them inside its kernel; :func:`input_spikes` and
+:func:`poisson_events` give the same events to the eager path and to the tests.
+
+Per learner the fast kernel makes three passes over its ~43 000 input spikes, all in cache:
+draw them (fibre-major), add each spike's weight row into the (T, n_cells) drive, and, after the
+cells have run, add each spike's row of the anti-causal post-spike filter into its fibre's
+Hebbian sum, updating the fibre's weight row as soon as its spikes are summed.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -38,6 +47,7 @@ import torch
 
 from cerebtorch.network.fast import _compile, _pick, _torch_thread_budget, neuron_step
 from cerebtorch.network.neurons import AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_step
+from cerebtorch.validation import ConfigError, check_int, check_positive, check_range
 
 
 @dataclass(frozen=True)
@@ -64,8 +74,23 @@ class ReferenceParams:
         tau_membrane_s=0.010, tau_threshold_s=0.050, threshold_jump=1.0))
     """output cells"""
 
+    def __post_init__(self) -> None:
+        check_int("reference.n_inputs", self.n_inputs, 1, 1_000_000)
+        check_int("reference.n_cells", self.n_cells, 1, 64)
+        check_int("reference.n_steps", self.n_steps, 1, 1_000_000)
+        check_positive("reference.dt_s", self.dt_s, upper=0.01)
+        check_positive("reference.rate_hz", self.rate_hz, upper=0.5 / self.dt_s,
+                       upper_reason="an input spikes in at most half of its steps")
+        check_positive("reference.drive_gain", self.drive_gain, upper=1e6)
+        check_positive("reference.trace_tau_s", self.trace_tau_s, upper=10.0)
+        check_range("reference.learning_rate", self.learning_rate, 0.0, 1.0)
+        if not isinstance(self.neuron, AdaptiveThresholdParams):
+            raise ConfigError(f"reference.neuron must be AdaptiveThresholdParams, got {self.neuron!r}")
+        self.neuron.check_dt(self.dt_s, "reference.dt_s")
+
     @property
     def p_spike(self) -> float:
+        """probability that an input spikes in a step (rate x dt)"""
         return self.rate_hz * self.dt_s
 
 
@@ -84,34 +109,118 @@ def trial_seeds(n_learners: int, generator: torch.Generator) -> np.ndarray:
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
+GAP_OUTCOMES = 256
+"""outcomes of one gap draw: 0..254 silent input-steps then a spike, or 255: 255 silent input-steps
+and draw again"""
+GAP_CELLS_LOG2 = 14
+"""the inverse-CDF lookup table has 2**14 cells (16 kB of uint8)"""
+_CELL_SHIFT = np.uint64(64 - GAP_CELLS_LOG2)
+
+
+@functools.lru_cache(maxsize=16)
+def gap_table(p_spike: float) -> tuple[np.ndarray, np.ndarray]:
+    r"""Inverse-CDF table of the silent run before the next input spike, ``(cells, cum)``.
+
+    Input-steps spike i.i.d. with probability :math:`p`, so the number of silent input-steps
+    before the next spike is geometric, :math:`P(r) = p q^r`, :math:`q = 1 - p`. The table holds
+    outcomes :math:`r = 0 \ldots K-1` (:math:`K = 255`) with those probabilities and an overflow
+    outcome :math:`K` (probability :math:`q^K`) meaning "K silent steps, then draw again": by
+    memorylessness that is exactly the geometric law, with a bounded table.
+
+    ``cum`` (K + 2,) uint64 holds the cumulative masses in units of :math:`2^{-64}`:
+    outcome r takes the uniform 64-bit integers :math:`u` with ``cum[r] <= u < cum[r + 1]``
+    (a bound of :math:`2^{64}` is stored as :math:`2^{64} - 1`; the last is never compared). The masses
+    are the exact probabilities of the float ``p_spike`` (rational arithmetic) rounded to
+    multiples of :math:`2^{-64}`, so each outcome is within :math:`2^{-56}` of the closed form.
+    ``cells`` (2**14,) uint8 gives the outcome of the lowest ``u`` of each cell of the top 14
+    bits, so a draw is one table read and (for the ~1 % of cells a boundary crosses) a step or
+    two along ``cum``: no logarithm, and no unpredictable branch.
+    """
+    from fractions import Fraction
+
+    if not 0.0 < p_spike < 1.0:
+        raise ValueError(f"gap_table: p_spike must be in (0, 1), got {p_spike!r}")
+    K = GAP_OUTCOMES - 1
+    p = Fraction(p_spike)
+    q = 1 - p
+    exact = [p * q**r for r in range(K)] + [q**K]
+    total = 1 << 64
+    mass = [int(round(x * total)) for x in exact]
+    mass[0] += total - sum(mass)                      # rounding residue (< 2^-56) to the likeliest
+    cum = [0]
+    for m in mass:
+        cum.append(cum[-1] + m)
+    shift = 64 - GAP_CELLS_LOG2
+    cells, r = [], 0
+    for c in range(1 << GAP_CELLS_LOG2):
+        while cum[r + 1] <= c << shift:
+            r += 1
+        cells.append(r)
+    # bounds of 2^64 (the last, and outcomes that round to zero mass) stored as 2^64 - 1: at most
+    # 2^-64 moves to such an outcome, within the 2^-56 above
+    cum = [min(c, total - 1) for c in cum]
+    return np.array(cells, np.uint8), np.array(cum, np.uint64)
+
+
+_DRAW_BLOCK = 256
+"""uniforms hashed per block: splitmix64 is a hashed counter, so a block is one vectorised loop"""
 
 
 @numba.njit(cache=True)
-def _draw_positions(seed, p, size, out):
-    """Spike positions on the flattened (T, n_inputs) grid of one learner: geometric gaps, so
-    each position spikes i.i.d. with probability p. Returns the count (-1: ``out`` too small).
+def _draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts):
+    """One learner's input spikes, fibre-major: spike ``m`` is fibre ``fibres[m]`` at step
+    ``times[m]``, sorted by fibre, then step; fibre i's spikes are ``starts[i]:starts[i + 1]``
+    (starts (n_in + 1,)). Walks the flattened (n_in, T) grid by silent runs drawn from
+    :func:`gap_table`, so each input-step spikes i.i.d. with probability p.
+    Returns the spike count (-1: the buffers are too small).
 
-    Uniforms from splitmix64 (a counter hashed; 64-bit state, passes BigCrush): a few ns a draw,
-    against ~30 ns for numba's Mersenne-Twister ``np.random.geometric``, which was most of a
-    learner-trial.
+    Uniform n (n = 1, 2, ...) is splitmix64's output for ``seed + n * golden`` (a counter hashed;
+    passes BigCrush): one per spike and one per 255 silent input-steps.
     """
-    state = np.uint64(seed)
-    inv_log_q = 1.0 / np.log1p(-p)
+    K = cum.shape[0] - 2
+    base = np.uint64(seed)
+    uniforms = np.empty(_DRAW_BLOCK, np.uint64)
     pos, k = -1, 0
-    while True:
-        state = state + _GOLDEN
-        z = state
-        z = (z ^ (z >> np.uint64(30))) * _MIX1
-        z = (z ^ (z >> np.uint64(27))) * _MIX2
-        z = z ^ (z >> np.uint64(31))
-        u = 1.0 - (z >> np.uint64(11)) * (1.0 / 9007199254740992.0)      # (0, 1]
-        pos += int(np.log(u) * inv_log_q) + 1
-        if pos >= size:
-            return k
-        if k == out.shape[0]:
-            return -1
-        out[k] = pos
-        k += 1
+    total = n_in * T
+    inv_T = 1.0 / T
+    starts[:] = 0
+    walking = True
+    while walking:
+        for m in range(_DRAW_BLOCK):
+            z = base + np.uint64(m + 1) * _GOLDEN
+            z = (z ^ (z >> np.uint64(30))) * _MIX1
+            z = (z ^ (z >> np.uint64(27))) * _MIX2
+            uniforms[m] = z ^ (z >> np.uint64(31))
+        base = base + np.uint64(_DRAW_BLOCK) * _GOLDEN
+        for m in range(_DRAW_BLOCK):
+            u = uniforms[m]
+            r = np.int64(cells[np.int64(u >> _CELL_SHIFT)])
+            while r < K and u >= cum[r + 1]:
+                r += 1
+            if r == K:
+                pos += K
+                continue
+            pos += r + 1
+            if pos >= total:
+                walking = False
+                break
+            if k == times.shape[0]:
+                return -1
+            i = np.int64(pos * inv_T)              # pos // T without an integer division
+            t = pos - i * T
+            if t >= T:
+                i += 1
+                t -= T
+            elif t < 0:
+                i -= 1
+                t += T
+            fibres[k] = i
+            times[k] = t
+            k += 1
+            starts[i + 1] = k                      # the last write for fibre i is its end
+    for i in range(n_in):                          # fibres without spikes end where the last one did
+        starts[i + 1] = max(starts[i + 1], starts[i])
+    return k
 
 
 def _capacity(params: ReferenceParams) -> int:
@@ -119,20 +228,30 @@ def _capacity(params: ReferenceParams) -> int:
     return int(mean + 12 * math.sqrt(mean) + 64)        # exceeded with probability < 1e-30
 
 
+def input_spikes(params: ReferenceParams, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """One learner's input spikes, ``(fibres, times)`` (n_spikes,) int32 each, sorted by fibre
+    then step: the draws :func:`run_fast` makes inside its kernel."""
+    cells, cum = gap_table(params.p_spike)
+    fibres = np.empty(_capacity(params), np.int32)
+    times = np.empty(_capacity(params), np.int32)
+    starts = np.empty(params.n_inputs + 1, np.int64)
+    k = _draw_input_spikes(int(seed), cells, cum, params.n_inputs, params.n_steps, fibres, times, starts)
+    if k < 0:
+        raise RuntimeError("input_spikes: spike buffer too small")
+    return fibres[:k].copy(), times[:k].copy()
+
+
 def poisson_events(params: ReferenceParams, seeds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One trial's input spikes of B learners as CSR over (learner, step): ``(ptr, index)``,
     ptr (B * T + 1,), fibres ``index[ptr[b T + t]:ptr[b T + t + 1]]`` spike at step t of learner b.
-    The same draws as :func:`run_fast` makes inside its kernel."""
-    T, n = params.n_steps, params.n_inputs
-    buf = np.empty(_capacity(params), np.int64)
+    The same draws as :func:`run_fast` makes inside its kernel (:func:`input_spikes`)."""
+    T = params.n_steps
     ptrs, idx = [np.zeros(1, np.int64)], []
     for seed in seeds:
-        k = _draw_positions(int(seed), params.p_spike, T * n, buf)
-        if k < 0:
-            raise RuntimeError("poisson_events: spike buffer too small")
-        pos = buf[:k].copy()
-        ptrs.append(ptrs[-1][-1] + np.cumsum(np.bincount(pos // n, minlength=T)))
-        idx.append(pos % n)
+        fibres, times = input_spikes(params, int(seed))
+        order = np.argsort(times, kind="stable")                 # by step, then fibre
+        ptrs.append(ptrs[-1][-1] + np.cumsum(np.bincount(times, minlength=T)))
+        idx.append(fibres[order].astype(np.int64))
     return np.concatenate(ptrs), np.concatenate(idx) if idx else np.zeros(0, np.int64)
 
 
@@ -172,57 +291,59 @@ def run_eager(params: ReferenceParams, w: torch.Tensor, inputs: torch.Tensor) ->
     return spikes
 
 
-def _fast_kernel_py(seeds, p_spike, capacity, w, T, gain, d_x, d_m, one_minus_d_m, d_th, rest, jump, reset,
-                    v_reset, eta, spikes):
-    B, n_in, n_cells = w.shape
+def _fast_kernel_py(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus_d_m, d_th, rest, jump,
+                    reset, v_reset, eta, spikes, cell_lanes):
+    # cell_lanes: a tuple of n_cells zeros, so that numba compiles one kernel per n_cells with the
+    # loops over cells of constant length (unrolled): ~1.6x faster per input spike than a loop
+    B, n_in, _ = w.shape
+    n_cells = len(cell_lanes)
     for b in numba.prange(B):
-        positions = np.empty(capacity, np.int64)      # this learner's input spikes, drawn here
-        k = _draw_positions(seeds[b], p_spike, T * n_in, positions)
+        fibres = np.empty(capacity, np.int32)        # this learner's input spikes, drawn here
+        times = np.empty(capacity, np.int32)
+        starts = np.empty(n_in + 1, np.int64)
+        k = _draw_input_spikes(seeds[b], cells, cum, n_in, T, fibres, times, starts)
         if k < 0:
             raise RuntimeError("spike buffer too small")
-        ptr = np.zeros(T + 1, np.int64)
-        index = np.empty(k, np.int64)
+        wb = w[b]                                    # (n_in, n_cells)
+        # the (T, n_cells) float64 drive: one cache-resident weight row added per input spike
+        y = np.zeros((T, n_cells))
         for m in range(k):
-            ptr[positions[m] // n_in + 1] += 1
-            index[m] = positions[m] % n_in
-        for t in range(T):
-            ptr[t + 1] += ptr[t]
-        y = np.zeros(n_cells)                       # float64 summed spiking weight (exact for f32 w)
+            yr = y[times[m]]
+            wr = wb[fibres[m]]
+            for j in range(n_cells):
+                yr[j] += wr[j]
         v = np.zeros(n_cells, w.dtype)
         thr = np.full(n_cells, rest, w.dtype)
         drive = np.empty(n_cells, w.dtype)
         for t in range(T):
             for j in range(n_cells):
-                y[j] = 0.0
-            for p in range(ptr[t], ptr[t + 1]):
-                i = index[p]
-                for j in range(n_cells):
-                    y[j] += w[b, i, j]
-            for j in range(n_cells):
-                drive[j] = gain * y[j]
+                drive[j] = gain * y[t, j]
                 vb, th, spiked, _ = neuron_step(v[j], thr[j], drive[j], d_m, one_minus_d_m, d_th, rest,
                                                 jump, reset, v_reset)
                 spikes[b, t, j] = 1.0 if spiked else 0.0
                 v[j] = vb
                 thr[j] = th
         # sum_t x_i(t) z_j(t) = (1 - d) sum_{spikes of i at s} Q_j(s), Q_j(s) = sum_{t >= s} d^(t-s) z_j(t):
-        # an anti-causal filter of the post spikes, then one row per input spike
+        # an anti-causal filter of the post spikes, then per fibre the sum over its spikes and
+        # the update of its weight row at once
         q = np.zeros((T + 1, n_cells))
         post = np.zeros(n_cells)
         for t in range(T - 1, -1, -1):
             for j in range(n_cells):
                 q[t, j] = d_x * q[t + 1, j] + spikes[b, t, j]
                 post[j] += spikes[b, t, j]
-        hebb = np.zeros((n_in, n_cells))
-        for t in range(T):
-            for p in range(ptr[t], ptr[t + 1]):
-                i = index[p]
-                for j in range(n_cells):
-                    hebb[i, j] += q[t, j]
+        hebb = np.empty(n_cells)
         for i in range(n_in):
             for j in range(n_cells):
-                nw = w[b, i, j] + eta * ((1.0 - d_x) * hebb[i, j] - post[j] * w[b, i, j])
-                w[b, i, j] = min(1.0, max(0.0, nw))
+                hebb[j] = 0.0
+            for m in range(starts[i], starts[i + 1]):
+                qr = q[times[m]]
+                for j in range(n_cells):
+                    hebb[j] += qr[j]
+            wr = wb[i]
+            for j in range(n_cells):
+                nw = wr[j] + eta * ((1.0 - d_x) * hebb[j] - post[j] * wr[j])
+                wr[j] = min(1.0, max(0.0, nw))
 
 
 _fast_kernel = _compile(_fast_kernel_py)
@@ -232,13 +353,22 @@ def run_fast(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray) -> tor
     """One trial, event-driven numba, drawing the inputs of :func:`poisson_events` (``seeds``)
     inside the kernel: same spikes as :func:`run_eager` on those inputs; updates ``w`` in place."""
     B = w.shape[0]
+    if tuple(w.shape) != (B, params.n_inputs, params.n_cells) or not w.is_contiguous() or w.device.type != "cpu":
+        raise ValueError(f"run_fast: w must be a contiguous CPU tensor (B, {params.n_inputs}, {params.n_cells}), "
+                         f"got {tuple(w.shape)} on {w.device}")
+    if w.dtype not in (torch.float32, torch.float64):
+        raise ValueError(f"run_fast: w must be float32 or float64, got {w.dtype}")
+    if len(seeds) != B:
+        raise ValueError(f"run_fast: one seed per learner: {B} learners, {len(seeds)} seeds")
     p = params.neuron
     d_m, d_th = p.decays(params.dt_s)
     cast = {torch.float32: np.float32, torch.float64: np.float64}[w.dtype]
     spikes = torch.empty(B, params.n_steps, params.n_cells, dtype=w.dtype)
     with _torch_thread_budget():
-        _pick(_fast_kernel, B)(np.asarray(seeds, np.int64), float(params.p_spike), _capacity(params), w.numpy(), params.n_steps, float(params.drive_gain),
+        cells, cum = gap_table(params.p_spike)
+        _pick(_fast_kernel, B)(np.asarray(seeds, np.int64), cells, cum, _capacity(params), w.numpy(),
+                     params.n_steps, float(params.drive_gain),
                      math.exp(-params.dt_s / params.trace_tau_s), cast(d_m), cast(1.0 - d_m), cast(d_th),
                      cast(p.threshold_rest), cast(p.threshold_jump), bool(p.reset), cast(p.v_reset),
-                     float(params.learning_rate), spikes.numpy())
+                     float(params.learning_rate), spikes.numpy(), (0,) * params.n_cells)
     return spikes
