@@ -50,6 +50,10 @@ from cerebtorch.network.neurons import AdaptiveThresholdParams, AdaptiveThreshol
 from cerebtorch.validation import ConfigError, check_int, check_positive, check_range
 
 
+MAX_INPUT_STEPS = 100_000_000
+"""input-steps per learner-trial at most (the per-learner spike buffers grow with it)"""
+
+
 @dataclass(frozen=True)
 class ReferenceParams:
     """The issue's reference network."""
@@ -78,6 +82,9 @@ class ReferenceParams:
         check_int("reference.n_inputs", self.n_inputs, 1, 1_000_000)
         check_int("reference.n_cells", self.n_cells, 1, 64)
         check_int("reference.n_steps", self.n_steps, 1, 1_000_000)
+        if self.n_inputs * self.n_steps > MAX_INPUT_STEPS:
+            raise ConfigError(f"reference.n_inputs x reference.n_steps must be at most {MAX_INPUT_STEPS:.0e} "
+                              f"(the spike buffers), got {self.n_inputs} x {self.n_steps}")
         check_positive("reference.dt_s", self.dt_s, upper=0.01)
         check_positive("reference.rate_hz", self.rate_hz, upper=0.5 / self.dt_s,
                        upper_reason="an input spikes in at most half of its steps")
@@ -291,10 +298,73 @@ def run_eager(params: ReferenceParams, w: torch.Tensor, inputs: torch.Tensor) ->
     return spikes
 
 
+# ---------------------------------------------------------------------------- the fast kernel's passes
+# ``cell_lanes`` is a tuple of n_cells zeros: numba compiles one kernel per n_cells, with the loops
+# over cells of constant length (unrolled), ~1.6x faster per input spike than a loop of unknown length.
+@numba.njit(inline="always")
+def _drive_pass(wb, fibres, times, k, y, cell_lanes):
+    """Adds each input spike's weight row into the (T, n_cells) float64 drive ``y`` (zeroed by the
+    caller): fibre-major spikes read one cache-resident row per fibre, ``y`` (24 kB) stays in cache."""
+    n_cells = len(cell_lanes)
+    for m in range(k):
+        yr = y[times[m]]
+        wr = wb[fibres[m]]
+        for j in range(n_cells):
+            yr[j] += wr[j]
+
+
+@numba.njit(inline="always")
+def _cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes_b, cell_lanes):
+    """The adaptive-threshold cells on drive ``gain * y`` from rest; spikes into ``spikes_b`` (T, n_cells)."""
+    n_cells = len(cell_lanes)
+    v = np.zeros(n_cells, spikes_b.dtype)
+    thr = np.full(n_cells, rest, spikes_b.dtype)
+    drive = np.empty(n_cells, spikes_b.dtype)
+    for t in range(y.shape[0]):
+        for j in range(n_cells):
+            drive[j] = gain * y[t, j]
+            vb, th, spiked, _ = neuron_step(v[j], thr[j], drive[j], d_m, one_minus_d_m, d_th, rest,
+                                            jump, reset, v_reset)
+            spikes_b[t, j] = 1.0 if spiked else 0.0
+            v[j] = vb
+            thr[j] = th
+
+
+@numba.njit(inline="always")
+def _post_filter(spikes_b, d_x, q, post, cell_lanes):
+    """Q_j(s) = sum_{t >= s} d^(t - s) z_j(t) into ``q`` (T + 1, n_cells), and the spike counts ``post``."""
+    n_cells = len(cell_lanes)
+    for j in range(n_cells):
+        q[spikes_b.shape[0], j] = 0.0
+        post[j] = 0.0
+    for t in range(spikes_b.shape[0] - 1, -1, -1):
+        for j in range(n_cells):
+            q[t, j] = d_x * q[t + 1, j] + spikes_b[t, j]
+            post[j] += spikes_b[t, j]
+
+
+@numba.njit(inline="always")
+def _hebbian_pass(wb, times, starts, q, post, eta, d_x, cell_lanes):
+    r"""The instar update of every weight row, in place: :math:`\sum_t x_i(t) z_j(t) = (1 - d)
+    \sum_{\text{spikes of } i \text{ at } s} Q_j(s)`, one cache-resident ``q`` row per input
+    spike, and a fibre's row updated as soon as its spikes are summed."""
+    n_cells = len(cell_lanes)
+    hebb = np.empty(n_cells)
+    for i in range(wb.shape[0]):
+        for j in range(n_cells):
+            hebb[j] = 0.0
+        for m in range(starts[i], starts[i + 1]):
+            qr = q[times[m]]
+            for j in range(n_cells):
+                hebb[j] += qr[j]
+        wr = wb[i]
+        for j in range(n_cells):
+            nw = wr[j] + eta * ((1.0 - d_x) * hebb[j] - post[j] * wr[j])
+            wr[j] = min(1.0, max(0.0, nw))
+
+
 def _fast_kernel_py(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus_d_m, d_th, rest, jump,
                     reset, v_reset, eta, spikes, cell_lanes):
-    # cell_lanes: a tuple of n_cells zeros, so that numba compiles one kernel per n_cells with the
-    # loops over cells of constant length (unrolled): ~1.6x faster per input spike than a loop
     B, n_in, _ = w.shape
     n_cells = len(cell_lanes)
     for b in numba.prange(B):
@@ -304,46 +374,13 @@ def _fast_kernel_py(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus
         k = _draw_input_spikes(seeds[b], cells, cum, n_in, T, fibres, times, starts)
         if k < 0:
             raise RuntimeError("spike buffer too small")
-        wb = w[b]                                    # (n_in, n_cells)
-        # the (T, n_cells) float64 drive: one cache-resident weight row added per input spike
         y = np.zeros((T, n_cells))
-        for m in range(k):
-            yr = y[times[m]]
-            wr = wb[fibres[m]]
-            for j in range(n_cells):
-                yr[j] += wr[j]
-        v = np.zeros(n_cells, w.dtype)
-        thr = np.full(n_cells, rest, w.dtype)
-        drive = np.empty(n_cells, w.dtype)
-        for t in range(T):
-            for j in range(n_cells):
-                drive[j] = gain * y[t, j]
-                vb, th, spiked, _ = neuron_step(v[j], thr[j], drive[j], d_m, one_minus_d_m, d_th, rest,
-                                                jump, reset, v_reset)
-                spikes[b, t, j] = 1.0 if spiked else 0.0
-                v[j] = vb
-                thr[j] = th
-        # sum_t x_i(t) z_j(t) = (1 - d) sum_{spikes of i at s} Q_j(s), Q_j(s) = sum_{t >= s} d^(t-s) z_j(t):
-        # an anti-causal filter of the post spikes, then per fibre the sum over its spikes and
-        # the update of its weight row at once
-        q = np.zeros((T + 1, n_cells))
-        post = np.zeros(n_cells)
-        for t in range(T - 1, -1, -1):
-            for j in range(n_cells):
-                q[t, j] = d_x * q[t + 1, j] + spikes[b, t, j]
-                post[j] += spikes[b, t, j]
-        hebb = np.empty(n_cells)
-        for i in range(n_in):
-            for j in range(n_cells):
-                hebb[j] = 0.0
-            for m in range(starts[i], starts[i + 1]):
-                qr = q[times[m]]
-                for j in range(n_cells):
-                    hebb[j] += qr[j]
-            wr = wb[i]
-            for j in range(n_cells):
-                nw = wr[j] + eta * ((1.0 - d_x) * hebb[j] - post[j] * wr[j])
-                wr[j] = min(1.0, max(0.0, nw))
+        _drive_pass(w[b], fibres, times, k, y, cell_lanes)
+        _cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
+        q = np.empty((T + 1, n_cells))
+        post = np.empty(n_cells)
+        _post_filter(spikes[b], d_x, q, post, cell_lanes)
+        _hebbian_pass(w[b], times, starts, q, post, eta, d_x, cell_lanes)
 
 
 _fast_kernel = _compile(_fast_kernel_py)
@@ -352,6 +389,15 @@ _fast_kernel = _compile(_fast_kernel_py)
 def run_fast(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray) -> torch.Tensor:
     """One trial, event-driven numba, drawing the inputs of :func:`poisson_events` (``seeds``)
     inside the kernel: same spikes as :func:`run_eager` on those inputs; updates ``w`` in place."""
+    spikes = torch.empty(w.shape[0], params.n_steps, params.n_cells, dtype=w.dtype)
+    args = kernel_args(params, w, seeds, spikes)
+    with _torch_thread_budget():
+        _pick(_fast_kernel, w.shape[0])(*args)
+    return spikes
+
+
+def kernel_args(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray, spikes: torch.Tensor) -> tuple:
+    """The fast kernel's arguments (numpy views of ``w`` and ``spikes``, so it updates them in place)."""
     B = w.shape[0]
     if tuple(w.shape) != (B, params.n_inputs, params.n_cells) or not w.is_contiguous() or w.device.type != "cpu":
         raise ValueError(f"run_fast: w must be a contiguous CPU tensor (B, {params.n_inputs}, {params.n_cells}), "
@@ -363,12 +409,8 @@ def run_fast(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray) -> tor
     p = params.neuron
     d_m, d_th = p.decays(params.dt_s)
     cast = {torch.float32: np.float32, torch.float64: np.float64}[w.dtype]
-    spikes = torch.empty(B, params.n_steps, params.n_cells, dtype=w.dtype)
-    with _torch_thread_budget():
-        cells, cum = gap_table(params.p_spike)
-        _pick(_fast_kernel, B)(np.asarray(seeds, np.int64), cells, cum, _capacity(params), w.numpy(),
-                     params.n_steps, float(params.drive_gain),
-                     math.exp(-params.dt_s / params.trace_tau_s), cast(d_m), cast(1.0 - d_m), cast(d_th),
-                     cast(p.threshold_rest), cast(p.threshold_jump), bool(p.reset), cast(p.v_reset),
-                     float(params.learning_rate), spikes.numpy(), (0,) * params.n_cells)
-    return spikes
+    cells, cum = gap_table(params.p_spike)
+    return (np.asarray(seeds, np.int64), cells, cum, _capacity(params), w.numpy(), params.n_steps,
+            float(params.drive_gain), math.exp(-params.dt_s / params.trace_tau_s), cast(d_m), cast(1.0 - d_m),
+            cast(d_th), cast(p.threshold_rest), cast(p.threshold_jump), bool(p.reset), cast(p.v_reset),
+            float(params.learning_rate), spikes.numpy(), (0,) * params.n_cells)

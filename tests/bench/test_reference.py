@@ -113,7 +113,8 @@ def test_parallel_kernel_equals_serial_kernel():
 
 @pytest.mark.parametrize("field, value", [("n_inputs", 0), ("n_cells", 65), ("rate_hz", 600.0),
                                           ("rate_hz", -1.0), ("dt_s", 0.0), ("learning_rate", 2.0),
-                                          ("trace_tau_s", math.nan), ("n_steps", 1.5)])
+                                          ("trace_tau_s", math.nan), ("n_steps", 1.5),
+                                          ("n_inputs", 1_000_000)])
 def test_reference_params_reject_bad_values(field, value):
     with pytest.raises(ConfigError, match=f"reference.{field}"):
         ref.ReferenceParams(**{field: value})
