@@ -10,7 +10,8 @@ learners and the trials since the last point:
 ``throw/hit_rate`` (real target), ``throw/window_hit_rate``, ``throw/too_high_rate``,
 ``throw/height_at_wall_m`` (mean) and ``throw/height_at_wall_sd_m``, ``window/half_width_m``,
 ``arm/gain_alpha_per_s``, ``arm/gain_level``, ``release/time_mean_ms``, ``release/time_sd_ms``,
-``pc/rate_hz/<cell>`` per Purkinje cell; weight histograms ``weights/release_excitatory`` and
+``pc/rate_hz/<cell>`` per Purkinje cell, ``throw/hit_rate/target_<h>m`` per target height when there
+are several (``config.targets``); weight histograms ``weights/release_excitatory`` and
 ``weights/release_inhibitory`` every ``histogram_every_n_trials``; figure images
 ``figures/release_pc_rate`` and ``figures/height_at_wall`` every ``figure_every_n_trials``; and the
 hyper-parameter table with the final metrics. Health, at the scalar interval:
@@ -341,6 +342,18 @@ class ThrowingModule(pl.LightningModule):
             "release/time_sd_ms": release_ms.std(0).mean() if release_ms.shape[1] > 0 and release_ms.shape[0] > 1
             else release_ms.std(),
         }
+        if self.config.targets.draws and last.target_height_m is not None:
+            aimed = stack("target_height_m")
+            hits = stack("hit")
+            for h in self.config.targets.slot_heights(self.config.target.height_m):
+                if self.config.targets.is_range:     # a range: per bin, named by its centre
+                    half = 0.5 * (self.config.targets.range_m[1] - self.config.targets.range_m[0]) / \
+                        self.config.targets.range_slots
+                    mine = (aimed - h).abs() <= half
+                else:
+                    mine = aimed == h
+                if bool(mine.any()):
+                    scalars[f"throw/hit_rate/target_{h:g}m"] = hits[mine].mean()
         if last.spikes is not None:
             rate_hz = last.spikes.cpu()[active].sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
             for j, name in enumerate(pc_names(self.config)):
