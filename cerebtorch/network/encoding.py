@@ -29,6 +29,7 @@ release's outcome depends on exactly that pair (Fig. 3B).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import torch
@@ -151,6 +152,25 @@ class EncodingParams:
         check_positive("dt_s", dt_s, upper=self.trace_tau_s, upper_reason="encoding.trace_tau_s")
 
 
+def _grid_axes(grids, variables, width, offset=0):
+    """Per grid, the 1-D axes its cells are the outer product of: [(first cell, last cell + 1,
+    (var index 0, var index 1), centres 0 (n0,) f64, centres 1 (n1,) f64, sigma 0 (1,) f64,
+    sigma 1 (1,) f64)], the same numbers :func:`_grid_fields` lays out per cell (cell ``i n1 + j``
+    is centre ``(c0[i], c1[j])``)."""
+    names = [v.name for v in variables]
+    out = []
+    for g in grids:
+        axes = []
+        for name, n in zip(g.variables, g.shape):
+            v = variables[names.index(name)]
+            axes.append((names.index(name), torch.linspace(v.low, v.high, n, dtype=torch.float64),
+                         torch.tensor([(v.high - v.low) / (n - 1) * width], dtype=torch.float64)))
+        (i0, c0, s0), (i1, c1, s1) = axes
+        out.append((offset, offset + g.n_cells, (i0, i1), c0, c1, s0, s1))
+        offset += g.n_cells
+    return out
+
+
 def _grid_fields(grids, variables, width):
     """Centres and sigmas per cell over all grids: index (n, 2), centre (n, 2), sigma (n, 2)."""
     names = [v.name for v in variables]
@@ -193,6 +213,9 @@ class MossyFibreEncoder(torch.nn.Module):
         self.register_buffer("field_gain", gain)                                 # (n_pf,)
         self.register_buffer("is_excitatory", torch.arange(params.n_parallel_fibres) < params.n_granule)
         self.n_granule, self.n_stellate = params.n_granule, params.n_stellate
+        self._axes = (_grid_axes(params.granule_grids, params.variables, params.granule_width)
+                      + _grid_axes(params.stellate_grids, params.variables, params.stellate_width,
+                                   offset=params.n_granule))
 
     @property
     def variable_names(self) -> list[str]:
@@ -204,6 +227,55 @@ class MossyFibreEncoder(torch.nn.Module):
         d = (z - self.field_centre.to(mossy.dtype)) / self.field_sigma.to(mossy.dtype)
         return torch.exp(-0.5 * (d * d).sum(-1))
 
+    def drive_by_pair(self, mossy: torch.Tensor, population: str) -> torch.Tensor:
+        r""":meth:`drive` of one population (``"granule"`` or ``"stellate"``) computed grid by grid,
+        with activations below the dtype's smallest normal number set to 0:
+        mossy (..., n_vars) -> (..., n_cells of the population).
+
+        A grid's cells are the outer product of two 1-D axes, so the scaled distances
+        :math:`d_0 = (z_0 - c_{0i})/\sigma_0` are computed on (..., n0) and (..., n1) and only
+        :math:`-\tfrac12 d_{0i}^2 + (-\tfrac12 d_{1j}^2)` on (..., n0, n1). That is the same
+        floating-point arithmetic as :meth:`drive` (halving is exact, so
+        :math:`-\tfrac12(a + b) = (-\tfrac12 a) + (-\tfrac12 b)` bit for bit), without its
+        (..., n_pf, 2) gather (on the CPU the sum runs in a compiled kernel,
+        :func:`cerebtorch.network.fast.pair_drive_cpu`, and ``exp`` is still torch's): every kept
+        value is bit-identical to :meth:`drive`'s. Where the exponent is below :math:`\ln(\text{tiny})`
+        (tiny = ``torch.finfo(dtype).tiny``, 1.18e-38 in float32) the activation is set to 0
+        rather than evaluated: it would be sub-normal or 0 anyway, and ``exp`` into the sub-normal
+        range costs ~40x more than elsewhere on the CPU (about half the fibre-steps of a swing lie
+        that far from their field). The change is below ``gain * tiny`` per drive value.
+        """
+        if population not in ("granule", "stellate"):
+            raise ValueError(f"population must be 'granule' or 'stellate', got {population!r}")
+        granule = population == "granule"
+        first, n_cells = (0, self.n_granule) if granule else (self.n_granule, self.n_stellate)
+        p = self.params
+        gain = torch.tensor(p.granule_gain if granule else p.stellate_gain, dtype=torch.float64).to(mossy)
+        axes = [a for a in self._axes if first <= a[0] < first + n_cells]
+        floor = math.log(torch.finfo(mossy.dtype).tiny)
+        rows = mossy.reshape(-1, mossy.shape[-1])                                  # (R, n_vars)
+        halves = []                 # per grid: -d^2/2 along its two axes, (R, n0) and (R, n1)
+        for start, stop, (i0, i1), c0, c1, s0, s1 in axes:
+            d0 = (rows[:, i0, None] - c0.to(rows)) / s0.to(rows)                     # (R, n0)
+            d1 = (rows[:, i1, None] - c1.to(rows)) / s1.to(rows)                     # (R, n1)
+            halves.append((-0.5 * (d0 * d0), -0.5 * (d1 * d1)))
+        if mossy.device.type == "cpu":
+            from cerebtorch.network.fast import pair_drive_cpu
+
+            layout, o0, o1 = [], 0, 0
+            for (start, _, _, c0, c1, _, _) in axes:
+                layout.append((o0, o1, c0.shape[0], c1.shape[0], start - first))
+                o0, o1 = o0 + c0.shape[0], o1 + c1.shape[0]
+            out = pair_drive_cpu(torch.cat([h[0] for h in halves], 1), torch.cat([h[1] for h in halves], 1),
+                                 layout, n_cells, floor, float(gain))
+            return out.reshape(mossy.shape[:-1] + (n_cells,))
+        out = torch.empty(rows.shape[0], n_cells, dtype=mossy.dtype, device=mossy.device)
+        for (start, stop, *_), (h0, h1) in zip(axes, halves):
+            out[:, start - first: stop - first] = (h0[:, :, None] + h1[:, None, :]).flatten(1)
+        far = out < floor
+        out.masked_fill_(far, 0.0).exp_().masked_fill_(far, 0.0).mul_(gain)
+        return out.reshape(mossy.shape[:-1] + (n_cells,))
+
     def drive(self, mossy: torch.Tensor) -> torch.Tensor:
         """Neuron drive in threshold units: (B, T, n_vars) -> (B, T, n_pf)."""
         return self.receptive_fields(mossy) * self.field_gain.to(mossy.dtype)
@@ -211,13 +283,24 @@ class MossyFibreEncoder(torch.nn.Module):
     @torch.no_grad()
     def spikes(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:
         """Granule then stellate spikes, (B, T, n_pf) in {0, 1} (``spiking`` mode only)."""
-        u = self.drive(mossy)
+        return torch.cat(self.population_spikes(mossy, fast), dim=-1)
+
+    @torch.no_grad()
+    def population_spikes(self, mossy: torch.Tensor, fast: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+        """Granule spikes (B, T, n_gc) and stellate spikes (B, T, n_sc), each contiguous.
+
+        ``fast``: :meth:`drive_by_pair` and the compiled neuron kernel on the CPU; otherwise
+        :meth:`drive` and the torch neuron loop.
+        """
         p = self.params
-        g, _ = adaptive_threshold_run(u[..., : self.n_granule].contiguous(), p.granule_neuron,
-                                      self.dt_s, fast=fast)
-        s, _ = adaptive_threshold_run(u[..., self.n_granule:].contiguous(), p.stellate_neuron,
-                                      self.dt_s, fast=fast)
-        return torch.cat([g, s], dim=-1)
+        if fast:
+            u_g, u_s = self.drive_by_pair(mossy, "granule"), self.drive_by_pair(mossy, "stellate")
+        else:
+            u = self.drive(mossy)
+            u_g, u_s = u[..., : self.n_granule].contiguous(), u[..., self.n_granule:].contiguous()
+        g, _ = adaptive_threshold_run(u_g, p.granule_neuron, self.dt_s, fast=fast)
+        s, _ = adaptive_threshold_run(u_s, p.stellate_neuron, self.dt_s, fast=fast)
+        return g, s
 
     @torch.no_grad()
     def traces(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:

@@ -108,6 +108,58 @@ def _torch_thread_budget():
             torch.set_num_threads(n_torch)
 
 
+# ---------------------------------------------------------------------------- receptive-field drive
+def _pair_exponent_kernel_py(h0, h1, off0, off1, n0s, n1s, starts, floor, nan, out):
+    R = out.shape[0]
+    for r in numba.prange(R):
+        for g in range(n0s.shape[0]):
+            n1 = n1s[g]
+            for i in range(n0s[g]):
+                a = h0[r, off0[g] + i]
+                base = starts[g] + i * n1
+                for j in range(n1):
+                    e = a + h1[r, off1[g] + j]
+                    out[r, base + j] = e if e >= floor else nan
+
+
+def _finish_fields_kernel_py(x, gain, zero):
+    R, N = x.shape
+    for r in numba.prange(R):
+        for n in range(N):
+            v = x[r, n]
+            x[r, n] = zero if v != v else v * gain
+
+
+_pair_exponent_kernel = _compile(_pair_exponent_kernel_py)
+_finish_fields_kernel = _compile(_finish_fields_kernel_py)
+
+
+def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floor: float,
+                   gain: float) -> torch.Tensor:
+    r"""Drive of separable 2-D Gaussian fields, (R, n_cells), from their 1-D exponents.
+
+    ``h0`` (R, sum n0) and ``h1`` (R, sum n1) hold :math:`-\tfrac12 d^2` along each grid's two axes
+    (grids side by side); ``grids`` lists ``(offset in h0, offset in h1, n0, n1, first cell)``.
+    Cell ``first + i n1 + j`` gets :math:`g \exp(h_{0i} + h_{1j})` where the exponent is at
+    least ``floor`` and 0 elsewhere. The sum and the product by the gain are single
+    operations in the tensors' dtype, as in torch; the ``exp`` is torch's own (its CPU kernel,
+    so values are bit-identical to the torch expression), applied to NaN where the field is cut
+    off (NaN is as cheap as any value, an exponent below the floor is not).
+    """
+    dtype = h0.dtype
+    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[dtype]
+    g = np.asarray(grids, dtype=np.int64).reshape(-1, 5)
+    out = torch.empty(h0.shape[0], n_cells, dtype=dtype)
+    x = out.numpy()
+    with _torch_thread_budget():
+        _pick(_pair_exponent_kernel, h0.shape[0] // 64)(
+            h0.contiguous().numpy(), h1.contiguous().numpy(), g[:, 0].copy(), g[:, 1].copy(),
+            g[:, 2].copy(), g[:, 3].copy(), g[:, 4].copy(), np_dtype(floor), np_dtype(np.nan), x)
+        out.exp_()
+        _pick(_finish_fields_kernel, h0.shape[0] // 64)(x, np_dtype(gain), np_dtype(0.0))
+    return out
+
+
 # ---------------------------------------------------------------------------- event-driven PC drive
 class SpikeEvents(NamedTuple):
     """A swing's spikes as per-step lists (CSR): fibre ``index[ptr[t]:ptr[t+1]]`` spiked at step t."""
@@ -124,6 +176,48 @@ def spike_events(spikes: torch.Tensor) -> SpikeEvents:
     ptr = torch.zeros(T + 1, dtype=torch.int64)
     ptr[1:] = torch.cumsum(counts, 0)
     return SpikeEvents(ptr.numpy(), nz[:, 1].contiguous().numpy())
+
+
+def _count_kernel_py(spikes, start, stop, counts):
+    B, T, _ = spikes.shape
+    for b in numba.prange(B):
+        for t in range(T):
+            c = 0
+            for n in range(start, stop):
+                if spikes[b, t, n] > 0:
+                    c += 1
+            counts[b, t] = c
+
+
+def _fill_kernel_py(spikes, start, stop, ptr, index):
+    B, T, _ = spikes.shape
+    for b in numba.prange(B):
+        for t in range(T):
+            p = ptr[b, t]
+            for n in range(start, stop):
+                if spikes[b, t, n] > 0:
+                    index[b, p] = n - start
+                    p += 1
+
+
+_count_kernel = _compile(_count_kernel_py)
+_fill_kernel = _compile(_fill_kernel_py)
+
+
+def spike_events_batch(spikes: torch.Tensor, start: int, stop: int) -> list[SpikeEvents]:
+    """Per swing b of ``spikes`` (B, T, n_pf), the :class:`SpikeEvents` of fibres
+    ``start:stop``: the same lists as :func:`spike_events` of ``spikes[b, :, start:stop]``, in two
+    compiled passes (count, fill) over all B swings instead of ``nonzero`` per swing."""
+    x = spikes.detach().cpu().contiguous().numpy()
+    B, T, _ = x.shape
+    counts = np.empty((B, T), dtype=np.int64)
+    with _torch_thread_budget():
+        _pick(_count_kernel, B)(x, start, stop, counts)
+        ptr = np.zeros((B, T + 1), dtype=np.int64)
+        np.cumsum(counts, axis=1, out=ptr[:, 1:])
+        index = np.empty((B, max(1, int(ptr[:, -1].max()))), dtype=np.int64)
+        _pick(_fill_kernel, B)(x, start, stop, ptr, index)
+    return [SpikeEvents(ptr[b], index[b, : ptr[b, -1]]) for b in range(B)]
 
 
 def _event_drive_kernel_py(ptr_e, idx_e, inv_e, w_e, ptr_i, idx_i, inv_i, w_i, learners, decay,

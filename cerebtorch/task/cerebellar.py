@@ -27,7 +27,7 @@ from cerebtorch.network.cerebellum import (inverse_norm, purkinje_drive, release
                                            release_distribution, spike_probability)
 from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.fast import (all_finite_cpu, event_drive_cpu, exponential_filter_cpu, ltp_commit_cpu,
-                                     spike_events)
+                                     spike_events_batch)
 from cerebtorch.network.neurons import AdaptiveThresholdState, adaptive_threshold_run
 from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update
 
@@ -105,17 +105,34 @@ class CerebellarLearner(torch.nn.Module):
     def _compute_swing(self, t_s: torch.Tensor, mossy: torch.Tensor) -> Swing:
         cfg, dtype = self.config, self.config.torch_dtype
         fast = cfg.fast and self.device.type == "cpu"
+        if fast and cfg.encoding.mode == "spiking":
+            return self._compute_swings(t_s, mossy[None])[0]
+        traces = self.encoder.traces(mossy.to(dtype)[None], fast=fast)[0]        # (T, n_pf)
         n_gc = cfg.encoding.n_granule
-        events = None
-        if fast and cfg.encoding.mode == "spiking":   # what encoder.traces does, keeping the spikes
-            spikes = self.encoder.spikes(mossy.to(dtype)[None], fast=True)          # (1, T, n_pf)
-            traces = exponential_filter_cpu(spikes, cfg.encoding.trace_tau_s, cfg.dt_s)[0]
-            events = (spike_events(spikes[0, :, :n_gc]), spike_events(spikes[0, :, n_gc:]))
-        else:
-            traces = self.encoder.traces(mossy.to(dtype)[None], fast=fast)[0]    # (T, n_pf)
-        granule, stellate = traces[:, :n_gc].contiguous(), traces[:, n_gc:].contiguous()
-        state_ab = self.state_ab(mossy).to(dtype)                                  # (T, n_state)
-        dt = cfg.dt_s
+        return self._swing_from_traces(t_s, mossy, traces[:, :n_gc].contiguous(),
+                                       traces[:, n_gc:].contiguous(), None)
+
+    def _compute_swings(self, t_s: torch.Tensor, mossy: torch.Tensor) -> list[Swing]:
+        """Swings of n learners at once, (n, T, n_vars) mossy values -> n :class:`Swing`, each as
+        :meth:`_compute_swing` would make it alone (CPU fast path, spiking mode): the encoder,
+        the neuron kernel, the trace filter and the spike lists run once on (n, T, n_cells), which
+        lets the compiled kernels run the n swings in parallel. What ``encoder.traces`` does,
+        keeping the spikes for the event-driven PC drive."""
+        cfg = self.config
+        tau, dt = cfg.encoding.trace_tau_s, cfg.dt_s
+        g_spikes, s_spikes = self.encoder.population_spikes(mossy.to(cfg.torch_dtype), fast=True)
+        granule = exponential_filter_cpu(g_spikes, tau, dt)                        # (n, T, n_gc)
+        stellate = exponential_filter_cpu(s_spikes, tau, dt)                       # (n, T, n_sc)
+        g_events = spike_events_batch(g_spikes, 0, g_spikes.shape[-1])
+        s_events = spike_events_batch(s_spikes, 0, s_spikes.shape[-1])
+        return [self._swing_from_traces(t_s, mossy[k], granule[k], stellate[k], (g_events[k], s_events[k]))
+                for k in range(mossy.shape[0])]
+
+    def _swing_from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:
+        """A :class:`Swing` from one swing's mossy values (T, n_vars) and its contiguous PF
+        traces, granule (T, n_gc) and stellate (T, n_sc)."""
+        state_ab = self.state_ab(mossy).to(self.config.torch_dtype)               # (T, n_state)
+        dt = self.config.dt_s
         return Swing(t_s=t_s, granule=granule, stellate=stellate,
                      inv_norm_granule=inverse_norm(granule), inv_norm_stellate=inverse_norm(stellate),
                      state_ab=state_ab, A_exc=dt * granule.T @ state_ab, G_exc=dt * granule.sum(0),
@@ -143,8 +160,19 @@ class CerebellarLearner(torch.nn.Module):
         return torch.stack(columns, dim=-1)
 
     def groups(self, batch) -> list[tuple[Swing, torch.Tensor]]:
-        """[(Swing, learner indices)] for a :class:`cerebtorch.task.throwing.SwingBatch`."""
-        return [(self.swing(key, batch.t_s, batch.mossy[int(idx[0])]), idx) for key, idx in batch.groups]
+        """[(Swing, learner indices)] for a :class:`cerebtorch.task.throwing.SwingBatch`.
+
+        On the CPU fast path all one-off (noisy) swings of the trial are computed in one batched
+        call (:meth:`_compute_swings`); each is what :meth:`swing` would compute alone.
+        """
+        cfg = self.config
+        one_off = [int(idx[0]) for key, idx in batch.groups if key is None]
+        computed = {}
+        if (len(one_off) > 1 and cfg.fast and self.device.type == "cpu" and cfg.encoding.mode == "spiking"):
+            rows = torch.tensor(one_off, device=batch.mossy.device)
+            computed = dict(zip(one_off, self._compute_swings(batch.t_s, batch.mossy[rows])))
+        return [(computed[int(idx[0])] if key is None and int(idx[0]) in computed
+                 else self.swing(key, batch.t_s, batch.mossy[int(idx[0])]), idx) for key, idx in batch.groups]
 
     # ------------------------------------------------------------------ network
     def drive(self, groups) -> torch.Tensor:
