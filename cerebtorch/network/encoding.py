@@ -303,6 +303,20 @@ class MossyFibreEncoder(torch.nn.Module):
         return g, s
 
     @torch.no_grad()
+    def population_traces_cpu(self, mossy: torch.Tensor):
+        """Granule and stellate PF traces and spike lists of B swings on the CPU, (B, T, n_vars)
+        mossy values -> ((granule traces (B, T, n_gc), [SpikeEvents] * B), (stellate ...)).
+
+        The spikes of :meth:`population_spikes` (``fast``) filtered as :meth:`traces` filters
+        them, by :func:`cerebtorch.network.fast.swing_traces_cpu` in one compiled pass.
+        """
+        from cerebtorch.network.fast import swing_traces_cpu
+
+        p = self.params
+        return tuple(swing_traces_cpu(self.drive_by_pair(mossy, population), neuron, self.dt_s, p.trace_tau_s)
+                     for population, neuron in (("granule", p.granule_neuron), ("stellate", p.stellate_neuron)))
+
+    @torch.no_grad()
     def traces(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:
         """Parallel-fibre traces (B, T, n_pf): filtered spikes, or field activity in rate mode."""
         if self.params.mode == "rate":

@@ -178,46 +178,58 @@ def spike_events(spikes: torch.Tensor) -> SpikeEvents:
     return SpikeEvents(ptr.numpy(), nz[:, 1].contiguous().numpy())
 
 
-def _count_kernel_py(spikes, start, stop, counts):
-    B, T, _ = spikes.shape
+def _swing_kernel_py(drive, v, thr, traces, ptr, index, d_m, one_minus_d_m, d_th, rest, jump, reset,
+                     v_reset, decay, one_minus_decay):
+    B, T, N = drive.shape
     for b in numba.prange(B):
+        acc = np.zeros(N)                          # float64 trace state, cast on store
+        p = 0
+        ptr[b, 0] = 0
         for t in range(T):
-            c = 0
-            for n in range(start, stop):
-                if spikes[b, t, n] > 0:
-                    c += 1
-            counts[b, t] = c
-
-
-def _fill_kernel_py(spikes, start, stop, ptr, index):
-    B, T, _ = spikes.shape
-    for b in numba.prange(B):
-        for t in range(T):
-            p = ptr[b, t]
-            for n in range(start, stop):
-                if spikes[b, t, n] > 0:
-                    index[b, p] = n - start
+            for n in range(N):
+                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
+                                                d_th, rest, jump, reset, v_reset)
+                v[b, n] = vb
+                thr[b, n] = th
+                acc[n] = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
+                traces[b, t, n] = acc[n]
+                if spiked:
+                    index[b, p] = n
                     p += 1
+            ptr[b, t + 1] = p
 
 
-_count_kernel = _compile(_count_kernel_py)
-_fill_kernel = _compile(_fill_kernel_py)
+_swing_kernel = _compile(_swing_kernel_py)
 
 
-def spike_events_batch(spikes: torch.Tensor, start: int, stop: int) -> list[SpikeEvents]:
-    """Per swing b of ``spikes`` (B, T, n_pf), the :class:`SpikeEvents` of fibres
-    ``start:stop``: the same lists as :func:`spike_events` of ``spikes[b, :, start:stop]``, in two
-    compiled passes (count, fill) over all B swings instead of ``nonzero`` per swing."""
-    x = spikes.detach().cpu().contiguous().numpy()
-    B, T, _ = x.shape
-    counts = np.empty((B, T), dtype=np.int64)
+def swing_traces_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
+                     trace_tau_s: float) -> tuple[torch.Tensor, list[SpikeEvents]]:
+    r"""Neurons from rest under ``drive`` (B, T, N) -> their PF traces (B, T, N) and, per swing,
+    their spikes as :class:`SpikeEvents`.
+
+    One pass doing what :func:`adaptive_threshold_run_cpu` (from the resting state),
+    :func:`exponential_filter_cpu` and :func:`spike_events` do in three: the same
+    :func:`neuron_step`, the same float64 trace recursion cast to the drive's dtype on store, the
+    same spike lists, without writing the (B, T, N) spike array and reading it back twice.
+    """
+    import math
+
+    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[drive.dtype]
+    cast = np_dtype
+    d_m, d_th = params.decays(dt_s)
+    decay = math.exp(-dt_s / trace_tau_s)
+    x = drive.detach().contiguous().numpy()
+    B, T, N = x.shape
+    v = np.zeros((B, N), dtype=np_dtype)
+    thr = np.full((B, N), params.threshold_rest, dtype=np_dtype)
+    traces = torch.empty_like(drive)
+    ptr = np.empty((B, T + 1), dtype=np.int64)
+    index = np.empty((B, T * N), dtype=np.int64)   # pages are touched only as spikes are written
     with _torch_thread_budget():
-        _pick(_count_kernel, B)(x, start, stop, counts)
-        ptr = np.zeros((B, T + 1), dtype=np.int64)
-        np.cumsum(counts, axis=1, out=ptr[:, 1:])
-        index = np.empty((B, max(1, int(ptr[:, -1].max()))), dtype=np.int64)
-        _pick(_fill_kernel, B)(x, start, stop, ptr, index)
-    return [SpikeEvents(ptr[b], index[b, : ptr[b, -1]]) for b in range(B)]
+        _pick(_swing_kernel, B)(x, v, thr, traces.numpy(), ptr, index, cast(d_m), cast(1.0 - d_m), cast(d_th),
+                                cast(params.threshold_rest), cast(params.threshold_jump), bool(params.reset),
+                                cast(params.v_reset), float(decay), float(1.0 - decay))
+    return traces, [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]
 
 
 def _event_drive_kernel_py(ptr_e, idx_e, inv_e, w_e, ptr_i, idx_i, inv_i, w_i, learners, decay,

@@ -26,8 +26,7 @@ import torch
 from cerebtorch.network.cerebellum import (inverse_norm, purkinje_drive, release_ab,
                                            release_distribution, spike_probability)
 from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.fast import (all_finite_cpu, event_drive_cpu, exponential_filter_cpu, ltp_commit_cpu,
-                                     spike_events_batch)
+from cerebtorch.network.fast import all_finite_cpu, event_drive_cpu, ltp_commit_cpu
 from cerebtorch.network.neurons import AdaptiveThresholdState, adaptive_threshold_run
 from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update
 
@@ -118,13 +117,8 @@ class CerebellarLearner(torch.nn.Module):
         the neuron kernel, the trace filter and the spike lists run once on (n, T, n_cells), which
         lets the compiled kernels run the n swings in parallel. What ``encoder.traces`` does,
         keeping the spikes for the event-driven PC drive."""
-        cfg = self.config
-        tau, dt = cfg.encoding.trace_tau_s, cfg.dt_s
-        g_spikes, s_spikes = self.encoder.population_spikes(mossy.to(cfg.torch_dtype), fast=True)
-        granule = exponential_filter_cpu(g_spikes, tau, dt)                        # (n, T, n_gc)
-        stellate = exponential_filter_cpu(s_spikes, tau, dt)                       # (n, T, n_sc)
-        g_events = spike_events_batch(g_spikes, 0, g_spikes.shape[-1])
-        s_events = spike_events_batch(s_spikes, 0, s_spikes.shape[-1])
+        (granule, g_events), (stellate, s_events) = self.encoder.population_traces_cpu(
+            mossy.to(self.config.torch_dtype))                                   # (n, T, n_gc), (n, T, n_sc)
         return [self._swing_from_traces(t_s, mossy[k], granule[k], stellate[k], (g_events[k], s_events[k]))
                 for k in range(mossy.shape[0])]
 

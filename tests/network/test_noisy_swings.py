@@ -1,0 +1,129 @@
+"""Noisy (one-off) swings: the fast path gives what the straightforward path gives, on the same seed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from cerebtorch.network.encoding import MossyFibreEncoder
+from cerebtorch.network.fast import (adaptive_threshold_run_cpu, exponential_filter_cpu, spike_events,
+                                     swing_traces_cpu)
+from cerebtorch.network.neurons import initial_state
+from cerebtorch.physics.arm import ArmParams, LinkParams, SerialArm
+from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def noisy_mossy(n: int, sd: float = 0.03, seed: int = 0) -> torch.Tensor:
+    """(n, T, 4) mossy values of the paper swing with sensory noise, as the task makes them."""
+    task = ThrowingTask(ThrowingConfig(noise=NoiseParams(sensory_sd=sd)), n_learners=n, seed=seed)
+    _, normals = task._draws()
+    return task.swing_batch(normals).mossy
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_drive_by_pair_equals_drive_except_below_the_smallest_normal(dtype):
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(2).to(dtype)
+    ref = enc.drive(mossy)                                                   # (2, T, n_pf)
+    new = torch.cat([enc.drive_by_pair(mossy, "granule"), enc.drive_by_pair(mossy, "stellate")], -1)
+    kept = new != 0
+    assert torch.equal(new[kept], ref[kept])                                 # bit for bit
+    tiny = torch.finfo(dtype).tiny
+    gain = enc.field_gain.to(dtype).expand_as(ref)[~kept]
+    assert bool((ref[~kept] <= gain * tiny).all())                           # the cut-off's bound
+    # the cut is what it claims: exactly the activations whose exponent is below ln(tiny)
+    z = mossy[..., enc.field_index]
+    d = (z - enc.field_centre.to(dtype)) / enc.field_sigma.to(dtype)
+    assert torch.equal(~kept, -0.5 * (d * d).sum(-1) < math.log(tiny))
+    assert 0.02 < (~kept).double().mean() < 0.7                              # it cuts something
+
+
+def test_drive_by_pair_rejects_an_unknown_population():
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    with pytest.raises(ValueError, match="population"):
+        enc.drive_by_pair(noisy_mossy(1).float(), "purkinje")
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_noisy_spikes_fast_equal_the_torch_neuron_loop(dtype):
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(2, seed=4).to(dtype)
+    assert torch.equal(enc.spikes(mossy, fast=True), enc.spikes(mossy, fast=False))
+
+
+def test_fused_swing_kernel_equals_neurons_then_filter_then_spike_lists():
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(3, seed=2).float()
+    drive = enc.drive_by_pair(mossy, "granule")
+    p = enc.params.granule_neuron
+    traces, events = swing_traces_cpu(drive, p, 0.001, enc.params.trace_tau_s)
+    spikes, _ = adaptive_threshold_run_cpu(drive, p, 0.001, initial_state(drive.shape[::2], p, drive.dtype))
+    assert spikes.sum() > 0
+    assert torch.equal(traces, exponential_filter_cpu(spikes, enc.params.trace_tau_s, 0.001))
+    for b in range(3):
+        ref = spike_events(spikes[b])
+        assert np.array_equal(events[b].ptr, ref.ptr) and np.array_equal(events[b].index, ref.index)
+
+
+def test_batched_one_off_swings_equal_one_at_a_time():
+    task = ThrowingTask(ThrowingConfig(noise=NoiseParams(sensory_sd=0.02)), n_learners=3, seed=1)
+    _, normals = task._draws()
+    batch = task.swing_batch(normals)
+    together = task.learner.groups(batch)
+    for (swing, idx) in together:
+        alone = task.learner._compute_swing(batch.t_s, batch.mossy[int(idx[0])])
+        for name in ("granule", "stellate", "A_exc", "G_exc", "A_inh", "G_inh", "inv_norm_granule"):
+            assert torch.equal(getattr(swing, name), getattr(alone, name)), name
+        for mine, ref in zip(swing.events, alone.events):
+            assert np.array_equal(mine.ptr, ref.ptr) and np.array_equal(mine.index, ref.index)
+
+
+@pytest.mark.parametrize("noise", [dict(sensory_sd=0.03), dict(motor_sd_nm=3.0)])
+def test_noisy_fast_path_equals_straightforward_path(noise):
+    """Same seed, fast vs ``config.fast=False`` (torch neuron loop, reference drive and plasticity):
+    same spikes and releases every trial, weights to float64 rounding."""
+    cfg = dict(dtype="float64", noise=NoiseParams(**noise))
+    fast = ThrowingTask(ThrowingConfig(**cfg, fast=True), n_learners=2, seed=7)
+    slow = ThrowingTask(ThrowingConfig(**cfg, fast=False), n_learners=2, seed=7)
+    for k in range(4):
+        a, b = fast.trial(), slow.trial()
+        assert torch.equal(a.spikes, b.spikes), f"trial {k}: PC spikes differ"
+        for name in ("release_step", "release_time_s", "outcome", "window_hit", "gain_level"):
+            assert torch.equal(getattr(a, name), getattr(b, name)), f"trial {k}: {name} differs"
+        torch.testing.assert_close(a.release_theta_rad, b.release_theta_rad, rtol=0, atol=1e-12)
+        torch.testing.assert_close(fast.learner.w_exc, slow.learner.w_exc, rtol=1e-10, atol=1e-12)
+        torch.testing.assert_close(fast.learner.w_inh, slow.learner.w_inh, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("link", [LinkParams(), LinkParams(length_m=0.7, mass_kg=2.0, com_m=0.2,
+                                                             inertia_kgm2=0.05, theta_offset_rad=0.3)])
+def test_compiled_single_link_rollout_equals_the_generic_rk4(link):
+    """The compiled loop (closed-form single-link dynamics) vs the generic RK4 through the RNEA
+    and the mass matrix, which runs when a gradient is to be tracked."""
+    arm = SerialArm(ArmParams(links=(link,)))
+    g = torch.Generator().manual_seed(0)
+    tau = 20 * torch.randn(3, 200, 1, generator=g, dtype=torch.float64)
+    q0 = torch.rand(3, 1, generator=g, dtype=torch.float64)
+    qd0 = torch.randn(3, 1, generator=g, dtype=torch.float64)
+    q, qd = arm.rollout(q0, qd0, tau, 1e-3)
+    with torch.enable_grad():
+        q_ref, qd_ref = arm.rollout(q0, qd0, tau.clone().requires_grad_(True), 1e-3)
+    assert q_ref.requires_grad and not q.requires_grad                     # the two paths did run
+    torch.testing.assert_close(q, q_ref.detach(), rtol=0, atol=1e-12)
+    torch.testing.assert_close(qd, qd_ref.detach(), rtol=0, atol=1e-11)
+
+
+def test_compiled_rollout_conserves_energy_without_torque():
+    """Physical check independent of either integrator's code: no torque, energy is constant
+    (RK4 at 0.1 ms drifts far below 1e-9 of the energy over a second)."""
+    arm = SerialArm(ArmParams())
+    q0 = torch.tensor([[0.3]], dtype=torch.float64)
+    qd0 = torch.tensor([[2.0]], dtype=torch.float64)
+    q, qd = arm.rollout(q0, qd0, torch.zeros(1, 10_000, 1, dtype=torch.float64), 1e-4)
+    e = arm.energy(q[0], qd[0])
+    assert float((e - e[0]).abs().max()) < 1e-9 * float(e[0].abs())
