@@ -227,7 +227,7 @@ class MossyFibreEncoder(torch.nn.Module):
         d = (z - self.field_centre.to(mossy.dtype)) / self.field_sigma.to(mossy.dtype)
         return torch.exp(-0.5 * (d * d).sum(-1))
 
-    def drive_by_pair(self, mossy: torch.Tensor, population: str) -> torch.Tensor:
+    def drive_by_pair(self, mossy: torch.Tensor, population: str, compiled: bool = True) -> torch.Tensor:
         r""":meth:`drive` of one population (``"granule"`` or ``"stellate"``) computed grid by grid,
         with activations below the dtype's smallest normal number set to 0:
         mossy (..., n_vars) -> (..., n_cells of the population).
@@ -244,6 +244,7 @@ class MossyFibreEncoder(torch.nn.Module):
         rather than evaluated: it would be sub-normal or 0 anyway, and ``exp`` into the sub-normal
         range costs ~40x more than elsewhere on the CPU (about half the fibre-steps of a swing lie
         that far from their field). The change is below ``gain * tiny`` per drive value.
+        ``compiled=False`` (and any non-CPU device) does the same in torch ops.
         """
         if population not in ("granule", "stellate"):
             raise ValueError(f"population must be 'granule' or 'stellate', got {population!r}")
@@ -259,7 +260,7 @@ class MossyFibreEncoder(torch.nn.Module):
             d0 = (rows[:, i0, None] - c0.to(rows)) / s0.to(rows)                     # (R, n0)
             d1 = (rows[:, i1, None] - c1.to(rows)) / s1.to(rows)                     # (R, n1)
             halves.append((-0.5 * (d0 * d0), -0.5 * (d1 * d1)))
-        if mossy.device.type == "cpu":
+        if compiled and mossy.device.type == "cpu":
             from cerebtorch.network.fast import pair_drive_cpu
 
             layout, o0, o1 = [], 0, 0

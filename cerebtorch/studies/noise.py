@@ -209,7 +209,8 @@ def plot(study: dict, out_dir: Path) -> list[Path]:
     def series(kind, key):
         rs = [r for r in study["results"] if r["kind"] == kind]
         x = np.array([r["level"] for r in rs])
-        s = [r["summary"][key] for r in rs]
+        num = lambda v: math.nan if v is None else float(v)                    # None: no value (JSON)
+        s = [{k: num(v) for k, v in r["summary"][key].items()} for r in rs]
         med = np.array([v["median"] for v in s])
         err = np.array([[v["median"] - v["q25"] for v in s], [v["q75"] - v["median"] for v in s]])
         return x, med, err
@@ -275,6 +276,101 @@ def bench(sizes=(1, 16), repeats: dict | None = None, log=print) -> list[dict]:
     return rows
 
 
+def combine(parts: list[Path]) -> dict:
+    """One study from several runs' ``noise_study.json`` (e.g. one process per noise kind run side
+    by side): same learners, trials, ``last`` and seed required; their results are concatenated,
+    CPU times added. Each part ran the noise-free level itself; ``zero_levels_identical`` says
+    whether those runs gave the same numbers (they must: same config, same seeds)."""
+    studies = [json.loads((Path(p) / "noise_study.json").read_text()) for p in parts]
+    keys = ("learners", "trials", "last", "seed")
+    for key in keys:
+        values = {st[key] for st in studies}
+        if len(values) != 1:
+            raise ConfigError(f"--combine: the runs differ in {key} ({sorted(values)})")
+    results, windows = [], {}
+    for st in studies:
+        results += st["results"]
+        windows.update(st["windows_ms"])
+    results.sort(key=lambda r: (KINDS.index(r["kind"]), r["level"]))
+    zeros = [r["learners"] for r in results if r["level"] == 0]
+    combined = {key: studies[0][key] for key in keys}
+    combined.update({
+        "results": results, "windows_ms": windows,
+        "levels": {k: sorted({r["level"] for r in results if r["kind"] == k}) for k in KINDS
+                   if any(r["kind"] == k for r in results)},
+        "zero_levels_identical": all(z == zeros[0] for z in zeros),
+        "parts": [{"command": " ".join(st["command"].split()[:3] + _portable(st["command"].split()[3:])),
+                   "cpu_s": st["cpu_s"], "wall_s": st["wall_s"],
+                   "torch_threads": st["torch_threads"], "load_average_at_end": st["load_average_at_end"]}
+                  for st in studies],
+        "cpu_s": float(sum(st["cpu_s"] for st in studies)), "wall_s": float(max(st["wall_s"] for st in studies)),
+        "torch": studies[0]["torch"], "python": studies[0]["python"],
+    })
+    return combined
+
+
+TABLE_COLUMNS = (("hit_rate", "hit rate", "{:.2f}"), ("release_time_sd_ms", "sd t_rel (ms)", "{:.2f}"),
+                 ("release_theta_sd_deg", "sd θ (deg)", "{:.2f}"),
+                 ("release_theta_dot_sd_deg_s", "sd θ̇ (deg/s)", "{:.1f}"),
+                 ("inside_window", "inside good window", "{:.2f}"),
+                 ("edge_distance_inside_ms", "edge dist. inside (ms)", "{:.2f}"),
+                 ("uniform_edge_distance_ms", "uniform (ms)", "{:.2f}"),
+                 ("edge_distance_ratio", "ratio", "{:.2f}"), ("final_alpha_per_s", "final α (1/s)", "{:.1f}"),
+                 ("final_window_ms", "window W (ms)", "{:.1f}"))
+
+
+def markdown_table(study: dict) -> str:
+    """The study's summary as a Markdown table: median [IQR] across learners per (kind, level)."""
+    head = "| noise | level | " + " | ".join(label for _, label, _ in TABLE_COLUMNS) + " |"
+    lines = [head, "|" + " --- |" * (2 + len(TABLE_COLUMNS))]
+    for r in study["results"]:
+        cells = []
+        for key, _, fmt in TABLE_COLUMNS:
+            v = r["summary"][key]
+            if v["median"] is None or (isinstance(v["median"], float) and math.isnan(v["median"])):
+                cells.append("–")
+            else:
+                cells.append(f"{fmt.format(v['median'])} [{fmt.format(v['q25'])}, {fmt.format(v['q75'])}]")
+        lines.append(f"| {r['kind']} | {r['level']:g} {r['unit']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _write(study: dict, out_dir: Path) -> None:
+    """noise_study.json, noise_table.md and the figures into ``out_dir``."""
+    study = _strict(study)
+    plot(study, out_dir)
+    (out_dir / "noise_table.md").write_text(markdown_table(study))
+    (out_dir / "noise_study.json").write_text(json.dumps(study, indent=1, allow_nan=False))
+
+
+def _portable(argv: list[str]) -> list[str]:
+    """The command line with the output folder reduced to its name (no machine paths in results)."""
+    out = list(argv)
+    for k, a in enumerate(out[:-1]):
+        if a == "--out":
+            out[k + 1] = Path(out[k + 1]).name
+    return out
+
+
+def profile(kind: str, learners: int = 1, trials: int = 5, top: int = 12) -> None:
+    """Print cProfile's top functions (by own time) over ``trials`` trials of one noise kind
+    (after one warm-up trial that compiles and caches)."""
+    import cProfile
+    import pstats
+
+    task = ThrowingTask(ThrowingConfig(noise=NoiseParams(**BENCH_NOISE[kind])), n_learners=learners, seed=0)
+    task.trial()
+    prof = cProfile.Profile()
+    c0 = time.process_time()
+    prof.enable()
+    for _ in range(trials):
+        task.trial()
+    prof.disable()
+    print(f"{kind} noise, B={learners}: {1e3 * (time.process_time() - c0) / (trials * learners):.1f} CPU ms "
+          f"per learner-trial under the profiler")
+    pstats.Stats(prof).sort_stats("tottime").print_stats(top)
+
+
 def _strict(value):
     """JSON-safe copy: NaN and infinities become None (strict JSON has no NaN)."""
     if isinstance(value, dict):
@@ -309,9 +405,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--motor-levels", default=None, help="motor torque sd levels (N m)")
     parser.add_argument("--jitter-levels", default=None, help="release-time jitter sd levels (ms)")
     parser.add_argument("--quick", action="store_true", help="seconds-long smoke run (2 learners, 20 trials)")
+    parser.add_argument("--combine", nargs="+", default=None, metavar="DIR",
+                        help="merge the noise_study.json of these runs into --out (no new trials)")
     parser.add_argument("--bench", action="store_true",
                         help="only time task.trial() per noise kind at B = 1 and 16 and print it")
+    parser.add_argument("--profile", choices=tuple(BENCH_NOISE), default=None,
+                        help="only print a cProfile of 5 trials (B = 1) with this noise kind")
     args = parser.parse_args(argv)
+    if args.profile:
+        profile(args.profile)
+        return 0
     if args.bench:
         print(f"torch threads {torch.get_num_threads()}, load average {os.getloadavg()}")
         bench()
@@ -344,19 +447,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out_dir = Path(args.out)
+    if args.combine:
+        try:
+            study = combine([Path(p) for p in args.combine])
+        except (ConfigError, OSError, KeyError, json.JSONDecodeError) as e:
+            print(f"error: --combine: {e}", file=sys.stderr)
+            return 2
+        out_dir.mkdir(parents=True, exist_ok=True)
+        _write(study, out_dir)
+        print(f"wrote {out_dir / 'noise_study.json'} from {len(args.combine)} runs")
+        return 0
     out_dir.mkdir(parents=True, exist_ok=True)
     cpu0, wall0 = time.process_time(), time.perf_counter()
     study = run_study(levels, learners, trials, last, args.seed)
     study.update({
-        "command": "python -m cerebtorch.studies.noise " + " ".join(sys.argv[1:] if argv is None else argv),
+        "command": "python -m cerebtorch.studies.noise " + " ".join(_portable(sys.argv[1:] if argv is None else argv)),
         "learners": learners, "trials": trials, "last": last, "seed": args.seed,
         "levels": {k: list(v) for k, v in levels.items()},
         "cpu_s": time.process_time() - cpu0, "wall_s": time.perf_counter() - wall0,
         "torch_threads": torch.get_num_threads(), "torch": torch.__version__, "python": platform.python_version(),
         "load_average_at_end": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     })
-    plot(study, out_dir)
-    (out_dir / "noise_study.json").write_text(json.dumps(_strict(study), indent=1, allow_nan=False))
+    _write(study, out_dir)
     print(f"wrote {out_dir / 'noise_study.json'} ({study['cpu_s']:.0f} CPU s, {study['wall_s']:.0f} s wall)")
     return 0
 

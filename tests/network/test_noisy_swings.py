@@ -127,3 +127,21 @@ def test_compiled_rollout_conserves_energy_without_torque():
     q, qd = arm.rollout(q0, qd0, torch.zeros(1, 10_000, 1, dtype=torch.float64), 1e-4)
     e = arm.energy(q[0], qd[0])
     assert float((e - e[0]).abs().max()) < 1e-9 * float(e[0].abs())
+
+
+@pytest.mark.parametrize("population", ["granule", "stellate"])
+def test_drive_by_pair_torch_ops_equal_the_compiled_kernel(population):
+    """The torch-op version (used off the CPU) against the compiled one, on the CPU."""
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(2, seed=9).float()
+    assert torch.equal(enc.drive_by_pair(mossy, population, compiled=False),
+                       enc.drive_by_pair(mossy, population, compiled=True))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_drive_by_pair_on_cuda_matches_the_cpu_to_rounding():
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(1).float()
+    cpu = enc.drive_by_pair(mossy, "granule")
+    gpu = enc.to("cuda").drive_by_pair(mossy.cuda(), "granule").cpu()
+    torch.testing.assert_close(gpu, cpu, rtol=1e-5, atol=1e-30)

@@ -83,6 +83,12 @@ def test_quick_study_end_to_end(tmp_path):
     zero = [r for r in study["results"] if r["level"] == 0.0]
     assert all(r["learners"] == zero[0]["learners"] for r in zero)       # one shared noise-free run
     assert study["windows_ms"]["0"]                                      # the initial gain's window
+    # two runs merged (here the same one twice): results concatenated, their zero levels agree
+    assert main(["--combine", str(tmp_path), str(tmp_path), "--out", str(tmp_path / "both")]) == 0
+    both = json.loads((tmp_path / "both" / "noise_study.json").read_text())
+    assert len(both["results"]) == 2 * len(study["results"]) and both["zero_levels_identical"]
+    assert both["cpu_s"] == pytest.approx(2 * study["cpu_s"])
+    assert str(tmp_path) not in json.dumps(both)                         # no machine paths recorded
 
 
 @pytest.mark.parametrize("argv, message", [
