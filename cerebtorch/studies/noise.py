@@ -256,7 +256,7 @@ BENCH_NOISE = {"sensory": dict(sensory_sd=0.02), "motor": dict(motor_sd_nm=2.0),
 def bench(sizes=(1, 16), repeats: dict | None = None, log=print) -> list[dict]:
     """CPU and wall ms per learner-trial of ``task.trial()`` for each noise kind and batch size
     (medians over ``repeats[B]`` trials after one warm-up trial; CPU time is this process's)."""
-    repeats = repeats or {1: 10, 16: 3}
+    repeats = repeats or {1: 5, 16: 2}
     rows = []
     for kind, noise in BENCH_NOISE.items():
         for B in sizes:
