@@ -108,6 +108,58 @@ def _torch_thread_budget():
             torch.set_num_threads(n_torch)
 
 
+# ---------------------------------------------------------------------------- receptive-field drive
+def _pair_exponent_kernel_py(h0, h1, off0, off1, n0s, n1s, starts, floor, nan, out):
+    R = out.shape[0]
+    for r in numba.prange(R):
+        for g in range(n0s.shape[0]):
+            n1 = n1s[g]
+            for i in range(n0s[g]):
+                a = h0[r, off0[g] + i]
+                base = starts[g] + i * n1
+                for j in range(n1):
+                    e = a + h1[r, off1[g] + j]
+                    out[r, base + j] = e if e >= floor else nan
+
+
+def _finish_fields_kernel_py(x, gain, zero):
+    R, N = x.shape
+    for r in numba.prange(R):
+        for n in range(N):
+            v = x[r, n]
+            x[r, n] = zero if v != v else v * gain
+
+
+_pair_exponent_kernel = _compile(_pair_exponent_kernel_py)
+_finish_fields_kernel = _compile(_finish_fields_kernel_py)
+
+
+def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floor: float,
+                   gain: float) -> torch.Tensor:
+    r"""Drive of separable 2-D Gaussian fields, (R, n_cells), from their 1-D exponents.
+
+    ``h0`` (R, sum n0) and ``h1`` (R, sum n1) hold :math:`-\tfrac12 d^2` along each grid's two axes
+    (grids side by side); ``grids`` lists ``(offset in h0, offset in h1, n0, n1, first cell)``.
+    Cell ``first + i n1 + j`` gets :math:`g \exp(h_{0i} + h_{1j})` where the exponent is at
+    least ``floor`` and 0 elsewhere. The sum and the product by the gain are single
+    operations in the tensors' dtype, as in torch; the ``exp`` is torch's own (its CPU kernel,
+    so values are bit-identical to the torch expression), applied to NaN where the field is cut
+    off (NaN is as cheap as any value, an exponent below the floor is not).
+    """
+    dtype = h0.dtype
+    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[dtype]
+    g = np.asarray(grids, dtype=np.int64).reshape(-1, 5)
+    out = torch.empty(h0.shape[0], n_cells, dtype=dtype)
+    x = out.numpy()
+    with _torch_thread_budget():
+        _pick(_pair_exponent_kernel, h0.shape[0] // 64)(
+            h0.contiguous().numpy(), h1.contiguous().numpy(), g[:, 0].copy(), g[:, 1].copy(),
+            g[:, 2].copy(), g[:, 3].copy(), g[:, 4].copy(), np_dtype(floor), np_dtype(np.nan), x)
+        out.exp_()
+        _pick(_finish_fields_kernel, h0.shape[0] // 64)(x, np_dtype(gain), np_dtype(0.0))
+    return out
+
+
 # ---------------------------------------------------------------------------- event-driven PC drive
 class SpikeEvents(NamedTuple):
     """A swing's spikes as per-step lists (CSR): fibre ``index[ptr[t]:ptr[t+1]]`` spiked at step t."""
@@ -124,6 +176,60 @@ def spike_events(spikes: torch.Tensor) -> SpikeEvents:
     ptr = torch.zeros(T + 1, dtype=torch.int64)
     ptr[1:] = torch.cumsum(counts, 0)
     return SpikeEvents(ptr.numpy(), nz[:, 1].contiguous().numpy())
+
+
+def _swing_kernel_py(drive, v, thr, traces, ptr, index, d_m, one_minus_d_m, d_th, rest, jump, reset,
+                     v_reset, decay, one_minus_decay):
+    B, T, N = drive.shape
+    for b in numba.prange(B):
+        acc = np.zeros(N)                          # float64 trace state, cast on store
+        p = 0
+        ptr[b, 0] = 0
+        for t in range(T):
+            for n in range(N):
+                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
+                                                d_th, rest, jump, reset, v_reset)
+                v[b, n] = vb
+                thr[b, n] = th
+                acc[n] = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
+                traces[b, t, n] = acc[n]
+                if spiked:
+                    index[b, p] = n
+                    p += 1
+            ptr[b, t + 1] = p
+
+
+_swing_kernel = _compile(_swing_kernel_py)
+
+
+def swing_traces_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
+                     trace_tau_s: float) -> tuple[torch.Tensor, list[SpikeEvents]]:
+    r"""Neurons from rest under ``drive`` (B, T, N) -> their PF traces (B, T, N) and, per swing,
+    their spikes as :class:`SpikeEvents`.
+
+    One pass doing what :func:`adaptive_threshold_run_cpu` (from the resting state),
+    :func:`exponential_filter_cpu` and :func:`spike_events` do in three: the same
+    :func:`neuron_step`, the same float64 trace recursion cast to the drive's dtype on store, the
+    same spike lists, without writing the (B, T, N) spike array and reading it back twice.
+    """
+    import math
+
+    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[drive.dtype]
+    cast = np_dtype
+    d_m, d_th = params.decays(dt_s)
+    decay = math.exp(-dt_s / trace_tau_s)
+    x = drive.detach().contiguous().numpy()
+    B, T, N = x.shape
+    v = np.zeros((B, N), dtype=np_dtype)
+    thr = np.full((B, N), params.threshold_rest, dtype=np_dtype)
+    traces = torch.empty_like(drive)
+    ptr = np.empty((B, T + 1), dtype=np.int64)
+    index = np.empty((B, T * N), dtype=np.int64)   # pages are touched only as spikes are written
+    with _torch_thread_budget():
+        _pick(_swing_kernel, B)(x, v, thr, traces.numpy(), ptr, index, cast(d_m), cast(1.0 - d_m), cast(d_th),
+                                cast(params.threshold_rest), cast(params.threshold_jump), bool(params.reset),
+                                cast(params.v_reset), float(decay), float(1.0 - decay))
+    return traces, [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]
 
 
 def _event_drive_kernel_py(ptr_e, idx_e, inv_e, w_e, ptr_i, idx_i, inv_i, w_i, learners, decay,

@@ -1,1 +1,2 @@
-"""Experiments beyond the paper, each a script over the same model and task (docs/extensions.md)."""
+"""Studies: scripted experiments beyond the paper, each over the same model and task, writing their raw
+numbers and figures (docs/extensions.md, docs/noise.md)."""
