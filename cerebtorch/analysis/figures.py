@@ -42,8 +42,15 @@ def smoothed_rate_hz(spikes: torch.Tensor, dt_s: float, sigma_s: float = 0.004) 
     return y.reshape(spikes.shape).numpy()
 
 
-def _shade_window(ax, alpha_per_s: float, target: TargetParams, label: bool = True) -> None:
-    w = good_window(alpha_per_s, target)
+def _shade_window(ax, alpha_per_s: float, target: TargetParams, label: bool = True, config=None) -> None:
+    """Shade the exact good window of the swing at ``alpha_per_s`` (``config``'s arm and swing when
+    given: one link or two)."""
+    if config is not None:
+        from cerebtorch.task.throwing import release_window
+
+        w = release_window(config, alpha_per_s, target.height_m)
+    else:
+        w = good_window(alpha_per_s, target)
     for n, (t0, t1) in enumerate(w.intervals_s):
         ax.axvspan(t0 * 1e3, t1 * 1e3, color="tab:green", alpha=0.25, lw=0,
                    label=f"good window (α = {alpha_per_s:.1f})" if label and n == 0 else None)
@@ -70,8 +77,8 @@ def release_rate_figure(snaps: dict, config) -> Figure:
         color, ls = styles[name]
         ax.plot(s["t_s"].numpy() * 1e3, rate, ls, color=color, label=f"{name} (trial {s['trial']})")
         last = s
-    if last is not None:
-        _shade_window(ax, _final_alpha(last), config.target)
+    if last is not None and not config.targets.draws:   # several targets: no one window to shade
+        _shade_window(ax, _final_alpha(last), config.target, config=config)
     ax.set_xlabel("time in swing (ms)")
     ax.set_ylabel("release PC rate (Hz)")
     ax.legend(fontsize=8)
@@ -254,8 +261,18 @@ def write_paper_figures(run_dir: str | Path, out_dir: str | Path | None = None) 
     return paths
 
 
+def is_paper_task(config) -> bool:
+    """True for the paper's task (one link, one target), which every figure panel assumes."""
+    return config.n_joints == 1 and not config.targets.draws
+
+
 def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
-    """The paper's figures for a finished run, ``{"fig_3a": Figure, …, "fig_4d": Figure}``."""
+    """The paper's figures for a finished run, ``{"fig_3a": Figure, …, "fig_4d": Figure}``.
+
+    A run of another task (a two-link arm, several target heights) gets the panels that do not
+    assume the paper's single link and single target: 3D (spikes), 3E (release-PC rate, with the
+    good window of its own arm's swing when it has one target) and 3F (state PCs).
+    """
     from cerebtorch.analysis.run import load_config, load_snapshots, load_trials
 
     run_dir = Path(run_dir)
@@ -270,6 +287,9 @@ def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
                            "(is the run finished?)")
     target = config.target
     learner = min(representative_learner(df), after["spikes"].shape[0] - 1)
+    if not is_paper_task(config):
+        return {"fig_3d": fig_3d(after), "fig_3e": release_rate_figure(snaps, config),
+                "fig_3f": fig_3f(after, learner)}
     a0, a1 = _final_alpha(before), float(after["alpha_per_s"][learner])
     heights = torch.tensor(df.pivot(index="trial", columns="learner", values="height_at_wall_m").to_numpy())
     figs = {

@@ -99,3 +99,21 @@ def test_elbow_variables_need_the_elbow():
     cfg = two_link_config()
     with pytest.raises(ConfigError, match="'theta2' is not produced by the task with a 1-link arm"):
         ThrowingConfig(encoding=cfg.encoding)
+
+
+def test_a_two_link_fit_writes_its_run_and_only_the_arm_agnostic_figures(tmp_path):
+    """The real entry point on configs/two_link.yaml: trials.csv has every row, the figures are the
+    panels that do not assume the paper's single link (3D, 3E, 3F)."""
+    import pandas as pd
+
+    from conftest import run_cli
+
+    proc = run_cli("fit", "--config", str(ROOT / "configs" / "two_link.yaml"), "--model.n_learners", "2",
+                   "--model.n_trials", "6", "--model.log_every_n_trials", "3", "--model.histogram_every_n_trials", "3",
+                   "--model.figure_every_n_trials", "3", "--model.checkpoint_every_n_trials", "3",
+                   "--run.root", str(tmp_path), "--run.figures", "true", cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run = tmp_path / "two_link" / "version_0"
+    df = pd.read_csv(run / "trials.csv")
+    assert len(df) == 12 and set(df.target_height_m) == {3.0}
+    assert sorted(p.name for p in (run / "figures").iterdir()) == ["fig_3d.png", "fig_3e.png", "fig_3f.png"]
