@@ -87,6 +87,12 @@ class CerebellarLearner(torch.nn.Module):
     def device(self) -> torch.device:
         return self.w_exc.device
 
+    @property
+    def kernels(self) -> bool:
+        """True when the compiled CPU kernels run: on the CPU, unless ``config.compiled_kernels`` is
+        False (then the device-generic torch path a GPU runs, so it can be checked on a CPU)."""
+        return self.device.type == "cpu" and self.config.compiled_kernels
+
     def clear_cache(self) -> None:
         self._swings.clear()
 
@@ -103,7 +109,7 @@ class CerebellarLearner(torch.nn.Module):
 
     def _compute_swing(self, t_s: torch.Tensor, mossy: torch.Tensor) -> Swing:
         cfg, dtype = self.config, self.config.torch_dtype
-        fast = cfg.fast and self.device.type == "cpu"
+        fast = cfg.fast and self.kernels
         if fast and cfg.encoding.mode == "spiking":
             return self._compute_swings(t_s, mossy[None])[0]
         traces = self.encoder.traces(mossy.to(dtype)[None], fast=fast)[0]        # (T, n_pf)
@@ -162,7 +168,7 @@ class CerebellarLearner(torch.nn.Module):
         cfg = self.config
         one_off = [int(idx[0]) for key, idx in batch.groups if key is None]
         computed = {}
-        if (len(one_off) > 1 and cfg.fast and self.device.type == "cpu" and cfg.encoding.mode == "spiking"):
+        if (len(one_off) > 1 and cfg.fast and self.kernels and cfg.encoding.mode == "spiking"):
             rows = torch.tensor(one_off, device=batch.mossy.device)
             computed = dict(zip(one_off, self._compute_swings(batch.t_s, batch.mossy[rows])))
         return [(computed[int(idx[0])] if key is None and int(idx[0]) in computed
@@ -178,7 +184,7 @@ class CerebellarLearner(torch.nn.Module):
         U = torch.empty(self.n_learners, T, self.config.purkinje.n_purkinje,
                         dtype=self.w_exc.dtype, device=self.device)
         normalise = self.config.purkinje.normalise
-        if self.device.type == "cpu" and all(swing.events is not None for swing, _ in groups):
+        if self.kernels and all(swing.events is not None for swing, _ in groups):
             decay = math.exp(-self.config.dt_s / self.config.encoding.trace_tau_s)
             for swing, idx in groups:
                 event_drive_cpu(swing.events[0], swing.events[1], swing.inv_norm_granule,
@@ -217,7 +223,8 @@ class CerebellarLearner(torch.nn.Module):
             part = part.contiguous()
             state = AdaptiveThresholdState(part[:, 0].clone(), torch.full_like(part[:, 0], neuron.threshold_rest))
             spikes, _, margin = adaptive_threshold_run(part, neuron, self.config.dt_s, state,
-                                                       fast=self.config.fast, record_margin=True)
+                                                       fast=self.config.fast and self.kernels,
+                                                       record_margin=True)
             out.append((spikes, margin))
         return torch.cat([out[0][0], out[1][0]], -1), torch.cat([out[0][1], out[1][1]], -1)
 
@@ -248,7 +255,7 @@ class CerebellarLearner(torch.nn.Module):
         if q.cf_forgets or q.rule == "cf_ltd":
             keep[:, 0] = ~feedback.cf_error
         if (self.config.fast and self.config.purkinje.ab_spontaneous > 0 and q.rule == "ab_ltp"
-                and self.device.type == "cpu"):
+                and self.kernels):
             self._learn_fused(ctx.groups, release_time_s, keep)
             return
         if self.config.fast and self.config.purkinje.ab_spontaneous > 0:
@@ -334,7 +341,7 @@ class CerebellarLearner(torch.nn.Module):
 
     def finite(self) -> torch.Tensor:
         """(B,) True where every weight of the learner is finite."""
-        if self.config.fast and self.device.type == "cpu":
+        if self.config.fast and self.kernels:
             return all_finite_cpu(self.w_exc, self.w_inh)
         return torch.isfinite(self.w_exc).flatten(1).all(1) & torch.isfinite(self.w_inh).flatten(1).all(1)
 

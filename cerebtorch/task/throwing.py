@@ -127,6 +127,9 @@ class ThrowingConfig:
     """dtype of the network tensors ('float32' or 'float64'); physics is always float64"""
     fast: bool = True
     """cached swings, grouped products and compiled kernels (False: the straightforward path)"""
+    compiled_kernels: bool = True
+    """with ``fast``, the compiled CPU kernels on the CPU (False: the device-generic torch fast path
+    that a GPU runs, e.g. to check it on a CPU)"""
 
     def __post_init__(self) -> None:
         # below 0.1 ms a swing has > 5000 steps and its cached traces grow past memory (a hostile
