@@ -160,9 +160,6 @@ class ThrowingConfig:
         if len(self.arm.links) not in (1, 2):
             raise ConfigError("the throwing task drives a one-link (the paper's) or a two-link arm: arm.links "
                               f"must have 1 or 2 links, got {len(self.arm.links)}")
-        if len(self.arm.links) == 2 and self.noise.motor_sd_nm > 0:
-            raise ConfigError("noise.motor_sd_nm: motor noise is implemented for the one-link arm only; "
-                              "set it to 0 with a two-link arm")
         names = [v.name for v in self.encoding.variables]
         for cell in self.purkinje.state_cells:
             if cell.variable not in names:
@@ -410,8 +407,9 @@ class ThrowingTask(torch.nn.Module):
     def swing_batch(self, noise: torch.Tensor | None = None) -> SwingBatch:
         """This trial's swings, grouped by gain level and target (identical swings share their work).
 
-        ``noise`` (B, T, 1 + n_vars) standard normals per learner: column 0 perturbs the torque
-        (motor noise), the rest the mossy values (sensory noise); None for noise-free swings.
+        ``noise`` (B, T, J + n_vars) standard normals per learner: the first J columns perturb the
+        J joint torques (motor noise), the rest the mossy values (sensory noise); None for
+        noise-free swings.
         """
         cfg = self.config
         t = swing_times(cfg.dt_s, device=self.device)                              # (T,)
@@ -442,13 +440,13 @@ class ThrowingTask(torch.nn.Module):
         noisy = noise is not None and cfg.noise.swing_is_noisy
         actual = None
         if noisy and cfg.noise.motor_sd_nm > 0:
-            full, actual = self.noisy_swing(t, self.alpha_per_s, cfg.noise.motor_sd_nm * noise[..., 0])
+            full, actual = self.noisy_swing(t, self.alpha_per_s, cfg.noise.motor_sd_nm * noise[..., :cfg.n_joints])
             kin = full[..., kin_cols]
         mossy = self._with_height(kin, names)
         if noisy and cfg.noise.sensory_sd > 0:
             span = torch.tensor([v.high - v.low for v in cfg.encoding.variables], dtype=torch.float64,
                                 device=self.device)
-            mossy = mossy + cfg.noise.sensory_sd * span * noise[..., 1:]
+            mossy = mossy + cfg.noise.sensory_sd * span * noise[..., cfg.n_joints:]
         if noisy:
             out = [(None, torch.tensor([b], device=self.device)) for b in range(self.n_learners)]
         return SwingBatch(t_s=t, alpha_per_s=self.alpha_per_s, mossy=mossy, groups=out, actual=actual)
@@ -462,20 +460,21 @@ class ThrowingTask(torch.nn.Module):
         return torch.cat([kin[..., :k], height, kin[..., k:]], dim=-1)
 
     def noisy_swing(self, t_s: torch.Tensor, alpha_per_s: torch.Tensor, torque_noise_nm: torch.Tensor):
-        """The swing under a noisy torque: the paper's torque at each step's midpoint plus
-        ``torque_noise_nm`` (B, T), held over the step, integrated by RK4 from the desired start.
+        """The swing under a noisy torque: the desired swing's torque at each step's midpoint plus
+        ``torque_noise_nm`` (B, T, J), held over the step, integrated by RK4 from the desired start.
 
-        Returns the kinematics the mossy fibres see (B, T, 4) (θ, θ̇ and θ̈ of the real motion
-        at the step starts, and the torque applied) and the real (θ, θ̇) at all T + 1 step edges.
+        Returns the kinematics the mossy fibres see (B, T, 4 J) (q, q̇ and q̈ of the real motion
+        at the step starts, and the torque applied, per joint) and the real (q, q̇) (B, T + 1, 2 J)
+        at all T + 1 step edges.
         """
         dt = self.config.dt_s
         a = alpha_per_s[:, None]                                                    # (B, 1)
-        mid = self.kinematics(t_s + 0.5 * dt, a)                                   # (B, T, 4)
-        tau = (mid[..., 3] + torque_noise_nm)[..., None]                           # (B, T, 1)
-        start = self.kinematics(t_s[:1], a)[:, 0]                                  # (B, 4)
-        q, qd = self.arm.rollout(start[:, :1], start[:, 1:2], tau, dt)             # (B, T+1, 1)
-        qdd = self.arm.forward_dynamics(q[:, :-1], qd[:, :-1], tau)                 # (B, T, 1)
-        kin = torch.cat([q[:, :-1], qd[:, :-1], qdd, tau], dim=-1)                 # (B, T, 4)
+        mid = self.kinematics(t_s + 0.5 * dt, a)                                   # (B, T, 4 J)
+        tau = mid[..., 3::4] + torque_noise_nm                                     # (B, T, J)
+        start = self.kinematics(t_s[:1], a)[:, 0]                                  # (B, 4 J)
+        q, qd = self.arm.rollout(start[:, 0::4], start[:, 1::4], tau, dt)          # (B, T+1, J)
+        qdd = self.arm.forward_dynamics(q[:, :-1], qd[:, :-1], tau)                 # (B, T, J)
+        kin = torch.stack([q[:, :-1], qd[:, :-1], qdd, tau], dim=-1).flatten(-2)   # (B, T, 4 J)
         return kin, torch.cat([q, qd], dim=-1)
 
     def _state_at(self, batch: SwingBatch, release_time_s: torch.Tensor) -> torch.Tensor:
@@ -505,7 +504,7 @@ class ThrowingTask(torch.nn.Module):
 
     def _draws(self) -> tuple[torch.Tensor, torch.Tensor | None]:
         """This trial's random numbers from each learner's own stream: (B, 2 or 3) for the release
-        (bin, position in the bin, jitter), and (B, T, 1 + n_vars) normals for a noisy swing."""
+        (bin, position in the bin, jitter), and (B, T, J + n_vars) normals for a noisy swing (J joints)."""
         noise, T = self.config.noise, round(0.5 / self.config.dt_s)
         uniforms, normals = [], []
         for g in self.generators:
@@ -514,7 +513,7 @@ class ThrowingTask(torch.nn.Module):
                 u = torch.cat([u, torch.randn(1, generator=g, dtype=torch.float64)])
             uniforms.append(u)
             if noise.swing_is_noisy:
-                normals.append(torch.randn(T, 1 + len(self.config.encoding.variables), generator=g,
+                normals.append(torch.randn(T, self.config.n_joints + len(self.config.encoding.variables), generator=g,
                                            dtype=torch.float64))
         normals = torch.stack(normals).to(self.device) if normals else None
         return torch.stack(uniforms).to(self.device), normals

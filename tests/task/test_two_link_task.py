@@ -3,6 +3,7 @@ throws agree with the exact window, and the model learns its release timing."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -86,13 +87,29 @@ def test_the_model_learns_the_two_link_release():
     assert float(rate.mean()) > 0.5
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(arm=ArmParams(links=[LinkParams()] * 3)), "arm.links must have 1 or 2 links, got 3"),
-    (dict(arm=two_link_arm(), noise=NoiseParams(motor_sd_nm=1.0)), "noise.motor_sd_nm"),
-])
-def test_unsupported_arms_are_refused_naming_the_field(kwargs, match):
-    with pytest.raises(ConfigError, match=match):
-        ThrowingConfig(**kwargs)
+def test_unsupported_arms_are_refused_naming_the_field():
+    with pytest.raises(ConfigError, match="arm.links must have 1 or 2 links, got 3"):
+        ThrowingConfig(arm=ArmParams(links=[LinkParams()] * 3))
+
+
+def test_motor_noise_moves_the_two_link_arm_by_forward_dynamics():
+    """Without noise, RK4 forward dynamics of the inverse-dynamics torque held over each step
+    follows the desired two-joint swing (to the error of holding the torque over each 1 ms step,
+    measured 0.4 and 1.1 mrad); with noise on both joints the
+    real motion departs from it, and the mossy fibres and the release see the real motion."""
+    cfg = two_link_config()
+    task = ThrowingTask(cfg, n_learners=2)
+    t = task.swing_batch().t_s
+    alpha = torch.full((2,), 30.0, dtype=torch.float64)
+    kin, actual = task.noisy_swing(t, alpha, torch.zeros(2, t.shape[0], 2, dtype=torch.float64))
+    ideal = task.kinematics(t, 30.0)
+    assert float((kin[0, :, [0, 4]] - ideal[:, [0, 4]]).abs().max()) < 2e-3      # rad, both joints
+    noise = torch.randn(2, t.shape[0], 2, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    kin_n, actual_n = task.noisy_swing(t, alpha, 2.0 * noise)
+    assert float((actual_n[..., :2] - actual[..., :2]).abs().max()) > 1e-3
+    noisy = ThrowingTask(dataclasses.replace(cfg, noise=NoiseParams(motor_sd_nm=2.0)), n_learners=2, seed=0)
+    r = noisy.trial()
+    assert torch.isfinite(r.height_at_wall_m).all() and torch.isfinite(r.release_theta_rad).all()
 
 
 def test_elbow_variables_need_the_elbow():
