@@ -40,3 +40,19 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(saved)
+
+
+TRIAL_FIELDS = ("release_step", "release_time_s", "outcome", "window_hit", "gain_level", "window_half_width_m")
+"""what two cerebellar tasks on the same seeds must agree on exactly, trial by trial"""
+
+
+def assert_same_trials(a, b, n: int, rtol: float = 1e-10, atol: float = 1e-12) -> None:
+    """Run ``n`` trials of tasks ``a`` and ``b``: the same spikes and :data:`TRIAL_FIELDS` every
+    trial, weights within float64 rounding."""
+    for k in range(n):
+        ra, rb = a.trial(), b.trial()
+        assert torch.equal(ra.spikes, rb.spikes), f"trial {k}: spikes differ"
+        for name in TRIAL_FIELDS:
+            assert torch.equal(getattr(ra, name), getattr(rb, name)), f"trial {k}: {name} differs"
+        torch.testing.assert_close(a.learner.w_exc, b.learner.w_exc, rtol=rtol, atol=atol)
+        torch.testing.assert_close(a.learner.w_inh, b.learner.w_inh, rtol=rtol, atol=atol)

@@ -11,6 +11,7 @@ from cerebtorch.physics.target import Outcome
 from cerebtorch.physics.window import good_window
 from cerebtorch.task.curriculum import CurriculumParams, update_curriculum
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
+from conftest import assert_same_trials
 
 
 def run(task: ThrowingTask, n: int):
@@ -33,13 +34,7 @@ def test_fast_path_equals_straightforward_path_float64():
     cfg = dict(dtype="float64")
     fast = ThrowingTask(ThrowingConfig(**cfg, fast=True), n_learners=3, seed=11)
     slow = ThrowingTask(ThrowingConfig(**cfg, fast=False), n_learners=3, seed=11)
-    for k in range(12):
-        a, b = fast.trial(), slow.trial()
-        assert torch.equal(a.spikes, b.spikes), f"trial {k}: spikes differ"
-        for name in FIELDS:
-            assert torch.equal(getattr(a, name), getattr(b, name)), f"trial {k}: {name} differs"
-        torch.testing.assert_close(fast.learner.w_exc, slow.learner.w_exc, rtol=1e-10, atol=1e-12)
-        torch.testing.assert_close(fast.learner.w_inh, slow.learner.w_inh, rtol=1e-10, atol=1e-12)
+    assert_same_trials(fast, slow, 12)
 
 
 def test_fast_path_equals_straightforward_path_float32_first_trials():
@@ -146,7 +141,7 @@ def test_noisy_swing_without_noise_follows_the_ideal_swing():
 
     task = ThrowingTask(ThrowingConfig(dtype="float64"), n_learners=2, seed=0)
     t = swing_times(0.001)
-    kin, actual = task.noisy_swing(t, task.alpha_per_s, torch.zeros(2, t.shape[0], dtype=torch.float64))
+    kin, actual = task.noisy_swing(t, task.alpha_per_s, torch.zeros(2, t.shape[0], 1, dtype=torch.float64))
     ideal = task.kinematics(t[None], task.alpha_per_s[:, None])
     assert (kin[..., 0] - ideal[..., 0]).abs().max() < 1e-4
     assert actual.shape == (2, t.shape[0] + 1, 2)
