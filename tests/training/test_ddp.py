@@ -151,6 +151,7 @@ def test_two_processes_write_the_single_process_run_directory(runs):
     assert "run directory:" in runs.single.stdout and "run directory:" in runs.ddp.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_resume_across_processes(runs, tmp_path):
     """A two-process run stopped at trial 8 and resumed from its checkpoint by two processes
