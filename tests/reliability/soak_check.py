@@ -31,7 +31,8 @@ def check_soak(run_dir: str | Path, n_learners: int = 64) -> dict:
     for k, w in weights.items():
         assert torch.isfinite(w).all(), f"{k} has non-finite values at trial {trials}"
         assert float(w.min()) >= 0.0 and float(w.max()) <= 1.0, f"{k} outside [0, 1]: {float(w.min())}..{float(w.max())}"
-    assert torch.isfinite(state["task.half_width_m"]).all()
+    widths = state["task.half_widths_m"] if "task.half_widths_m" in state else state["task.half_width_m"]
+    assert torch.isfinite(widths).all()
     extra = state["task._extra_state"]
     assert bool(extra["active"].all()) and not extra["nonfinite_events"], extra["nonfinite_events"]
 

@@ -194,7 +194,7 @@ def test_nonfinite_stop_ends_every_process_with_exit_3(tmp_path):
                timeout=180, expect=3)
     assert done.stderr.count("stopped: learner 2 (seed 2): state became non-finite (NaN or inf) at trial 5") == 1
     ckpt = load_ckpt(tmp_path / "ddp" / "version_0")
-    assert int(ckpt["state_dict"]["task.trial_count"]) == 4 and ckpt["state_dict"]["task.gain_level"].shape == (4,)
+    assert int(ckpt["state_dict"]["task.trial_count"]) == 4 and ckpt["state_dict"]["task.gain_levels"].shape == (4, 1)
 
 
 @pytest.mark.slow
