@@ -140,9 +140,9 @@ def two_link_window(swing: TwoLinkSwing = TwoLinkSwing(), target: TargetParams =
 
 
 def two_link_window_at(alpha_per_s: float, target: TargetParams = TargetParams(),
-                       elbow: ElbowParams = ElbowParams()) -> GoodWindow:
+                       elbow: ElbowParams = ElbowParams(), arm_params: ArmParams | None = None) -> GoodWindow:
     """:func:`two_link_window` of the task's swing at shoulder gain ``alpha_per_s``."""
-    return two_link_window(TwoLinkSwing.from_elbow(alpha_per_s, elbow), target)
+    return two_link_window(TwoLinkSwing.from_elbow(alpha_per_s, elbow), target, arm_params)
 
 
 def two_link_max_height(alpha_per_s: float, target: TargetParams = TargetParams(),

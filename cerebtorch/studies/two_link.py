@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import yaml
 
-from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, release_window
+from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, joint_state, release_window
 from cerebtorch.training.configs import from_dict
 
 
@@ -92,9 +92,7 @@ def plot(summary: dict, config: ThrowingConfig, path) -> None:
     alpha = float(np.median(data["final_alpha_per_s"]))
     task = ThrowingTask(config, n_learners=1)
     t = torch.linspace(-0.05, 0.02, 3501, dtype=torch.float64)
-    kin = task.kinematics(t[:, None], torch.tensor([[alpha]], dtype=torch.float64))[:, 0]
-    state = torch.cat([kin[:, 0::4], kin[:, 1::4]], -1)
-    flight = task.throw(state)
+    flight = task.throw(joint_state(task.kinematics(t[:, None], torch.tensor([[alpha]], dtype=torch.float64))[:, 0]))
     ax_window.plot(t.numpy() * 1e3, flight.height_at_wall_m.numpy(), color="k", lw=1)
     target = config.target
     ax_window.axhspan(target.bottom_m, target.top_m, color="tab:red", alpha=0.25, label="target")

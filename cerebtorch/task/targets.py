@@ -93,6 +93,19 @@ class TargetHeights:
         heights = torch.tensor(self.heights_m or [default_height_m], dtype=torch.float64, device=u.device)
         return heights[slot], slot
 
+    def slot_of(self, heights_m: torch.Tensor, default_height_m: float) -> torch.Tensor:
+        """The curriculum slot (int64, same shape) each height belongs to, as :meth:`pick` assigns
+        it; -1 for a height that is not one of the targets."""
+        if self.is_range:
+            low, high = self.range_m
+            u = (heights_m.to(torch.float64) - low) / (high - low)
+            slot = (u * self.range_slots).floor().long().clamp(0, self.range_slots - 1)
+            return torch.where((u >= 0) & (u <= 1), slot, torch.full_like(slot, -1))
+        slot = torch.full(heights_m.shape, -1, dtype=torch.int64, device=heights_m.device)
+        for k, h in enumerate(self.heights_m or [default_height_m]):
+            slot = torch.where(heights_m == h, k, slot)
+        return slot
+
     def slot_heights(self, default_height_m: float) -> list[float]:
         """A representative height per slot: the set's heights, or each bin's centre."""
         if self.is_range:

@@ -286,13 +286,12 @@ class ThrowingTask(torch.nn.Module):
         self.register_buffer("trial_count", torch.zeros((), dtype=torch.int64))
         self.generators = [torch.Generator().manual_seed(seed + b) for b in range(B)]
         # the target each learner aims at now, and its slot
-        self.register_buffer("target_height_m", torch.full((B,), config.target.height_m, dtype=torch.float64,
-                                                           device=device))
+        # (slot 0's height until the first draw; one height draws nothing)
+        self.register_buffer("target_height_m", torch.full(
+            (B,), config.targets.slot_heights(config.target.height_m)[0], dtype=torch.float64, device=device))
         self.register_buffer("target_slot", torch.zeros(B, dtype=torch.int64, device=device))
         if config.targets.draws and not config.targets.per_trial:
             self._draw_targets()
-        elif config.targets.heights_m:       # one height: nothing to draw
-            self.target_height_m.fill_(config.targets.heights_m[0])
         self.register_load_state_dict_pre_hook(_upgrade_state_dict)
         # learners still running (False: dropped after becoming non-finite); the checkpoint
         # carries it in the extra state, so checkpoints from before the guard still load
@@ -306,19 +305,21 @@ class ThrowingTask(torch.nn.Module):
     def device(self) -> torch.device:
         return self.half_widths_m.device
 
+    def _current(self, table: torch.Tensor) -> torch.Tensor:
+        """(B, K) per-slot values -> (B,) each learner's value for its current target (one slot: a view)."""
+        if table.shape[1] == 1:
+            return table[:, 0]
+        return table.gather(1, self.target_slot[:, None])[:, 0]
+
     @property
     def gain_level(self) -> torch.Tensor:
-        """(B,) int64: each learner's gain level for its current target (with one target: a view)."""
-        if self.gain_levels.shape[1] == 1:
-            return self.gain_levels[:, 0]
-        return self.gain_levels.gather(1, self.target_slot[:, None])[:, 0]
+        """(B,) int64: each learner's gain level for its current target."""
+        return self._current(self.gain_levels)
 
     @property
     def half_width_m(self) -> torch.Tensor:
-        """(B,) float64: each learner's target window for its current target (one target: a view)."""
-        if self.half_widths_m.shape[1] == 1:
-            return self.half_widths_m[:, 0]
-        return self.half_widths_m.gather(1, self.target_slot[:, None])[:, 0]
+        """(B,) float64: each learner's target window for its current target."""
+        return self._current(self.half_widths_m)
 
     @property
     def alpha_per_s(self) -> torch.Tensor:  # (B,) float64
@@ -416,28 +417,26 @@ class ThrowingTask(torch.nn.Module):
         names = self.mossy_names()
         kin_names = KINEMATIC_VARIABLES[cfg.n_joints]
         kin_cols = [kin_names.index(n) for n in names if n != "target_height"]
-        sees_height = "target_height" in names
-        keys: dict = {}
-        for b, (level, slot) in enumerate(zip(self.gain_level.tolist(), self.target_slot.tolist())):
-            # a swing is fixed by its gain level, and by the target when the mossy fibres carry it
-            # (a range of heights gives every learner its own: not cached)
-            key = (level, slot) if sees_height else level
-            keys.setdefault(None if sees_height and cfg.targets.is_range else key, []).append((b, level))
+        levels = self.gain_level.tolist()
         kin = torch.empty(self.n_learners, t.shape[0], len(kin_cols), dtype=torch.float64, device=self.device)
-        out = []
-        for key, members in keys.items():
-            for level in {level for _, level in members}:
-                if level not in self._kinematics:
-                    alpha = float(cfg.curriculum.alpha(torch.tensor(level)))
-                    self._kinematics[level] = self.kinematics(t, alpha)[:, kin_cols]
-                index = torch.tensor([b for b, lv in members if lv == level], device=self.device)
-                kin[index] = self._kinematics[level]
-            if key is None:
-                out += [(None, torch.tensor([b], device=self.device)) for b, _ in members]
-            else:
-                out.append((key, torch.tensor([b for b, _ in members], device=self.device)))
-        out.sort(key=lambda group: int(group[1][0]))
+        for level in set(levels):
+            if level not in self._kinematics:
+                alpha = float(cfg.curriculum.alpha(torch.tensor(level)))
+                self._kinematics[level] = self.kinematics(t, alpha)[:, kin_cols]
+            kin[torch.tensor([b for b, lv in enumerate(levels) if lv == level], device=self.device)] = \
+                self._kinematics[level]
         noisy = noise is not None and cfg.noise.swing_is_noisy
+        # a swing is fixed by its gain level, and by the target when the mossy fibres carry it; a
+        # noisy swing, or a height drawn from a range, is every learner's own (key None: not cached)
+        sees_height = "target_height" in names
+        if noisy or (sees_height and cfg.targets.is_range):
+            out = [(None, torch.tensor([b], device=self.device)) for b in range(self.n_learners)]
+        else:
+            keys = zip(levels, self.target_slot.tolist()) if sees_height else levels
+            groups: dict = {}
+            for b, key in enumerate(keys):
+                groups.setdefault(key, []).append(b)
+            out = [(key, torch.tensor(idx, device=self.device)) for key, idx in groups.items()]
         actual = None
         if noisy and cfg.noise.motor_sd_nm > 0:
             full, actual = self.noisy_swing(t, self.alpha_per_s, cfg.noise.motor_sd_nm * noise[..., :cfg.n_joints])
@@ -447,8 +446,6 @@ class ThrowingTask(torch.nn.Module):
             span = torch.tensor([v.high - v.low for v in cfg.encoding.variables], dtype=torch.float64,
                                 device=self.device)
             mossy = mossy + cfg.noise.sensory_sd * span * noise[..., cfg.n_joints:]
-        if noisy:
-            out = [(None, torch.tensor([b], device=self.device)) for b in range(self.n_learners)]
         return SwingBatch(t_s=t, alpha_per_s=self.alpha_per_s, mossy=mossy, groups=out, actual=actual)
 
     def _with_height(self, kin: torch.Tensor, names: list[str]) -> torch.Tensor:
@@ -472,7 +469,7 @@ class ThrowingTask(torch.nn.Module):
         mid = self.kinematics(t_s + 0.5 * dt, a)                                   # (B, T, 4 J)
         tau = mid[..., 3::4] + torque_noise_nm                                     # (B, T, J)
         start = self.kinematics(t_s[:1], a)[:, 0]                                  # (B, 4 J)
-        q, qd = self.arm.rollout(start[:, 0::4], start[:, 1::4], tau, dt)          # (B, T+1, J)
+        q, qd = self.arm.rollout(*joint_state(start).chunk(2, dim=-1), tau, dt)    # (B, T+1, J)
         qdd = self.arm.forward_dynamics(q[:, :-1], qd[:, :-1], tau)                 # (B, T, J)
         kin = torch.stack([q[:, :-1], qd[:, :-1], qdd, tau], dim=-1).flatten(-2)   # (B, T, 4 J)
         return kin, torch.cat([q, qd], dim=-1)
@@ -480,8 +477,7 @@ class ThrowingTask(torch.nn.Module):
     def _state_at(self, batch: SwingBatch, release_time_s: torch.Tensor) -> torch.Tensor:
         """(q, q̇) (B, 2 J) at the release, J joints: the ideal swing, or the real one interpolated."""
         if batch.actual is None:
-            kin = self.kinematics(release_time_s[:, None], batch.alpha_per_s[:, None])[:, 0]  # (B, 4 J)
-            return torch.cat([kin[:, 0::4], kin[:, 1::4]], dim=-1)
+            return joint_state(self.kinematics(release_time_s[:, None], batch.alpha_per_s[:, None])[:, 0])
         dt = self.config.dt_s
         x = ((release_time_s - batch.t_s[0]) / dt).clamp(0, batch.t_s.shape[0] - 1e-9)
         k = x.floor().long()
@@ -568,6 +564,12 @@ class ThrowingTask(torch.nn.Module):
             active=None if bool(self.active.all()) else self.active.clone(), target_height_m=centre)
 
 
+def joint_state(kinematics: torch.Tensor) -> torch.Tensor:
+    """(..., 4 J) columns of :meth:`ThrowingTask.kinematics` -> (..., 2 J) arm state (q, q̇), the
+    layout :meth:`ThrowingTask.throw` takes."""
+    return torch.cat([kinematics[..., 0::4], kinematics[..., 1::4]], dim=-1)
+
+
 class UnreachableTargetWarning(UserWarning):
     """No release time on the initial swing hits the target: the run can still learn to lower
     the gain, but the configuration is probably not what was meant."""
@@ -579,12 +581,12 @@ def release_window(config: ThrowingConfig, alpha_per_s: float, height_m: float |
     (default ``target.height_m``): one link or two, the same root-finding along the swing."""
     import dataclasses
 
-    from cerebtorch.physics.two_link import TwoLinkSwing, two_link_window
+    from cerebtorch.physics.two_link import two_link_window_at
     from cerebtorch.physics.window import good_window
 
     target = config.target if height_m is None else dataclasses.replace(config.target, height_m=height_m)
     if config.n_joints == 2:
-        return two_link_window(TwoLinkSwing.from_elbow(alpha_per_s, config.elbow), target, config.arm)
+        return two_link_window_at(alpha_per_s, target, config.elbow, config.arm)
     return good_window(alpha_per_s, target, config.arm)
 
 

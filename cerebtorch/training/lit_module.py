@@ -342,18 +342,13 @@ class ThrowingModule(pl.LightningModule):
             "release/time_sd_ms": release_ms.std(0).mean() if release_ms.shape[1] > 0 and release_ms.shape[0] > 1
             else release_ms.std(),
         }
-        if self.config.targets.draws and last.target_height_m is not None:
-            aimed = stack("target_height_m")
+        targets = self.config.targets
+        if targets.draws and last.target_height_m is not None:    # per slot; a range's named by its centre
+            slots = targets.slot_of(stack("target_height_m"), self.config.target.height_m)
             hits = stack("hit")
-            for h in self.config.targets.slot_heights(self.config.target.height_m):
-                if self.config.targets.is_range:     # a range: per bin, named by its centre
-                    half = 0.5 * (self.config.targets.range_m[1] - self.config.targets.range_m[0]) / \
-                        self.config.targets.range_slots
-                    mine = (aimed - h).abs() <= half
-                else:
-                    mine = aimed == h
-                if bool(mine.any()):
-                    scalars[f"throw/hit_rate/target_{h:g}m"] = hits[mine].mean()
+            for k, h in enumerate(targets.slot_heights(self.config.target.height_m)):
+                if bool((slots == k).any()):
+                    scalars[f"throw/hit_rate/target_{h:g}m"] = hits[slots == k].mean()
         if last.spikes is not None:
             rate_hz = last.spikes.cpu()[active].sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
             for j, name in enumerate(pc_names(self.config)):

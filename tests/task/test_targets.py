@@ -151,3 +151,12 @@ def test_the_window_analysis_takes_the_height():
         a = release_window(cfg, 30.0, h)
         b = release_window(ThrowingConfig(target=TargetParams(height_m=h)), 30.0)
         assert a.intervals_s == b.intervals_s and math.isclose(a.target_height_m, h)
+
+
+@pytest.mark.parametrize("targets", [TargetHeights(heights_m=[2.0, 3.0, 4.0]),
+                                     TargetHeights(range_m=(2.0, 4.0), range_slots=4)], ids=["set", "range"])
+def test_slot_of_recovers_the_slot_pick_assigned(targets):
+    u = torch.rand(500, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    height, slot = targets.pick(u, 3.0)
+    assert torch.equal(targets.slot_of(height, 3.0), slot)
+    assert targets.slot_of(torch.tensor([9.0], dtype=torch.float64), 3.0).tolist() == [-1]
