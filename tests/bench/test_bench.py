@@ -1,4 +1,5 @@
-"""The benchmark command runs and reports; the reference network's fast path == its eager path.
+"""The benchmark command runs and reports (the reference network's fast path == its eager path is
+tested in test_reference.py).
 
 No timing is asserted: speed is measured by ``cerebtorch bench``, never tested.
 """
@@ -31,23 +32,6 @@ def test_bench_rejects_bad_batch_sizes():
     proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--batch-sizes", "0,x"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "--batch-sizes" in proc.stderr
-
-
-def test_reference_fast_path_gives_the_eager_spikes_and_weights():
-    params = ref.ReferenceParams(n_inputs=600, n_steps=200, drive_gain=1.5 / (600 * 0.02 * 0.5))
-    w_fast = ref.initial_weights(params, 3, seed=4)
-    w_eager = w_fast.clone()
-    g = torch.Generator().manual_seed(7)
-    total = 0.0
-    for _ in range(3):
-        seeds = ref.trial_seeds(3, g)
-        fast = ref.run_fast(params, w_fast, seeds)
-        eager = ref.run_eager(params, w_eager, ref.dense_inputs(params, ref.poisson_events(params, seeds)))
-        assert torch.equal(fast, eager)
-        torch.testing.assert_close(w_fast, w_eager, rtol=0, atol=1e-6)
-        total += float(fast.sum())
-    assert total > 0                              # the cells do fire: the comparison is not vacuous
-    assert not torch.equal(w_fast, ref.initial_weights(params, 3, seed=4))    # and learning happened
 
 
 def test_poisson_events_have_the_rate():

@@ -82,21 +82,25 @@ def test_learners_get_independent_inputs():
     assert abs(np.corrcoef(grid)[0, 1]) < 5 / math.sqrt(grid.shape[1])
 
 
-@pytest.mark.parametrize("n_cells", [3, 6])
-def test_fast_path_gives_the_eager_spikes_and_weights_full_size(n_cells):
-    params = ref.ReferenceParams(n_cells=n_cells, n_steps=300)
-    w_fast = ref.initial_weights(params, 2, seed=8)
+@pytest.mark.parametrize("params, n_learners, n_trials", [
+    (ref.ReferenceParams(n_inputs=600, n_steps=200, drive_gain=1.5 / (600 * 0.02 * 0.5)), 3, 3),
+    (ref.ReferenceParams(n_cells=3, n_steps=300), 2, 2),
+    (ref.ReferenceParams(n_cells=6, n_steps=300), 2, 2),
+], ids=["small", "full-size-3-cells", "full-size-6-cells"])
+def test_fast_path_gives_the_eager_spikes_and_weights(params, n_learners, n_trials):
+    w_fast = ref.initial_weights(params, n_learners, seed=8)
     w_eager = w_fast.clone()
     g = torch.Generator().manual_seed(3)
     fired = 0.0
-    for _ in range(2):
-        seeds = ref.trial_seeds(2, g)
+    for _ in range(n_trials):
+        seeds = ref.trial_seeds(n_learners, g)
         fast = ref.run_fast(params, w_fast, seeds)
         eager = ref.run_eager(params, w_eager, ref.dense_inputs(params, ref.poisson_events(params, seeds)))
         assert torch.equal(fast, eager)
         torch.testing.assert_close(w_fast, w_eager, rtol=0, atol=1e-6)
         fired += float(fast.sum())
-    assert fired > 0
+    assert fired > 0                              # the cells do fire: the comparison is not vacuous
+    assert not torch.equal(w_fast, ref.initial_weights(params, n_learners, seed=8))   # and learning happened
 
 
 def test_parallel_kernel_equals_serial_kernel():
