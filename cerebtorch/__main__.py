@@ -1,3 +1,3 @@
-from cerebtorch.cli import main
+from cerebtorch.commands import main
 
 raise SystemExit(main())

@@ -639,7 +639,7 @@ import torch
 from IPython.display import display
 
 from cerebtorch.analysis import figures
-from cerebtorch.analysis.run import load_config, load_scalars, load_snapshots, load_trials
+from cerebtorch.runfiles.run import load_config, load_scalars, load_snapshots, load_trials
 from cerebtorch.physics import good_window, plot_good_region
 """ + FIND_ROOT + """
 
@@ -862,8 +862,8 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
-from cerebtorch.analysis.run import load_trials
-from cerebtorch.comparators.compare import (CRITERION_WINDOW, hit_matrix, latest_run, median_iqr,
+from cerebtorch.runfiles.run import load_trials
+from cerebtorch.studies.compare import (CRITERION_WINDOW, hit_matrix, latest_run, median_iqr,
                                             trials_to_criterion)
 from cerebtorch.physics import good_window
 """ + FIND_ROOT + """
@@ -962,14 +962,14 @@ Per learner: **trials to 50 % hits**, the first trial at which its hit rate over
 window above reaches 50 % (missing where it never does); its **final hit rate** over the last
 quarter of the trials (the last 100 in a long run); and its target **window** and torque **gain**
 after the last trial, with the good window that gain gives. The metrics are the comparison's own
-(`cerebtorch.comparators.compare`, as in `docs/comparators.md`: 50-trial window, last 100 trials)
+(`cerebtorch.studies.compare`, as in `docs/comparators.md`: 50-trial window, last 100 trials)
 for runs of 400 trials or more; shorter runs scale the window down. Then per
 condition: the median [25th, 75th percentile] over learners, and how many learners reached 50 %.
 """),
         code("""
 def per_learner_table(trials: pd.DataFrame, window: int, final: int) -> pd.DataFrame:
     # one row per (condition, learner), with the comparison's own metrics
-    # (cerebtorch.comparators.compare: hit_matrix, trials_to_criterion)
+    # (cerebtorch.studies.compare: hit_matrix, trials_to_criterion)
     rows = []
     for name, part in trials.groupby("condition", observed=True):
         hits = hit_matrix(part)                                   # (B, N): learners by id, trials in order

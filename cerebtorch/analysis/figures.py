@@ -273,7 +273,7 @@ def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
     assume the paper's single link and single target: 3D (spikes), 3E (release-PC rate, with the
     good window of its own arm's swing when it has one target) and 3F (state PCs).
     """
-    from cerebtorch.analysis.run import load_config, load_snapshots, load_trials
+    from cerebtorch.runfiles.run import load_config, load_snapshots, load_trials
 
     run_dir = Path(run_dir)
     config = load_config(run_dir)
@@ -281,7 +281,7 @@ def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
     snaps = load_snapshots(run_dir / "snapshots.pt")
     before, after = snaps.get("before"), snaps.get("after", snaps.get("during"))
     if before is None or after is None:
-        from cerebtorch.training.records import RunFileError
+        from cerebtorch.runfiles.trials import RunFileError
 
         raise RunFileError(f"{run_dir / 'snapshots.pt'}: needs the 'before' and 'after' snapshots "
                            "(is the run finished?)")
@@ -314,7 +314,7 @@ def figures_command(argv: list[str] | None = None) -> int:
     parser.add_argument("run_dir", help="a run directory (holding trials.csv, snapshots.pt, config.yaml)")
     parser.add_argument("--out", default=None, help="output folder (default: RUN_DIR/figures)")
     args = parser.parse_args(argv)
-    from cerebtorch.training.records import RunFileError
+    from cerebtorch.runfiles.trials import RunFileError
 
     try:
         paths = write_paper_figures(args.run_dir, args.out)

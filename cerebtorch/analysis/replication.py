@@ -17,7 +17,7 @@ import numpy as np
 
 from cerebtorch.analysis import metrics
 from cerebtorch.analysis.figures import write_paper_figures
-from cerebtorch.analysis.run import load_config, load_snapshots, load_trials
+from cerebtorch.runfiles.run import load_config, load_snapshots, load_trials
 
 
 def _stat(x) -> str:

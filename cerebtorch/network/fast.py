@@ -276,7 +276,7 @@ def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, inv_norm_granul
     s_t} w_{ij}`: one weight row per spike (spikes are ~0.2 % of fibre-steps) instead of
     ``n_pf`` multiply-adds per step. ``y`` runs in float64 and is cast to the network dtype where
     the dense product would round, then normalised and gained as in
-    :meth:`cerebtorch.task.cerebellar.CerebellarLearner.drive`; same value to rounding.
+    :meth:`cerebtorch.learners.cerebellar.CerebellarLearner.drive`; same value to rounding.
     """
     with _torch_thread_budget():
         _pick(_event_drive_kernel, len(learners))(granule.ptr, granule.index, inv_norm_granule.contiguous().numpy(),
@@ -331,7 +331,7 @@ def ltp_commit_cpu(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows
                    rate_exc, rate_inh, keep, a0: float, dt_s: float) -> None:
     r"""The AB-PF instar change of one swing's learners, committed in place where ``keep`` (B, n_pc).
 
-    Fuses :meth:`cerebtorch.task.cerebellar.CerebellarLearner._pending_fast`,
+    Fuses :meth:`cerebtorch.learners.cerebellar.CerebellarLearner._pending_fast`,
     :func:`cerebtorch.network.plasticity.instar_update` and
     :func:`cerebtorch.network.plasticity.commit` (same arithmetic in the weights' dtype, one pass
     over the weights instead of a dozen temporaries). ``rows`` (n_g, L) are the swing steps of

@@ -24,7 +24,7 @@ import torch
 import yaml
 
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, joint_state, release_window
-from cerebtorch.training.configs import from_dict
+from cerebtorch.runfiles.configs import from_dict
 
 
 def load_config(path) -> ThrowingConfig:

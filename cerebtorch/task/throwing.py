@@ -7,7 +7,7 @@ and the too-high signal; comparators may be allowed more) -> the window shrinks 
 10 % on a miss, and a too-high throw lowers the gain 5 %.
 
 :class:`ThrowingTask` is the task: arms, curricula, random streams and the judging. The learner
-is a separate module (default: :class:`cerebtorch.task.cerebellar.CerebellarLearner`, the paper's
+is a separate module (default: :class:`cerebtorch.learners.cerebellar.CerebellarLearner`, the paper's
 model; ``config.learner`` picks a comparator) with two methods, ``release_probability(batch) ->
 (p (B, T), context)`` and ``learn(batch, context, release_time_s, feedback)``, and a tuple
 ``observes`` naming the :class:`Feedback` fields it may see; the task hands it nothing else.
@@ -48,7 +48,7 @@ from cerebtorch.physics.ballistics import flight_to_wall
 from cerebtorch.physics.target import Outcome, TargetParams, classify
 from cerebtorch.physics.trajectory import paper_torque, paper_trajectory, swing_times
 from cerebtorch.physics.two_link import ElbowParams, two_link_joints
-from cerebtorch.task.comparator_params import ComparatorParams
+from cerebtorch.learners.comparator_params import ComparatorParams
 from cerebtorch.task.curriculum import CurriculumParams, update_curriculum
 from cerebtorch.task.targets import TargetHeights, aimed_heights
 from cerebtorch.validation import ConfigError, check_choice, check_positive, check_range
@@ -249,11 +249,11 @@ class NonFiniteError(RuntimeError):
 def build_learner(config: ThrowingConfig, n_learners: int, seed: int, device) -> torch.nn.Module:
     """The learner ``config.learner`` names, for ``n_learners`` learners."""
     if config.learner == "cerebellum":
-        from cerebtorch.task.cerebellar import CerebellarLearner
+        from cerebtorch.learners.cerebellar import CerebellarLearner
 
         return CerebellarLearner(config, n_learners, device)
     try:
-        from cerebtorch.comparators import build_comparator
+        from cerebtorch.learners import build_comparator
     except ImportError as e:
         raise ConfigError(f"learner {config.learner!r} is not available in this installation ({e})") from e
 

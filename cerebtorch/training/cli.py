@@ -38,7 +38,7 @@ from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
-from cerebtorch.training.records import RunFileError
+from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.validation import ConfigError
 
 TRAINER_DEFAULTS = {

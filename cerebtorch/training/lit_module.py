@@ -50,7 +50,7 @@ from pytorch_lightning.utilities.exceptions import SIGTERMException
 from cerebtorch.task.throwing import (NonFiniteError, NonFiniteWarning, ThrowingConfig, ThrowingTask,
                                       TrialResult, UnreachableTargetWarning, reachability_warning, snapshot)
 from cerebtorch.training.distributed import LearnerShard, LearnerShardStrategy, merge_events
-from cerebtorch.training.records import TrialCsv, result_rows
+from cerebtorch.runfiles.trials import TrialCsv, result_rows
 from cerebtorch.validation import ConfigError, check_int
 
 
@@ -210,7 +210,7 @@ class ThrowingModule(pl.LightningModule):
             self.csv.open(resume_from_trial=start, expected_rows=self._expected_rows(start, events))
             path = self.run_dir / "snapshots.pt"
             if start > 0 and path.exists():
-                from cerebtorch.analysis.run import load_snapshots
+                from cerebtorch.runfiles.run import load_snapshots
 
                 self.snapshots = load_snapshots(path)
             if self.logger is not None and start == 0:

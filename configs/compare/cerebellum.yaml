@@ -1,4 +1,4 @@
-# Comparison run 'cerebellum' (docs/comparators.md; all five: python -m cerebtorch.comparators.compare).
+# Comparison run 'cerebellum' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
 # The full model (AB-PF LTP, the CF discards a miss's learning): the reference.
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
 model:

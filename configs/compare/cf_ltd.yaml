@@ -1,4 +1,4 @@
-# Comparison run 'cf_ltd' (docs/comparators.md; all five: python -m cerebtorch.comparators.compare).
+# Comparison run 'cf_ltd' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
 # Ablation, classic Marr-Albus: no AB LTP on the release PC; a miss depresses the PF synapses active at the release.
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
 model:

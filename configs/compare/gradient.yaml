@@ -1,4 +1,4 @@
-# Comparison run 'gradient' (docs/comparators.md; all five: python -m cerebtorch.comparators.compare).
+# Comparison run 'gradient' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
 # Comparator: MLP release distribution trained with Adam through the arm and ballistics (told the miss distance: more than the CF).
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
 model:

@@ -1,4 +1,4 @@
-# Comparison run 'no_cf_forgetting' (docs/comparators.md; all five: python -m cerebtorch.comparators.compare).
+# Comparison run 'no_cf_forgetting' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
 # Ablation: AB-PF LTP from every throw; the CF error no longer discards a miss's learning.
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
 model:

@@ -1,4 +1,4 @@
-# Comparison run 'reinforce' (docs/comparators.md; all five: python -m cerebtorch.comparators.compare).
+# Comparison run 'reinforce' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
 # Comparator: the same MLP, REINFORCE with a running-mean baseline, told only the CF error and too-high.
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
 model:

@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 import torch
 
-from cerebtorch.analysis.run import load_scalars, load_trials
+from cerebtorch.runfiles.run import load_scalars, load_trials
 
 NUMERIC = ("alpha_per_s", "release_time_ms", "release_angle_deg", "release_velocity_deg_s",
            "height_at_wall_m", "window_half_width_m")

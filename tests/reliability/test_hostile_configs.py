@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
-from cerebtorch.training.configs import from_dict, to_dict
+from cerebtorch.runfiles.configs import from_dict, to_dict
 
 
 def small_base() -> dict:

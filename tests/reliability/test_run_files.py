@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from cerebtorch.analysis.run import load_config, load_snapshots, load_trials
+from cerebtorch.runfiles.run import load_config, load_snapshots, load_trials
 from cerebtorch.training.cli import check_checkpoint
 from cerebtorch.training.lit_module import ThrowingModule
-from cerebtorch.training.records import COLUMNS, RunFileError, TrialCsv
+from cerebtorch.runfiles.trials import COLUMNS, RunFileError, TrialCsv
 from fitproc import TINY, finish, start_fit
 
 

@@ -7,7 +7,7 @@ import torch
 
 from cerebtorch.physics.target import TargetParams
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, reachability_warning
-from cerebtorch.training.configs import from_dict
+from cerebtorch.runfiles.configs import from_dict
 from cerebtorch.validation import ConfigError
 
 
@@ -54,7 +54,7 @@ def test_a_learner_with_an_optimiser_must_checkpoint_it():
 
 
 def test_counts_beyond_the_layout_bounds_are_named():
-    from cerebtorch.training.configs import to_dict
+    from cerebtorch.runfiles.configs import to_dict
 
     data = to_dict(ThrowingConfig())
     data["encoding"]["granule_grids"][0]["shape"] = [1000, 1000]

@@ -12,7 +12,7 @@ import yaml
 
 from cerebtorch.studies import heights, two_link
 from cerebtorch.task.throwing import ThrowingConfig
-from cerebtorch.training.configs import from_dict
+from cerebtorch.runfiles.configs import from_dict
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 ROOT = Path(__file__).resolve().parents[2]

@@ -15,7 +15,7 @@ from cerebtorch.physics.target import Outcome
 from cerebtorch.physics.two_link import ElbowParams, two_link_arm
 from cerebtorch.physics.window import release_state
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask, release_window
-from cerebtorch.training.configs import from_dict
+from cerebtorch.runfiles.configs import from_dict
 from cerebtorch.validation import ConfigError
 
 pytestmark = pytest.mark.usefixtures("one_thread")

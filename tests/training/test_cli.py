@@ -15,8 +15,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cerebtorch.analysis.run import load_scalars
-from cerebtorch.training.records import COLUMNS
+from cerebtorch.runfiles.run import load_scalars
+from cerebtorch.runfiles.trials import COLUMNS
 from conftest import ROOT, run_cli
 
 TINY = str(ROOT / "configs" / "tiny.yaml")

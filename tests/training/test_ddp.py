@@ -18,7 +18,7 @@ import pytest
 import pytorch_lightning as pl
 import torch
 
-from cerebtorch.analysis.run import load_scalars
+from cerebtorch.runfiles.run import load_scalars
 from cerebtorch.training.distributed import learner_slices
 from cerebtorch.validation import ConfigError
 from conftest import ROOT

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import torch
 
-from cerebtorch.comparators import GradientComparator, ReinforceComparator, build_comparator
-from cerebtorch.comparators.compare import binned, trials_to_criterion
-from cerebtorch.comparators.gradient import expected_squared_miss, release_heights, soft_squared_miss
-from cerebtorch.comparators.release import log_release_distribution, released_step
+from cerebtorch.learners import GradientComparator, ReinforceComparator, build_comparator
+from cerebtorch.studies.compare import binned, trials_to_criterion
+from cerebtorch.learners.gradient import expected_squared_miss, release_heights, soft_squared_miss
+from cerebtorch.learners.release_mlp import log_release_distribution, released_step
 from cerebtorch.physics.arm import SerialArm
 from cerebtorch.physics.window import good_window
-from cerebtorch.task.comparator_params import ComparatorParams
+from cerebtorch.learners.comparator_params import ComparatorParams
 from cerebtorch.task.throwing import Feedback, ThrowingConfig, ThrowingTask
 from cerebtorch.validation import ConfigError
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import torch
 
-from cerebtorch.training.records import COLUMNS, RunFileError
+from cerebtorch.runfiles.trials import COLUMNS, RunFileError
 
 
 def load_trials(run_dir: str | Path):
@@ -53,7 +53,7 @@ def load_config(run_dir: str | Path):
     """The run's :class:`ThrowingConfig`, rebuilt from its resolved ``config.yaml``."""
     import yaml
 
-    from cerebtorch.training.configs import throwing_config_from_dict
+    from cerebtorch.runfiles.configs import throwing_config_from_dict
 
     path = Path(run_dir) / "config.yaml"
     if not path.is_file():

@@ -2,7 +2,7 @@ r"""Gradient-trained comparator: an MLP release distribution trained by backprop
 the differentiable arm and ballistics.
 
 The soft relaxation of the release is the expected squared miss under the learner's release
-distribution :math:`p_b` (:mod:`cerebtorch.comparators.release`),
+distribution :math:`p_b` (:mod:`cerebtorch.learners.release_mlp`),
 
 .. math::
 
@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import torch
 
-from cerebtorch.comparators.release import AdamState, ReleaseMLP
+from cerebtorch.learners.release_mlp import AdamState, ReleaseMLP
 from cerebtorch.physics.arm import SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
 from cerebtorch.physics.trajectory import paper_trajectory

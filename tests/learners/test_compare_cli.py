@@ -31,7 +31,7 @@ def test_fit_compare_config_and_resume(tmp_path, name):
 def test_compare_script_writes_the_report(tmp_path):
     docs, figure = tmp_path / "comparators.md", tmp_path / "curves.png"
     docs.write_text("# prose kept\n\n<!-- results -->\nold\n<!-- /results -->\n\nafter\n")
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch.comparators.compare", "--models", "gradient",
+    proc = subprocess.run([sys.executable, "-m", "cerebtorch.studies.compare", "--models", "gradient",
                            "reinforce", "--n-learners", "2", "--n-trials", "60", "--root", str(tmp_path / "runs"),
                            "--docs", str(docs), "--figure", str(figure), "--jobs", "2"],
                           cwd=ROOT, capture_output=True, text=True, timeout=600)

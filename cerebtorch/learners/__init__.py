@@ -8,15 +8,15 @@ module, ``trials.csv`` and TensorBoard tags, on the same seeds.
   told only the CF error and too-high.
 
 The cerebellar ablations are options of the cerebellar learner (``plasticity.rule: cf_ltd``,
-``plasticity.cf_forgets: false``). ``python -m cerebtorch.comparators.compare`` runs them all.
+``plasticity.cf_forgets: false``). ``python -m cerebtorch.studies.compare`` runs them all.
 """
 
 from __future__ import annotations
 
 import torch
 
-from cerebtorch.comparators.gradient import GradientComparator
-from cerebtorch.comparators.reinforce import ReinforceComparator
+from cerebtorch.learners.gradient import GradientComparator
+from cerebtorch.learners.reinforce import ReinforceComparator
 
 COMPARATORS = {"gradient": GradientComparator, "reinforce": ReinforceComparator}
 

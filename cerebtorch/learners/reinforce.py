@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import torch
 
-from cerebtorch.comparators.release import AdamState, ReleaseMLP, released_step
+from cerebtorch.learners.release_mlp import AdamState, ReleaseMLP, released_step
 
 
 class ReinforceComparator(AdamState, torch.nn.Module):

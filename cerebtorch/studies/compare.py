@@ -1,9 +1,9 @@
 r"""Run the cerebellar model, its two ablations and the two comparators on the same seeds, and
 write the comparison into ``docs/comparators.md``.
 
-    python -m cerebtorch.comparators.compare                 # all five, 32 learners x 1000 trials
-    python -m cerebtorch.comparators.compare --jobs 2        # two runs at a time
-    python -m cerebtorch.comparators.compare --report-only   # re-write the report from the runs
+    python -m cerebtorch.studies.compare                 # all five, 32 learners x 1000 trials
+    python -m cerebtorch.studies.compare --jobs 2        # two runs at a time
+    python -m cerebtorch.studies.compare --report-only   # re-write the report from the runs
 
 Each model is the real entry point, ``cerebtorch fit --config configs/compare/<name>.yaml``, in a
 subprocess (so each run is exactly what a user gets, with its own TensorBoard events,
@@ -247,7 +247,7 @@ def _rel(path: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m cerebtorch.comparators.compare", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m cerebtorch.studies.compare", description=__doc__.split("\n\n")[0])
     parser.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS)
     parser.add_argument("--root", type=Path, default=ROOT / "runs" / "compare", help="run.root of the runs")
     parser.add_argument("--n-learners", type=int, default=32)
@@ -271,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
             futures = {m: pool.submit(run_model, m, args.root, args.n_learners, args.n_trials, args.seed)
                        for m in args.models}
             runs = {m: f.result() for m, f in futures.items()}
-    command = "python -m cerebtorch.comparators.compare " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = "python -m cerebtorch.studies.compare " + " ".join(argv if argv is not None else sys.argv[1:])
     print(report(runs, args.docs, args.figure, command.strip()))
     return 0
 

@@ -1,7 +1,7 @@
 """Hyper-parameters of the comparator learners (``config.learner`` = 'gradient' or 'reinforce').
 
 Kept in the task layer so that :class:`cerebtorch.task.throwing.ThrowingConfig` can hold them
-without importing the comparators; the comparators themselves live in :mod:`cerebtorch.comparators`.
+without importing the comparators; the comparators themselves live in :mod:`cerebtorch.learners`.
 """
 
 from __future__ import annotations
