@@ -39,8 +39,11 @@ model:
         - {variables: [theta, torque], shape: [10, 12]}
         - {variables: [theta_dot, torque], shape: [10, 12]}
         - {variables: [target_height, theta], shape: [7, 12]}
-    purkinje:
-      release_ab_lead_s: 0.002
+    learner:
+      class_path: cerebtorch.learners.cerebellar.CerebellarParams
+      init_args:
+        purkinje:
+          release_ab_lead_s: 0.002
 trainer:
   accelerator: cpu
   enable_progress_bar: false

@@ -11,6 +11,10 @@ model:
   checkpoint_every_n_trials: 100
   config:
     dt_s: 0.001
+    learner:                    # the paper's learner and rule, pinned (they are also the defaults)
+      class_path: cerebtorch.learners.cerebellar.CerebellarParams
+      init_args:
+        rule: {class_path: cerebtorch.learners.rules.AbPfLtpParams}
     curriculum:
       alpha0_per_s: 30.0
       gain_factor: 0.95

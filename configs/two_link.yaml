@@ -39,10 +39,13 @@ model:
         - {variables: [theta, torque], shape: [10, 12]}
         - {variables: [theta_dot, torque], shape: [10, 12]}
         - {variables: [theta2, theta2_dot], shape: [10, 12]}
-    purkinje:
-      # the release command leads the release by 3 ms, cancelling the release PC's membrane lag;
-      # without it the two-link learners drift late and lose the target (docs/extensions.md)
-      release_ab_lead_s: 0.003
+    learner:
+      class_path: cerebtorch.learners.cerebellar.CerebellarParams
+      init_args:
+        purkinje:
+          # the release command leads the release by 3 ms, cancelling the release PC's membrane lag;
+          # without it the two-link learners drift late and lose the target (docs/extensions.md)
+          release_ab_lead_s: 0.003
 trainer:
   accelerator: cpu
   enable_progress_bar: false

@@ -2,7 +2,7 @@ r"""The comparators' shared release-distribution parameterisation: B independent
 
 Each learner b has its own two-layer MLP that scores every step of the swing from what the mossy
 fibres carry at that step, :math:`x_b(t)` (the task's ``SwingBatch.mossy``, each variable scaled
-from its encoder range ``config.encoding.variables`` to [-1, 1]):
+from its encoder range ``encoding.variables`` to [-1, 1]):
 
 .. math::
 
@@ -10,7 +10,7 @@ from its encoder range ``config.encoding.variables`` to [-1, 1]):
     p_b(t) = (1 - \varepsilon)\,\mathrm{softmax}_t\, s_b(t) + \varepsilon / T,
 
 a distribution over the swing's T steps with a uniform floor :math:`\varepsilon`
-(``comparator.release_floor``), like the release PC's. The output weights start at zero, so every
+(``release_floor``), like the release PC's. The output weights start at zero, so every
 learner starts from uniform release (the paper's untrained state).
 
 Batching: the parameters are ``(B, ...)`` tensors and the MLPs run as batched matmuls
@@ -23,8 +23,40 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 
 import torch
+
+from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
+from cerebtorch.validation import check_int, check_positive, check_range
+
+
+@dataclass(frozen=True)
+class MlpReleaseParams(LearnerParams):
+    """What the MLP comparators share: the release MLP and its Adam optimiser."""
+
+    hidden: int = 32
+    """hidden units of the MLP that scores each step of the swing from the arm state"""
+    learning_rate: float = 0.03
+    """Adam learning rate (0.03: the better of 0.01 and 0.03 for both comparators in a 300-trial
+    pilot on 32 learners; see docs/comparators.md)"""
+    init_scale: float = 4.0
+    """sd of the first-layer weights at initialisation, times 1/sqrt(n_vars) (inputs are the mossy
+    values scaled to [-1, 1]); large enough that the tanh units have kinks across the swing. The
+    output layer starts at zero, so every comparator starts from uniform release, like the PC"""
+    release_floor: float = 0.02
+    """mixture weight of the uniform distribution in the release distribution,
+    ``p = (1 - floor) softmax(logits) + floor / T`` (the cerebellar default
+    ``purkinje.release_floor`` is 0.02 too)"""
+    updates_per_trial: int = 1
+    """optimiser steps per trial (one: one update per throw, the cerebellar model's budget)"""
+
+    def __post_init__(self) -> None:
+        check_int("learner.hidden", self.hidden, 1, 4096)
+        check_positive("learner.learning_rate", self.learning_rate, upper=10.0)
+        check_positive("learner.init_scale", self.init_scale, upper=1000.0, allow_zero=True)
+        check_range("learner.release_floor", self.release_floor, 0.0, 1.0)
+        check_int("learner.updates_per_trial", self.updates_per_trial, 1, 1000)
 
 
 def log_release_distribution(scores: torch.Tensor, floor: float) -> torch.Tensor:
@@ -42,13 +74,13 @@ def log_release_distribution(scores: torch.Tensor, floor: float) -> torch.Tensor
 class ReleaseMLP(torch.nn.Module):
     """B per-learner MLPs, mossy values (B, T, n_vars) -> release log-probabilities (B, T)."""
 
-    def __init__(self, config, n_learners: int, seed: int, device: str | torch.device = "cpu"):
+    def __init__(self, p: MlpReleaseParams, task: TaskSpec, n_learners: int, seed: int,
+                 device: str | torch.device = "cpu"):
         super().__init__()
-        p = config.comparator
         self.floor = p.release_floor
-        variables = config.encoding.variables
+        variables = task.encoding.variables
         n_in, H, B = len(variables), p.hidden, n_learners
-        dtype = config.torch_dtype
+        dtype = task.dtype
         w1, c1 = [], []
         for b in range(B):
             g = torch.Generator().manual_seed(seed + b)
@@ -88,13 +120,19 @@ def released_step(t_s: torch.Tensor, release_time_s: torch.Tensor) -> torch.Tens
     return k.clamp(0, t_s.shape[0] - 1)
 
 
-class AdamState:
-    """Mixin: the optimiser's state (and the module's buffers) travel in ``state_dict`` via
-    ``get_extra_state`` / ``set_extra_state``, so a resumed run continues exactly."""
+class MlpReleaseLearner(Learner):
+    """B release MLPs with a per-learner Adam; the optimiser's state travels in ``state_dict``
+    via ``get_extra_state`` / ``set_extra_state``, so a resumed run continues exactly."""
 
-    optimizer: torch.optim.Optimizer
-    policy: ReleaseMLP
-    n_learners: int
+    def __init__(self, params: MlpReleaseParams, task: TaskSpec, n_learners: int, seed: int = 0,
+                 device: str | torch.device = "cpu"):
+        super().__init__(params, task, n_learners, seed, device)
+        self.policy = ReleaseMLP(params, task, n_learners, seed, device)
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=params.learning_rate)
+
+    @torch.no_grad()
+    def release_probability(self, batch) -> tuple[torch.Tensor, None]:
+        return self.policy.log_probability(batch.mossy).exp(), None
 
     def finite(self) -> torch.Tensor:
         """(B,) True where every parameter of the learner's MLP is finite."""

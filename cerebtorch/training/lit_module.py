@@ -63,11 +63,6 @@ def atomic_torch_save(obj, path: str | os.PathLike) -> None:
     os.replace(tmp, path)
 
 
-def pc_names(config: ThrowingConfig) -> list[str]:
-    """'release', then each state cell's variable ('_ahead' when it predicts)."""
-    return ["release"] + [f"{c.variable}{'_ahead' if c.lead_s > 0 else ''}" for c in config.purkinje.state_cells]
-
-
 def flatten_config(obj, prefix: str = "") -> dict:
     """Dataclass tree -> flat ``{"a.b": value}`` of scalars for the hyper-parameter table."""
     out = {}
@@ -351,7 +346,7 @@ class ThrowingModule(pl.LightningModule):
                     scalars[f"throw/hit_rate/target_{h:g}m"] = hits[slots == k].mean()
         if last.spikes is not None:
             rate_hz = last.spikes.cpu()[active].sum(1).double().mean(0) / (last.spikes.shape[1] * self.config.dt_s)
-            for j, name in enumerate(pc_names(self.config)):
+            for j, name in enumerate(self.task.learner.cell_names()):
                 scalars[f"pc/rate_hz/{j}_{name}"] = rate_hz[j]
         for tag, value in scalars.items():
             tb.add_scalar(tag, float(value), global_step=step)

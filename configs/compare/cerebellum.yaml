@@ -10,7 +10,8 @@ model:
   figure_every_n_trials: 250
   checkpoint_every_n_trials: 100
   config:
-    learner: cerebellum
+    learner:
+      class_path: cerebtorch.learners.cerebellar.CerebellarParams
 trainer:
   accelerator: cpu
   enable_progress_bar: false

@@ -10,9 +10,10 @@ model:
   figure_every_n_trials: 250
   checkpoint_every_n_trials: 100
   config:
-    learner: cerebellum
-    plasticity:
-      rule: cf_ltd
+    learner:
+      class_path: cerebtorch.learners.cerebellar.CerebellarParams
+      init_args:
+        rule: {class_path: cerebtorch.learners.rules.CfLtdParams}
 trainer:
   accelerator: cpu
   enable_progress_bar: false

@@ -10,7 +10,8 @@ model:
   figure_every_n_trials: 250
   checkpoint_every_n_trials: 100
   config:
-    learner: gradient
+    learner:
+      class_path: cerebtorch.learners.gradient.GradientParams
 trainer:
   accelerator: cpu
   enable_progress_bar: false

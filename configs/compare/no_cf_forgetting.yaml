@@ -10,9 +10,12 @@ model:
   figure_every_n_trials: 250
   checkpoint_every_n_trials: 100
   config:
-    learner: cerebellum
-    plasticity:
-      cf_forgets: false
+    learner:
+      class_path: cerebtorch.learners.cerebellar.CerebellarParams
+      init_args:
+        rule:
+          class_path: cerebtorch.learners.rules.AbPfLtpParams
+          init_args: {cf_forgets: false}
 trainer:
   accelerator: cpu
   enable_progress_bar: false

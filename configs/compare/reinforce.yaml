@@ -10,7 +10,8 @@ model:
   figure_every_n_trials: 250
   checkpoint_every_n_trials: 100
   config:
-    learner: reinforce
+    learner:
+      class_path: cerebtorch.learners.reinforce.ReinforceParams
 trainer:
   accelerator: cpu
   enable_progress_bar: false

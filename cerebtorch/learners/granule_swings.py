@@ -1,0 +1,122 @@
+r"""What a swing does to the granule and stellate layer, computed once per swing and cached.
+
+Without noise a swing, and so every granule and stellate spike, depends only on the gain level
+(and the target, when the mossy fibres carry it), so the cerebellar learner computes it once per
+key and learners on the same swing share it: the PF traces, their normalisers, the state PCs' AB
+inputs and the per-swing sums the grouped plasticity path needs (:class:`Swing`). A noisy swing
+(key None) is computed for its learner alone and not kept.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+from cerebtorch.network.cerebellum import inverse_norm
+from cerebtorch.network.encoding import MossyFibreEncoder
+
+
+class Swing(NamedTuple):
+    """Everything about one swing that does not depend on the weights."""
+
+    t_s: torch.Tensor             # (T,) float64
+    granule: torch.Tensor         # (T, n_gc) PF traces
+    stellate: torch.Tensor        # (T, n_sc)
+    inv_norm_granule: torch.Tensor  # (T,) 1 / (eps + sum of granule traces)
+    inv_norm_stellate: torch.Tensor  # (T,)
+    state_ab: torch.Tensor        # (T, n_state) AB inputs of the state PCs
+    A_exc: torch.Tensor           # (n_gc, n_state)  dt * granule^T state_ab
+    G_exc: torch.Tensor           # (n_gc,)          dt * granule^T 1
+    A_inh: torch.Tensor           # (n_sc, n_state)  dt * stellate^T (1 - state_ab)
+    G_inh: torch.Tensor           # (n_sc,)
+    events: tuple | None = None   # (granule, stellate) :class:`~cerebtorch.network.fast.SpikeEvents`
+    #                               on the compiled backend in spiking mode, for the event-driven drive
+
+
+class GranuleSwings:
+    """The granule/stellate layer of B learners and its cache of :class:`Swing` per key."""
+
+    def __init__(self, encoder: MossyFibreEncoder, purkinje, task, dtype: torch.dtype):
+        self.encoder, self.purkinje, self.task, self.dtype = encoder, purkinje, task, dtype
+        self._cache: dict[tuple, Swing] = {}
+        self.backend = "reference"      # set by the learner, which owns the choice
+
+    def clear(self) -> None:
+        self._cache.clear()
+
+    @property
+    def batched(self) -> bool:
+        """True when several swings go through the compiled encoder kernels in one call."""
+        return self.backend == "compiled" and self.task.encoding.mode == "spiking"
+
+    def get(self, key, t_s: torch.Tensor, mossy: torch.Tensor, device) -> Swing:
+        """The cached swing for ``key`` from its mossy values (T, n_vars); None: not cached."""
+        if key is None:
+            return self.compute(t_s, mossy)
+        key = (key, device)
+        if key not in self._cache:
+            self._cache[key] = self.compute(t_s, mossy)
+        return self._cache[key]
+
+    def compute(self, t_s: torch.Tensor, mossy: torch.Tensor) -> Swing:
+        if self.batched:
+            return self.compute_many(t_s, mossy[None])[0]
+        traces = self.encoder.traces(mossy.to(self.dtype)[None], fast=self.backend == "compiled")[0]  # (T, n_pf)
+        n_gc = self.task.encoding.n_granule
+        return self._from_traces(t_s, mossy, traces[:, :n_gc].contiguous(), traces[:, n_gc:].contiguous(), None)
+
+    def compute_many(self, t_s: torch.Tensor, mossy: torch.Tensor) -> list[Swing]:
+        """Swings of n learners at once, (n, T, n_vars) mossy values -> n :class:`Swing`, each as
+        :meth:`compute` would make it alone (compiled backend, spiking mode): the encoder, the
+        neuron kernel, the trace filter and the spike lists run once on (n, T, n_cells), which lets
+        the compiled kernels run the n swings in parallel."""
+        (granule, g_events), (stellate, s_events) = self.encoder.population_traces_cpu(
+            mossy.to(self.dtype))                                                  # (n, T, n_gc), (n, T, n_sc)
+        return [self._from_traces(t_s, mossy[k], granule[k], stellate[k], (g_events[k], s_events[k]))
+                for k in range(mossy.shape[0])]
+
+    def _from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:
+        """A :class:`Swing` from one swing's mossy values (T, n_vars) and its contiguous PF
+        traces, granule (T, n_gc) and stellate (T, n_sc)."""
+        state_ab = self.state_ab(mossy).to(self.dtype)                             # (T, n_state)
+        dt = self.task.dt_s
+        return Swing(t_s=t_s, granule=granule, stellate=stellate,
+                     inv_norm_granule=inverse_norm(granule), inv_norm_stellate=inverse_norm(stellate),
+                     state_ab=state_ab, A_exc=dt * granule.T @ state_ab, G_exc=dt * granule.sum(0),
+                     A_inh=dt * stellate.T @ (1.0 - state_ab), G_inh=dt * stellate.sum(0),
+                     events=events)
+
+    def state_ab(self, mossy: torch.Tensor) -> torch.Tensor:
+        """AB inputs of the state PCs, (T, n_vars) mossy values -> (T, n_state) in [a_0, 1].
+
+        A cell with ``lead_s > 0`` gets its variable ``round(lead_s / dt)`` steps ahead (held at
+        the swing's last value past its end), so it learns to predict it.
+        """
+        p = self.purkinje
+        names = self.encoder.variable_names
+        ranges = {v.name: (v.low, v.high) for v in self.task.encoding.variables}
+        T = mossy.shape[0]
+        columns = []
+        for cell in p.state_cells:
+            ahead = torch.clamp(torch.arange(T, device=mossy.device) + round(cell.lead_s / self.task.dt_s),
+                                max=T - 1)
+            value = mossy[ahead, names.index(cell.variable)]
+            lo, hi = ranges[cell.variable]
+            nu = ((value - lo) / (hi - lo)).clamp(0.0, 1.0)
+            columns.append(p.ab_spontaneous + (1.0 - p.ab_spontaneous) * nu)
+        return torch.stack(columns, dim=-1)
+
+    def groups(self, batch, device) -> list[tuple[Swing, torch.Tensor]]:
+        """[(Swing, learner indices)] for a :class:`~cerebtorch.task.batch.SwingBatch`.
+
+        On the compiled backend all one-off (noisy) swings of the trial are computed in one batched
+        call (:meth:`compute_many`); each is what :meth:`get` would compute alone.
+        """
+        one_off = [int(idx[0]) for key, idx in batch.groups if key is None]
+        computed = {}
+        if len(one_off) > 1 and self.batched:
+            rows = torch.tensor(one_off, device=batch.mossy.device)
+            computed = dict(zip(one_off, self.compute_many(batch.t_s, batch.mossy[rows])))
+        return [(computed[int(idx[0])] if key is None and int(idx[0]) in computed
+                 else self.get(key, batch.t_s, batch.mossy[int(idx[0])], device), idx) for key, idx in batch.groups]

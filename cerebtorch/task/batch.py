@@ -1,0 +1,79 @@
+"""What passes between the task and a learner in one trial, and what a trial reports.
+
+:class:`SwingBatch` is what a learner may observe of the arm before the release,
+:class:`Feedback` what it is told after the throw (only the fields it ``observes``), and
+:class:`TrialResult` is the trial's outcome for every learner, the rows of trials.csv.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+
+class SwingBatch(NamedTuple):
+    """This trial's swings: what a learner may observe of the arm before the release."""
+
+    t_s: torch.Tensor             # (T,) float64, swing times
+    alpha_per_s: torch.Tensor     # (B,) float64, each learner's torque gain
+    mossy: torch.Tensor           # (B, T, n_vars) float64, mossy-fibre values along the swing
+    groups: list                  # [(key, learner indices)]: learners whose swings are identical;
+    #                               key None: a one-off (noisy) swing that must not be cached
+    actual: torch.Tensor | None   # (B, T + 1, 2 J) q, q̇ the arm really followed (motor noise), else None
+
+
+class Feedback(NamedTuple):
+    """What the task tells a learner after its throw, (B,) each. A field the learner does not
+    list in its ``observes`` is ``None``."""
+
+    cf_error: torch.Tensor | None           # bool: outside the target window (the CF's signal)
+    too_high: torch.Tensor | None           # bool: above the real target's top
+    height_at_wall_m: torch.Tensor | None   # float64: where the ball crossed the wall (0: did not)
+    window_centre_m: torch.Tensor | None    # float64: the target window's centre
+    window_half_width_m: torch.Tensor | None  # float64: the window the throw was judged against
+
+
+class TrialResult(NamedTuple):
+    """One trial's outcome for every learner, each (B,) unless noted."""
+
+    trial: int
+    alpha_per_s: torch.Tensor
+    gain_level: torch.Tensor
+    release_step: torch.Tensor
+    release_time_s: torch.Tensor
+    release_theta_rad: torch.Tensor   # joint 1 (the shoulder of a two-link arm)
+    release_theta_dot_rad_s: torch.Tensor
+    height_at_wall_m: torch.Tensor
+    outcome: torch.Tensor         # Outcome code against the real target
+    hit: torch.Tensor             # real target hit
+    too_high: torch.Tensor
+    window_hit: torch.Tensor      # inside the learner's target window: learning kept
+    window_half_width_m: torch.Tensor  # the window the throw was judged against
+    spikes: torch.Tensor | None   # (B, T, n_cells) the learner's spikes this trial (spiking learners)
+    active: torch.Tensor | None = None  # bool: learners still running after this trial (None: all)
+    target_height_m: torch.Tensor | None = None  # float64: the target centre this trial aimed at
+
+
+class NonFiniteError(RuntimeError):
+    """A learner's state became NaN or infinite.
+
+    Fields, so that callers need not read the message: ``learners`` (the task's learner numbers),
+    ``trial``, ``what`` (the quantity that failed, e.g. "release probability") and
+    ``no_learner_left`` (True when the error came because the last active learner failed, under
+    ``on_nonfinite="drop_learner"``).
+    """
+
+    def __init__(self, message: str, learners: list[int], trial: int, what: str = "state",
+                 no_learner_left: bool = False):
+        super().__init__(message)
+        self.learners, self.trial, self.what, self.no_learner_left = learners, trial, what, no_learner_left
+
+
+class NonFiniteWarning(UserWarning):
+    """A learner became non-finite and was dropped (the others go on)."""
+
+
+class UnreachableTargetWarning(UserWarning):
+    """No release time on the initial swing hits the target: the run can still learn to lower
+    the gain, but the configuration is probably not what was meant."""
