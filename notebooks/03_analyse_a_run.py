@@ -50,8 +50,9 @@ import torch
 from IPython.display import display
 
 from cerebtorch.analysis import figures
-from cerebtorch.runfiles.run import load_config, load_scalars, load_snapshots, load_trials
 from cerebtorch.physics import good_window, plot_good_region
+from cerebtorch.runfiles.run import load_config, load_scalars, load_snapshots, load_trials
+
 
 def find_repo_root() -> Path:
     """The cerebtorch checkout: walk up from the working directory to its pyproject.toml

@@ -60,10 +60,11 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
+from cerebtorch.physics import good_window
 from cerebtorch.runfiles.run import load_trials
 from cerebtorch.studies.compare import (CRITERION_WINDOW, hit_matrix, latest_run, median_iqr,
-                                            trials_to_criterion)
-from cerebtorch.physics import good_window
+                                        trials_to_criterion)
+
 
 def find_repo_root() -> Path:
     """The cerebtorch checkout: walk up from the working directory to its pyproject.toml
