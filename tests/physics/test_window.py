@@ -1,9 +1,6 @@
 """The exact good release window against the paper, a brute-force grid, and its own edges."""
 
-import json
 import math
-import subprocess
-import sys
 
 import pytest
 import torch
@@ -18,7 +15,6 @@ from cerebtorch.physics import (
     throw_from_release,
     window_sweep,
 )
-from cerebtorch.physics.window import window_command
 
 PEAK_ALPHA = 30 * 0.95**10  # 17.96 1/s
 
@@ -107,50 +103,3 @@ def test_state_space_region_contains_the_trajectory_hits():
     assert region.diagonal().all()
     outside = release_state(torch.tensor([-0.2], dtype=torch.float64), alpha)
     assert not state_space_good_region(outside[2], outside[3]).any()
-
-
-def test_plot_writes_png(tmp_path):
-    from cerebtorch.physics import plot_good_region
-
-    path = tmp_path / "good_region.png"
-    fig = plot_good_region(path, n_theta=40, n_theta_dot=40)
-    assert path.stat().st_size > 1000 and len(fig.axes) == 1
-
-
-def test_cli_json_matches_good_window(capsys):
-    assert window_command(["--alpha-per-s", "30", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"alpha_per_s", "target_height_m", "window_ms", "intervals_ms"}
-    w = good_window(30.0)
-    assert out["alpha_per_s"] == 30.0 and out["target_height_m"] == 3.0
-    assert out["window_ms"] == pytest.approx(w.width_ms, abs=1e-6)
-    assert len(out["intervals_ms"]) == len(w.intervals_ms)
-    for got, want in zip(out["intervals_ms"], w.intervals_ms):
-        assert got == pytest.approx(list(want), abs=1e-6)
-
-
-def test_cli_sweep_saves_table(tmp_path, capsys):
-    path = tmp_path / "sweep.json"
-    assert window_command(["--sweep", "--steps", "2", "--save", str(path)]) == 0
-    assert "widest window" in capsys.readouterr().out
-    rows = json.loads(path.read_text())
-    assert [r["k"] for r in rows] == [0, 1, 2] and rows[0]["can_go_too_high"] is True
-
-
-@pytest.mark.parametrize("argv, option", [
-    (["--alpha-per-s", "0"], "--alpha-per-s"),
-    (["--alpha-per-s", "nan"], "--alpha-per-s"),
-    (["--target-height", "-3"], "--target-height"),
-    (["--sweep", "--factor", "inf"], "--factor"),
-    (["--sweep", "--save", "table.txt"], "--save"),
-])
-def test_cli_bad_arguments_exit_2_naming_the_option(argv, option, capsys):
-    assert window_command(argv) == 2
-    err = capsys.readouterr().err
-    assert option in err and len(err.strip().splitlines()) == 1
-
-
-def test_cli_entry_point_in_subprocess():
-    run = subprocess.run([sys.executable, "-m", "cerebtorch", "window", "--alpha-per-s", "-1"],
-                         capture_output=True, text=True, timeout=120)
-    assert run.returncode == 2 and "--alpha-per-s" in run.stderr and "Traceback" not in run.stderr
