@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     command, rest = argv[0], argv[1:]
     if command == "window":
-        from cerebtorch.physics.window import window_command
+        from cerebtorch.commands.window import window_command
 
         return window_command(rest)
     if command == "fit":
