@@ -32,12 +32,14 @@ from typing import Callable
 
 import torch
 
+from cerebtorch.validation import ConfigError
+
 TorqueFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 def _check_finite_positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -62,17 +64,17 @@ class LinkParams:
         if self.com_m is not None and not (
             math.isfinite(self.com_m) and 0.0 <= self.com_m <= self.length_m
         ):
-            raise ValueError(
+            raise ConfigError(
                 f"LinkParams.com_m must be in [0, length_m={self.length_m}] or None, got {self.com_m!r}"
             )
         if self.inertia_kgm2 is not None and not (
             math.isfinite(self.inertia_kgm2) and self.inertia_kgm2 >= 0.0
         ):
-            raise ValueError(
+            raise ConfigError(
                 f"LinkParams.inertia_kgm2 must be a finite number >= 0 or None, got {self.inertia_kgm2!r}"
             )
         if not math.isfinite(self.theta_offset_rad):
-            raise ValueError(f"LinkParams.theta_offset_rad must be finite, got {self.theta_offset_rad!r}")
+            raise ConfigError(f"LinkParams.theta_offset_rad must be finite, got {self.theta_offset_rad!r}")
 
     @property
     def com(self) -> float:
@@ -99,11 +101,11 @@ class ArmParams:
 
     def __post_init__(self) -> None:
         if not isinstance(self.links, (list, tuple)) or len(self.links) == 0:
-            raise ValueError(f"ArmParams.links must be a non-empty list of LinkParams, got {self.links!r}")
+            raise ConfigError(f"ArmParams.links must be a non-empty list of LinkParams, got {self.links!r}")
         if not all(isinstance(link, LinkParams) for link in self.links):
-            raise ValueError("ArmParams.links must contain only LinkParams")
+            raise ConfigError("ArmParams.links must contain only LinkParams")
         if not (math.isfinite(self.gravity_m_s2) and self.gravity_m_s2 >= 0):
-            raise ValueError(f"ArmParams.gravity_m_s2 must be finite and >= 0, got {self.gravity_m_s2!r}")
+            raise ConfigError(f"ArmParams.gravity_m_s2 must be finite and >= 0, got {self.gravity_m_s2!r}")
 
 
 def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -154,7 +156,7 @@ class SerialArm:
 
     def _check_q(self, q: torch.Tensor) -> None:
         if q.shape[-1] != self.n_joints:
-            raise ValueError(f"expected joint tensor (..., {self.n_joints}), got shape {tuple(q.shape)}")
+            raise ConfigError(f"expected joint tensor (..., {self.n_joints}), got shape {tuple(q.shape)}")
 
     def absolute_angles(self, q: torch.Tensor) -> torch.Tensor:
         """:math:`\\phi_i = \\sum_{j\\le i}(q_j + \\text{offset}_j)`, (..., n) rad."""
@@ -251,11 +253,6 @@ class SerialArm:
         """:math:`C(q,\\dot q)\\dot q + G(q)` (N m), (..., n): inverse dynamics at zero acceleration."""
         return self.inverse_dynamics(q, qd, torch.zeros_like(q))
 
-    def gravity_torques(self, q: torch.Tensor) -> torch.Tensor:
-        """:math:`G(q)` (N m), (..., n)."""
-        zeros = torch.zeros_like(q)
-        return self.inverse_dynamics(q, zeros, zeros)
-
     def forward_dynamics(self, q: torch.Tensor, qd: torch.Tensor, tau: torch.Tensor) -> torch.Tensor:
         """Joint accelerations (rad/s^2) :math:`\\ddot q = M^{-1}(\\tau - C\\dot q - G)`, (..., n)."""
         q, qd, tau = torch.broadcast_tensors(q, qd, tau)
@@ -280,7 +277,6 @@ class SerialArm:
         qd0: torch.Tensor,
         tau: torch.Tensor | TorqueFn,
         dt_s: float,
-        method: str = "rk4",
         *,
         t0_s: float = 0.0,
         n_steps: int | None = None,
@@ -290,7 +286,7 @@ class SerialArm:
         ``tau`` is either a tensor (..., T, n), held constant over each step
         :math:`[t_0 + k\\,dt, t_0 + (k+1)dt)`, or a callable ``tau(t_s, q, qd) -> (..., n)``
         evaluated wherever the integrator needs it (then ``n_steps`` is required and ``t0_s`` sets
-        the clock). ``method`` is ``"rk4"`` (classical 4th order) or ``"euler"`` (explicit).
+        the clock). The integrator is classical 4th-order Runge–Kutta.
         Returns ``q, qd`` of shape (..., T+1, n), the initial state first.
 
         Accuracy note (paper swing, α = 30 1/s, dt = 1 ms, RK4): a callable torque reproduces
@@ -303,12 +299,10 @@ class SerialArm:
         than 500 steps of batched torch ops (the cost of every motor-noise trial).
         """
         if not (math.isfinite(dt_s) and dt_s > 0):
-            raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
-        if method not in ("rk4", "euler"):
-            raise ValueError(f"method must be 'rk4' or 'euler', got {method!r}")
+            raise ConfigError(f"dt_s must be finite and > 0, got {dt_s!r}")
         if callable(tau):
             if n_steps is None or n_steps < 0:
-                raise ValueError("a callable tau needs n_steps >= 0")
+                raise ConfigError("a callable tau needs n_steps >= 0")
             steps = n_steps
         else:
             steps = tau.shape[-2]
@@ -318,30 +312,27 @@ class SerialArm:
                 tau_k = tau(torch.as_tensor(t_s, dtype=q.dtype, device=q.device), q, qd)
             return self.forward_dynamics(q, qd, tau_k)
 
-        if _compiled_rollout_applies(self, q0, qd0, tau, method):
+        if _compiled_rollout_applies(self, q0, qd0, tau):
             return _single_link_rk4_cpu(self.params.links[0], self.params.gravity_m_s2, q0, qd0, tau, dt_s)
         q, qd = torch.broadcast_tensors(q0, qd0)
         qs, qds = [q], [qd]
         for k in range(steps):
             t = t0_s + k * dt_s
             tau_k = None if callable(tau) else tau[..., k, :]
-            if method == "euler":
-                q, qd = q + dt_s * qd, qd + dt_s * accel(t, q, qd, tau_k)
-            else:
-                k1q, k1v = qd, accel(t, q, qd, tau_k)
-                k2q, k2v = qd + 0.5 * dt_s * k1v, accel(t + 0.5 * dt_s, q + 0.5 * dt_s * k1q, qd + 0.5 * dt_s * k1v, tau_k)
-                k3q, k3v = qd + 0.5 * dt_s * k2v, accel(t + 0.5 * dt_s, q + 0.5 * dt_s * k2q, qd + 0.5 * dt_s * k2v, tau_k)
-                k4q, k4v = qd + dt_s * k3v, accel(t + dt_s, q + dt_s * k3q, qd + dt_s * k3v, tau_k)
-                q = q + dt_s / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
-                qd = qd + dt_s / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            k1q, k1v = qd, accel(t, q, qd, tau_k)
+            k2q, k2v = qd + 0.5 * dt_s * k1v, accel(t + 0.5 * dt_s, q + 0.5 * dt_s * k1q, qd + 0.5 * dt_s * k1v, tau_k)
+            k3q, k3v = qd + 0.5 * dt_s * k2v, accel(t + 0.5 * dt_s, q + 0.5 * dt_s * k2q, qd + 0.5 * dt_s * k2v, tau_k)
+            k4q, k4v = qd + dt_s * k3v, accel(t + dt_s, q + dt_s * k3q, qd + dt_s * k3v, tau_k)
+            q = q + dt_s / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            qd = qd + dt_s / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
             qs.append(q)
             qds.append(qd)
         return torch.stack(qs, dim=-2), torch.stack(qds, dim=-2)
 
 
-def _compiled_rollout_applies(arm: SerialArm, q0, qd0, tau, method: str) -> bool:
+def _compiled_rollout_applies(arm: SerialArm, q0, qd0, tau) -> bool:
     """Whether :meth:`SerialArm.rollout` may use :func:`_single_link_rk4_cpu`."""
-    if callable(tau) or method != "rk4" or arm.n_joints != 1:
+    if callable(tau) or arm.n_joints != 1:
         return False
     tensors = (q0, qd0, tau)
     if any(t.device.type != "cpu" or t.dtype != torch.float64 for t in tensors):

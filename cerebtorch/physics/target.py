@@ -16,6 +16,7 @@ from enum import IntEnum
 import torch
 
 from cerebtorch.physics.ballistics import FlightToWall
+from cerebtorch.validation import ConfigError
 
 
 class Outcome(IntEnum):
@@ -53,7 +54,7 @@ class TargetParams:
         for name in ("distance_m", "height_m", "diameter_m"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"TargetParams.{name} must be a finite number > 0, got {value!r}")
+                raise ConfigError(f"TargetParams.{name} must be a finite number > 0, got {value!r}")
 
     @property
     def radius_m(self) -> float:
