@@ -14,7 +14,9 @@ model:
       links:
         - {length_m: 0.25, mass_kg: 0.5}
         - {length_m: 0.25, mass_kg: 0.5}
-    elbow: {start_rad: -0.7853982, end_rad: 0.0, gain_ratio: 1.0, lag_s: 0.0}
+    swing:
+      class_path: cerebtorch.physics.swings.TwoLinkSwing
+      init_args: {start_rad: -0.7853982, end_rad: 0.0, gain_ratio: 1.0, lag_s: 0.0}
     encoding:
       # ranges cover the swing at the initial gain alpha = 30 /s (and so every lower gain), the
       # elbow's with room for a wider swing (-90 deg)

@@ -36,7 +36,6 @@ from cerebtorch.learners.base import TaskSpec
 from cerebtorch.learners.release_mlp import MlpReleaseLearner, MlpReleaseParams
 from cerebtorch.physics.arm import SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
-from cerebtorch.physics.trajectory import paper_trajectory
 from cerebtorch.validation import ConfigError, check_positive
 
 
@@ -99,8 +98,8 @@ class GradientComparator(MlpReleaseLearner):
             mid = 0.5 * (batch.actual[:, :-1] + batch.actual[:, 1:])                # (B, T, 2)
             return mid[..., 0], mid[..., 1]
         t_mid = batch.t_s + 0.5 * self.task_spec.dt_s                                 # (T,)
-        theta, theta_dot, _ = paper_trajectory(t_mid, batch.alpha_per_s[:, None])  # (B, T)
-        return theta, theta_dot
+        q, qd, _ = self.task_spec.swing.joints(t_mid, batch.alpha_per_s[:, None])   # (B, T, 1)
+        return q[..., 0], qd[..., 0]
 
     def squared_miss(self, batch, centre_m: torch.Tensor) -> torch.Tensor:
         """Per-step cost (B, T) float64 for target centres (B,) m."""

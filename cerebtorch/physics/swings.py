@@ -39,6 +39,7 @@ from typing import ClassVar, Protocol, runtime_checkable
 import torch
 
 from cerebtorch.physics.arm import ArmParams, LinkParams, SerialArm
+from cerebtorch.plugins import plugin_base
 from cerebtorch.validation import ConfigError, check_range
 
 SWING_START_S = -0.25
@@ -104,6 +105,21 @@ def _check_links(swing: DesiredSwing, arm: ArmParams | SerialArm) -> None:
                           f"{len(links)} link(s); give arm.links {swing.n_joints} link(s) or another swing")
 
 
+@plugin_base
+@dataclass(frozen=True)
+class SwingParams:
+    """Base of a configurable desired swing (a :class:`DesiredSwing`), so that a config selects
+    one by ``class_path`` (:mod:`cerebtorch.plugins`); a subclass implements the protocol."""
+
+    n_joints: ClassVar[int]
+
+    def variables(self) -> tuple[str, ...]:
+        return _variables(self.n_joints)
+
+    def check_arm(self, arm: ArmParams) -> None:
+        _check_links(self, arm)
+
+
 def paper_trajectory(
     t_s: torch.Tensor | float, alpha_per_s: torch.Tensor | float
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -146,7 +162,7 @@ def _as_tensors(*values: torch.Tensor | float) -> list[torch.Tensor]:
 
 
 @dataclass(frozen=True)
-class PaperSwing:
+class PaperSwing(SwingParams):
     """The paper's one-link swing, driven by the paper's torque formula (no parameters: the gain
     comes from the curriculum)."""
 
@@ -163,11 +179,6 @@ class PaperSwing:
         torque = paper_torque(theta, theta_ddot, arm.params.links[0], arm.params.gravity_m_s2)
         return torch.stack([theta, theta_dot, theta_ddot, torque], dim=-1)
 
-    def variables(self) -> tuple[str, ...]:
-        return _variables(self.n_joints)
-
-    def check_arm(self, arm: ArmParams) -> None:
-        _check_links(self, arm)
 
 
 def _profile(t, start, end, gain, lag):
@@ -179,7 +190,7 @@ def _profile(t, start, end, gain, lag):
 
 
 @dataclass(frozen=True)
-class TwoLinkSwing:
+class TwoLinkSwing(SwingParams):
     """Shoulder and elbow: the shoulder follows the paper's profile at the curriculum's gain, the
     elbow extends from ``start_rad`` to ``end_rad``; torques by the arm's inverse dynamics.
 
@@ -218,10 +229,4 @@ class TwoLinkSwing:
         tau = arm.inverse_dynamics(q, qd, qdd)
         return torch.stack([q[..., 0], qd[..., 0], qdd[..., 0], tau[..., 0],
                             q[..., 1], qd[..., 1], qdd[..., 1], tau[..., 1]], dim=-1)
-
-    def variables(self) -> tuple[str, ...]:
-        return _variables(self.n_joints)
-
-    def check_arm(self, arm: ArmParams) -> None:
-        _check_links(self, arm)
 

@@ -12,10 +12,9 @@ import torch
 
 from cerebtorch.physics.arm import SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
-from cerebtorch.physics.trajectory import paper_torque, paper_trajectory, swing_times
-from cerebtorch.physics.two_link import two_link_joints
+from cerebtorch.physics.swings import swing_times
 from cerebtorch.task.batch import SwingBatch
-from cerebtorch.task.config import KINEMATIC_VARIABLES, ThrowingConfig
+from cerebtorch.task.config import ThrowingConfig
 
 
 class ArmSwings:
@@ -31,20 +30,9 @@ class ArmSwings:
 
     def kinematics(self, t_s: torch.Tensor, alpha_per_s: float | torch.Tensor) -> torch.Tensor:
         """Times -> (..., 4 per joint): θ, θ̇, θ̈ and the torque τ of each joint along the desired
-        swing (columns :data:`~cerebtorch.task.config.KINEMATIC_VARIABLES`), float64.
-
-        One link: the paper's swing and torque. Two links: the shoulder follows the paper's profile,
-        the elbow :class:`~cerebtorch.physics.two_link.ElbowParams`; torques by inverse dynamics.
-        """
-        if self.config.n_joints == 1:
-            link = self.config.arm.links[0]
-            theta, theta_dot, theta_ddot = paper_trajectory(t_s, alpha_per_s)
-            torque = paper_torque(theta, theta_ddot, link, self.config.arm.gravity_m_s2)
-            return torch.stack([theta, theta_dot, theta_ddot, torque], dim=-1)
-        q, qd, qdd = two_link_joints(t_s, alpha_per_s, self.config.elbow)            # (..., 2) each
-        tau = self.arm.inverse_dynamics(q, qd, qdd)
-        return torch.stack([q[..., 0], qd[..., 0], qdd[..., 0], tau[..., 0],
-                            q[..., 1], qd[..., 1], qdd[..., 1], tau[..., 1]], dim=-1)
+        swing (columns ``config.swing.variables()``), float64: the swing's own
+        :meth:`~cerebtorch.physics.swings.DesiredSwing.kinematics` on this arm."""
+        return self.config.swing.kinematics(t_s, alpha_per_s, self.arm)
 
     def batch(self, task, noise: torch.Tensor | None = None) -> SwingBatch:
         """This trial's swings of ``task``'s learners, grouped by gain level and target (identical
@@ -57,7 +45,7 @@ class ArmSwings:
         cfg, device, B = self.config, task.device, task.n_learners
         t = swing_times(cfg.dt_s, device=device)                                   # (T,)
         names = [v.name for v in cfg.encoding.variables]
-        kin_names = KINEMATIC_VARIABLES[cfg.n_joints]
+        kin_names = cfg.swing.variables()
         kin_cols = [kin_names.index(n) for n in names if n != "target_height"]
         levels = task.gain_level.tolist()
         kin = torch.empty(B, t.shape[0], len(kin_cols), dtype=torch.float64, device=device)

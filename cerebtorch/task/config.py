@@ -17,7 +17,7 @@ from cerebtorch.learners.cerebellar import CerebellarParams
 from cerebtorch.network.encoding import EncodingParams
 from cerebtorch.physics.arm import ArmParams
 from cerebtorch.physics.target import TargetParams
-from cerebtorch.physics.two_link import ElbowParams
+from cerebtorch.physics.swings import PaperSwing, SwingParams
 from cerebtorch.task.curriculum import CurriculumParams
 from cerebtorch.task.targets import TargetHeights
 from cerebtorch.validation import ConfigError, check_choice, check_positive, check_range
@@ -29,13 +29,6 @@ MAX_PARALLEL_FIBRES = 100_000
 """most granule + stellate cells (the paper: 3680 + 600)"""
 MAX_TRACE_VALUES = 50_000_000
 """most steps x parallel fibres in one swing's traces (the paper: 500 x 4280 = 2.1e6)"""
-
-KINEMATIC_VARIABLES = {1: ("theta", "theta_dot", "theta_ddot", "torque"),
-                       2: ("theta", "theta_dot", "theta_ddot", "torque",
-                           "theta2", "theta2_dot", "theta2_ddot", "torque2")}
-"""the arm's state and command along the swing, per number of joints (joint 1 is the shoulder,
-``*2`` the elbow); the columns of :meth:`cerebtorch.task.throwing.ThrowingTask.kinematics`"""
-
 
 @dataclass(frozen=True)
 class NoiseParams:
@@ -68,9 +61,10 @@ class ThrowingConfig:
     dt_s: float = 0.001
     """simulation time step (s)"""
     arm: ArmParams = field(default_factory=ArmParams)
-    """the arm: the paper's single link (default), or two links (shoulder + elbow, see ``elbow``)"""
-    elbow: ElbowParams = field(default_factory=ElbowParams)
-    """the elbow's desired swing (used only with a two-link arm)"""
+    """the arm: the paper's single link (default), or two links (shoulder + elbow)"""
+    swing: SwingParams = field(default_factory=PaperSwing)
+    """the desired swing the arm is driven along, as many joints as the arm has links: the paper's
+    one-link swing (``PaperSwing``, default) or ``TwoLinkSwing`` (cerebtorch.physics.swings)"""
     target: TargetParams = field(default_factory=TargetParams)
     """the wall and target"""
     targets: TargetHeights = field(default_factory=TargetHeights)
@@ -113,14 +107,15 @@ class ThrowingConfig:
                               f"{round(0.5 / self.dt_s) * n_pf:.3g} trace values per swing, allowed at most "
                               f"{MAX_TRACE_VALUES:.3g} (raise dt_s or shrink encoding.*_grids)")
         check_choice("dtype", self.dtype, ("float32", "float64"))
-        if len(self.arm.links) not in (1, 2):
-            raise ConfigError("the throwing task drives a one-link (the paper's) or a two-link arm: arm.links "
-                              f"must have 1 or 2 links, got {len(self.arm.links)}")
+        if not isinstance(self.swing, SwingParams):
+            raise ConfigError(f"swing must be a desired swing, given as class_path + init_args (e.g. "
+                              f"{{class_path: cerebtorch.physics.swings.TwoLinkSwing}}), got {self.swing!r}")
+        self.swing.check_arm(self.arm)
         produced = self.swing_variables
         for name in (v.name for v in self.encoding.variables):
             if name not in produced:
-                raise ConfigError(f"encoding.variables: {name!r} is not produced by the task with a "
-                                  f"{len(self.arm.links)}-link arm; choose from {list(produced)}")
+                raise ConfigError(f"encoding.variables: {name!r} is not produced by the task with the swing "
+                                  f"{type(self.swing).__name__}; choose from {list(produced)}")
         if not isinstance(self.learner, LearnerParams):
             raise ConfigError(f"learner must be a learner's params, given as class_path + init_args (e.g. "
                               f"{{class_path: cerebtorch.learners.gradient.GradientParams}}), got {self.learner!r}")
@@ -133,7 +128,7 @@ class ThrowingConfig:
     @property
     def swing_variables(self) -> tuple[str, ...]:
         """Mossy-fibre variables this configuration's task provides."""
-        return KINEMATIC_VARIABLES[self.n_joints] + ("target_height",)
+        return self.swing.variables() + ("target_height",)
 
     @property
     def torch_dtype(self) -> torch.dtype:
@@ -142,5 +137,5 @@ class ThrowingConfig:
     def task_spec(self) -> TaskSpec:
         """What the learner is told about this task."""
         return TaskSpec(dt_s=self.dt_s, dtype=self.torch_dtype, encoding=self.encoding, arm=self.arm,
-                        swing=self.elbow if self.n_joints == 2 else None, target=self.target,
+                        swing=self.swing, target=self.target,
                         fast=self.fast, compiled_kernels=self.compiled_kernels)

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from cerebtorch.physics.two_link import two_link_window_at
-from cerebtorch.physics.window import good_window
+from cerebtorch.physics.window import release_window as swing_window
 from cerebtorch.task.config import ThrowingConfig
 from cerebtorch.task.targets import aimed_heights
 
@@ -14,11 +13,9 @@ from cerebtorch.task.targets import aimed_heights
 def release_window(config: ThrowingConfig, alpha_per_s: float, height_m: float | None = None):
     """The exact good release window (:class:`~cerebtorch.physics.window.GoodWindow`) of this
     configuration's noise-free swing at gain ``alpha_per_s``, for a target centre ``height_m``
-    (default ``target.height_m``): one link or two, the same root-finding along the swing."""
+    (default ``target.height_m``), along whatever swing the config drives."""
     target = config.target if height_m is None else dataclasses.replace(config.target, height_m=height_m)
-    if config.n_joints == 2:
-        return two_link_window_at(alpha_per_s, target, config.elbow, config.arm)
-    return good_window(alpha_per_s, target, config.arm)
+    return swing_window(config.swing, config.arm, alpha_per_s, target)
 
 
 def reachability_warning(config: ThrowingConfig) -> str | None:

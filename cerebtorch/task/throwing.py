@@ -35,12 +35,13 @@ from cerebtorch.task.arm_swings import ArmSwings
 from cerebtorch.task.batch import (Feedback, NonFiniteError, NonFiniteWarning, SwingBatch, TrialResult,
                                    UnreachableTargetWarning)
 from cerebtorch.task.checkpoint_upgrades import upgrade_task_state_dict
-from cerebtorch.task.config import KINEMATIC_VARIABLES, NoiseParams, ThrowingConfig
+from cerebtorch.physics.swings import swing_steps
+from cerebtorch.task.config import NoiseParams, ThrowingConfig
 from cerebtorch.task.curriculum import update_curriculum
 from cerebtorch.task.reachability import reachability_warning, release_window
 from cerebtorch.validation import ConfigError, check_choice
 
-__all__ = ["Feedback", "KINEMATIC_VARIABLES", "NoiseParams", "NonFiniteError", "NonFiniteWarning", "SwingBatch",
+__all__ = ["Feedback", "NoiseParams", "NonFiniteError", "NonFiniteWarning", "SwingBatch",
            "ThrowingConfig", "ThrowingTask", "TrialResult", "UnreachableTargetWarning", "reachability_warning",
            "release_window", "snapshot"]
 
@@ -200,7 +201,7 @@ class ThrowingTask(torch.nn.Module):
     def _draws(self) -> tuple[torch.Tensor, torch.Tensor | None]:
         """This trial's random numbers from each learner's own stream: (B, 2 or 3) for the release
         (bin, position in the bin, jitter), and (B, T, J + n_vars) normals for a noisy swing (J joints)."""
-        noise, T = self.config.noise, round(0.5 / self.config.dt_s)
+        noise, T = self.config.noise, swing_steps(self.config.dt_s)
         uniforms, normals = [], []
         for g in self.generators:
             u = torch.rand(N_UNIFORMS, generator=g, dtype=torch.float64)
