@@ -17,6 +17,7 @@ subclass works, from the package or from the user's own module.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import pkgutil
 
@@ -54,3 +55,19 @@ def import_package(name: str) -> None:
 def class_path(cls: type) -> str:
     """The dotted name a config uses for ``cls``."""
     return f"{cls.__module__}.{cls.__qualname__}"
+
+
+def is_plugin(cls: type) -> bool:
+    """True when ``cls`` derives from an extension point of :func:`plugin_base`."""
+    return any(issubclass(cls, base) for base in _BASES)
+
+
+def to_plain(obj):
+    """Dataclass tree -> nested dicts and lists of plain values; a plug-in's params become
+    ``{"class_path": ..., "init_args": {...}}`` (the form a config names them in)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        fields = {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {"class_path": class_path(type(obj)), "init_args": fields} if is_plugin(type(obj)) else fields
+    if isinstance(obj, (tuple, list)):
+        return [to_plain(x) for x in obj]
+    return obj

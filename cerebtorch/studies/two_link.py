@@ -1,7 +1,7 @@
 r"""The model learning the release of a two-link arm, with and without the release command's lead.
 
 ``python -m cerebtorch.studies.two_link --config configs/two_link.yaml --out DIR`` runs the config's
-learners for ``--trials`` trials twice: as configured (``purkinje.release_ab_lead_s``, 3 ms in
+learners for ``--trials`` trials twice: as configured (``learner.purkinje.release_ab_lead_s``, 3 ms in
 ``configs/two_link.yaml``) and with the lead set to 0 (the paper's setting). It reports the hit rate
 per 100 trials, the final gain levels, and where the learned releases sit in the exact good window
 of each learner's final swing (:func:`cerebtorch.task.throwing.release_window`), against the rate
@@ -23,18 +23,20 @@ import numpy as np
 import torch
 import yaml
 
-from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, joint_state, release_window
-from cerebtorch.runfiles.configs import from_dict
+from cerebtorch.task.arm_swings import joint_state
+from cerebtorch.task.config_io import config_from_dict
+from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, release_window
 
 
 def load_config(path) -> ThrowingConfig:
     """``model.config`` of a ``cerebtorch fit`` YAML file."""
     data = yaml.safe_load(Path(path).read_text())
-    return from_dict(ThrowingConfig, ((data or {}).get("model") or {}).get("config"))
+    return config_from_dict(((data or {}).get("model") or {}).get("config"), f"{path}: model.config")
 
 
 def with_lead(config: ThrowingConfig, lead_s: float) -> ThrowingConfig:
-    return dataclasses.replace(config, purkinje=dataclasses.replace(config.purkinje, release_ab_lead_s=lead_s))
+    purkinje = dataclasses.replace(config.learner.purkinje, release_ab_lead_s=lead_s)
+    return dataclasses.replace(config, learner=dataclasses.replace(config.learner, purkinje=purkinje))
 
 
 def run(config: ThrowingConfig, n_learners: int, n_trials: int, seed: int = 0, last: int = 100) -> dict:
@@ -56,7 +58,7 @@ def run(config: ThrowingConfig, n_learners: int, n_trials: int, seed: int = 0, l
     final = hits[-last:].mean(0)
     chance = np.array([windows[a].width_s / 0.5 for a in final_alpha])
     blocks = hits[: n_trials // last * last].reshape(-1, last, n_learners).mean((1, 2))
-    return {"lead_s": config.purkinje.release_ab_lead_s, "seconds": seconds,
+    return {"lead_s": config.learner.purkinje.release_ab_lead_s, "seconds": seconds,
             "hit_rate_per_block": blocks.tolist(), "block_trials": last,
             "final_hit_rate_median": float(np.median(final)),
             "final_hit_rate_iqr": [float(q) for q in np.percentile(final, [25, 75])],

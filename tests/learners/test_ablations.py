@@ -1,9 +1,9 @@
 """The cerebellar ablations differ from the full model in the documented way.
 
-- ``plasticity.rule: cf_ltd`` (classic Marr-Albus): the release PC's excitatory PF weights start
+- ``rule: CfLtdParams`` (classic Marr-Albus): the release PC's excitatory PF weights start
   at 1 and only ever decrease, and only on trials with a CF error (a miss of the target window);
   its inhibitory weights never change; no AB LTP on it.
-- ``plasticity.cf_forgets: false``: the release PC keeps the AB-LTP change of a miss too.
+- ``rule: AbPfLtpParams(cf_forgets=False)``: the release PC keeps the AB-LTP change of a miss too.
 - full model: a miss leaves the release PC's weights bit-for-bit unchanged, a window hit changes them.
 In all three the state PCs learn from every throw.
 """
@@ -13,16 +13,17 @@ from __future__ import annotations
 import pytest
 import torch
 
-from cerebtorch.network.plasticity import PlasticityParams
+from cerebtorch.learners.cerebellar import CerebellarParams
+from cerebtorch.learners.rules import AbPfLtpParams, CfLtdParams, RuleParams
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
-def trials(plasticity: PlasticityParams, n: int, B: int = 4, seed: int = 0):
+def trials(rule: RuleParams, n: int, B: int = 4, seed: int = 0):
     """[(window_hit (B,), release w_exc before, after, w_inh before, after, state w before, after)]."""
-    task = ThrowingTask(ThrowingConfig(plasticity=plasticity), n_learners=B, seed=seed)
+    task = ThrowingTask(ThrowingConfig(learner=CerebellarParams(rule=rule)), n_learners=B, seed=seed)
     L = task.learner
     out = []
     for _ in range(n):
@@ -39,7 +40,7 @@ def changed(before: torch.Tensor, after: torch.Tensor) -> torch.Tensor:
 
 
 def test_cf_ltd_only_depresses_and_only_after_misses():
-    log = trials(PlasticityParams(rule="cf_ltd"), n=8)
+    log = trials(CfLtdParams(), n=8)
     assert torch.equal(log[0][1], torch.ones_like(log[0][1]))             # starts fully potentiated
     misses = depressed = 0
     for hit, we0, we1, wi0, wi1, ws0, ws1 in log:
@@ -54,8 +55,8 @@ def test_cf_ltd_only_depresses_and_only_after_misses():
 
 
 def test_no_cf_forgetting_keeps_a_miss_and_full_model_discards_it():
-    full = trials(PlasticityParams(), n=8)
-    keep = trials(PlasticityParams(cf_forgets=False), n=8)
+    full = trials(AbPfLtpParams(), n=8)
+    keep = trials(AbPfLtpParams(cf_forgets=False), n=8)
     full_misses = keep_misses = 0
     for hit, we0, we1, wi0, wi1, ws0, ws1 in full:
         assert not changed(we0, we1)[~hit].any() and not changed(wi0, wi1)[~hit].any()

@@ -9,22 +9,25 @@ import numpy as np
 import pytest
 import torch
 
-from cerebtorch.learners import GradientComparator, ReinforceComparator, build_comparator
-from cerebtorch.studies.compare import binned, trials_to_criterion
-from cerebtorch.learners.gradient import expected_squared_miss, release_heights, soft_squared_miss
+from cerebtorch.learners.gradient import (GradientComparator, GradientParams, expected_squared_miss,
+                                          release_heights, soft_squared_miss)
+from cerebtorch.learners.reinforce import ReinforceComparator, ReinforceParams
 from cerebtorch.learners.release_mlp import log_release_distribution, released_step
-from cerebtorch.physics.arm import SerialArm
+from cerebtorch.physics.arm import ArmParams, LinkParams, SerialArm
+from cerebtorch.physics.swings import TwoLinkSwing
 from cerebtorch.physics.window import good_window
-from cerebtorch.learners.comparator_params import ComparatorParams
+from cerebtorch.studies.compare import binned, trials_to_criterion
 from cerebtorch.task.throwing import Feedback, ThrowingConfig, ThrowingTask
 from cerebtorch.validation import ConfigError
+
+PARAMS = {"gradient": GradientParams, "reinforce": ReinforceParams}
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
-def config(learner: str, dtype: str = "float64", **comparator) -> ThrowingConfig:
-    return ThrowingConfig(learner=learner, dtype=dtype, comparator=ComparatorParams(**comparator))
+def config(learner: str, dtype: str = "float64", **params) -> ThrowingConfig:
+    return ThrowingConfig(learner=PARAMS[learner](**params), dtype=dtype)
 
 
 # ---------------------------------------------------------------------- gradient
@@ -48,8 +51,8 @@ def test_gradient_through_arm_and_ballistics_matches_finite_differences():
         h = release_heights(arm, theta, theta_dot, cfg.target.distance_m, cfg.arm.gravity_m_s2)
         x = learner.policy.features(mossy)
         scores = torch.bmm(torch.tanh(torch.baddbmm(c1, x, w1)), w2)[..., 0]
-        log_p = log_release_distribution(scores, cfg.comparator.release_floor)
-        return expected_squared_miss(log_p, soft_squared_miss(h, centre, cfg.comparator.miss_scale_m))
+        log_p = log_release_distribution(scores, cfg.learner.release_floor)
+        return expected_squared_miss(log_p, soft_squared_miss(h, centre, cfg.learner.miss_scale_m))
 
     inputs = tuple(t.requires_grad_(True) for t in (theta, theta_dot, w1, c1, w2))
     assert torch.autograd.gradcheck(loss, inputs, eps=1e-6, atol=1e-6, rtol=1e-5)
@@ -163,13 +166,25 @@ def test_learner_does_not_depend_on_its_batch(name):
     torch.testing.assert_close(big.learner.policy.w2[2:], one.learner.policy.w2, rtol=1e-10, atol=1e-12)
 
 
-def test_build_comparator_and_params_validation():
-    assert isinstance(build_comparator(config("gradient"), 2, 0, "cpu"), GradientComparator)
-    with pytest.raises(ValueError):
-        build_comparator(ThrowingConfig(), 2, 0, "cpu")
-    for bad in (dict(release_floor=1.5), dict(learning_rate=0.0), dict(baseline_rate=0.0), dict(hidden=0)):
-        with pytest.raises(ConfigError):
-            ComparatorParams(**bad)
+def test_params_build_their_learner_and_are_validated():
+    cfg = config("gradient")
+    assert isinstance(cfg.learner.build(cfg.task_spec(), 2, 0, "cpu"), GradientComparator)
+    assert isinstance(ThrowingTask(config("reinforce"), n_learners=2).learner, ReinforceComparator)
+    for cls, bad in ((GradientParams, dict(release_floor=1.5)), (GradientParams, dict(learning_rate=0.0)),
+                     (ReinforceParams, dict(baseline_rate=0.0)), (ReinforceParams, dict(hidden=0)),
+                     (GradientParams, dict(miss_scale_m=-1.0))):
+        name = next(iter(bad))
+        with pytest.raises(ConfigError, match=f"learner.{name}"):
+            cls(**bad)
+
+
+def test_gradient_comparator_refuses_a_two_link_arm_at_config_time():
+    """It differentiates the one-link swing: a two-link config is refused when it is built, with
+    the arm named, not at the first trial."""
+    two_links = ArmParams(links=[LinkParams(0.25, 0.5), LinkParams(0.25, 0.5)])
+    with pytest.raises(ConfigError, match="arm.links has 2 links"):
+        ThrowingConfig(arm=two_links, swing=TwoLinkSwing(), learner=GradientParams())
+    ThrowingConfig(arm=two_links, swing=TwoLinkSwing(), learner=ReinforceParams())   # serves any arm
 
 
 def test_released_step_is_exact_at_step_starts():

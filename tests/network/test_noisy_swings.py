@@ -76,7 +76,7 @@ def test_batched_one_off_swings_equal_one_at_a_time():
     batch = task.swing_batch(normals)
     together = task.learner.groups(batch)
     for (swing, idx) in together:
-        alone = task.learner._compute_swing(batch.t_s, batch.mossy[int(idx[0])])
+        alone = task.learner.swings.compute(batch.t_s, batch.mossy[int(idx[0])])
         for name in ("granule", "stellate", "A_exc", "G_exc", "A_inh", "G_inh", "inv_norm_granule"):
             assert torch.equal(getattr(swing, name), getattr(alone, name)), name
         for mine, ref in zip(swing.events, alone.events):

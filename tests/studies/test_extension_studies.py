@@ -12,7 +12,7 @@ import yaml
 
 from cerebtorch.studies import heights, two_link
 from cerebtorch.task.throwing import ThrowingConfig
-from cerebtorch.runfiles.configs import from_dict
+from cerebtorch.task.config_io import config_from_dict
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 ROOT = Path(__file__).resolve().parents[2]
@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_the_heights_yaml_is_the_studys_config():
     data = yaml.safe_load((ROOT / "configs" / "heights.yaml").read_text())["model"]["config"]
-    assert from_dict(ThrowingConfig, data) == heights.heights_config(lead_s=0.002)
+    assert config_from_dict(data) == heights.heights_config(lead_s=0.002)
 
 
 def test_the_unsensed_ablation_only_drops_the_height_fibres():

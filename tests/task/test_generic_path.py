@@ -18,6 +18,6 @@ def test_generic_fast_path_equals_the_compiled_kernels(noise):
     cfg = dict(dtype="float64", noise=noise)
     compiled = ThrowingTask(ThrowingConfig(**cfg), n_learners=3, seed=5)
     generic = ThrowingTask(ThrowingConfig(**cfg, compiled_kernels=False), n_learners=3, seed=5)
-    assert compiled.learner.kernels and not generic.learner.kernels
+    assert compiled.learner.backend == "compiled" and generic.learner.backend == "grouped"
     assert_same_trials(compiled, generic, 8)
     assert float(compiled.learner.w_exc.abs().sum()) > 0          # something was learned and compared

@@ -106,7 +106,7 @@ def test_height_tuned_granule_cells_fire_for_their_own_height():
     for h in (2.0, 4.0):
         task.target_height_m.fill_(h)
         batch = task.swing_batch()
-        swing = task.learner.swing(None, batch.t_s, batch.mossy[0])
+        swing = task.learner.swings.get(None, batch.t_s, batch.mossy[0], task.device)
         grid = swing.granule[:, offset:offset + rows * cols].sum(0).reshape(rows, cols).sum(1)
         counts[h] = grid                                                # activity per height centre
     centres = torch.linspace(1.5, 4.5, rows)

@@ -70,7 +70,7 @@ def test_hit_commits_release_learning_and_miss_leaves_weights_bit_for_bit():
                 seen_hit = True
                 # the PFs active at the release gained weight toward the release command
                 step = int(r.release_step[b])
-                swing = task.learner._swings[(int(r.gain_level[b]), task.device)]
+                swing = task.learner.swings._cache[(int(r.gain_level[b]), task.device)]
                 active = swing.granule[step] > 0.05
                 assert active.any()
                 assert (w_exc[b, active, 0] > before_e[b, active]).any()

@@ -12,26 +12,27 @@ import yaml
 
 from cerebtorch.physics.arm import ArmParams, LinkParams
 from cerebtorch.physics.target import Outcome
-from cerebtorch.physics.two_link import ElbowParams, two_link_arm
+from cerebtorch.physics.swings import TwoLinkSwing
+from cerebtorch.physics.two_link import two_link_arm
 from cerebtorch.physics.window import release_state
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask, release_window
-from cerebtorch.runfiles.configs import from_dict
+from cerebtorch.task.config_io import config_from_dict
 from cerebtorch.validation import ConfigError
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 ROOT = Path(__file__).resolve().parents[2]
-LOCKED = ElbowParams(start_rad=0.0, end_rad=0.0)
+LOCKED = TwoLinkSwing(start_rad=0.0, end_rad=0.0)
 
 
 def two_link_config() -> ThrowingConfig:
-    return from_dict(ThrowingConfig, yaml.safe_load((ROOT / "configs" / "two_link.yaml").read_text())["model"]["config"])
+    return config_from_dict(yaml.safe_load((ROOT / "configs" / "two_link.yaml").read_text())["model"]["config"])
 
 
 def test_a_locked_elbow_is_the_paper_rod():
     """Two 0.25 m, 0.5 kg uniform rods held straight are the paper's 0.5 m, 1 kg rod: the shoulder's
     angle, speed, acceleration and torque are the paper's closed forms, the elbow's are zero."""
     one = ThrowingTask(ThrowingConfig(), n_learners=1)
-    two = ThrowingTask(ThrowingConfig(arm=two_link_arm(), elbow=LOCKED), n_learners=1)
+    two = ThrowingTask(ThrowingConfig(arm=two_link_arm(), swing=LOCKED), n_learners=1)
     t = torch.linspace(-0.25, 0.25, 101, dtype=torch.float64)
     k1, k2 = one.kinematics(t, 30.0), two.kinematics(t, 30.0)
     torch.testing.assert_close(k2[:, :4], k1, rtol=1e-9, atol=1e-9)
@@ -40,7 +41,7 @@ def test_a_locked_elbow_is_the_paper_rod():
 
 def test_a_locked_elbow_throws_as_the_paper_arm():
     """Same release times -> the same ball at the wall as the paper's single link."""
-    two = ThrowingTask(ThrowingConfig(arm=two_link_arm(), elbow=LOCKED), n_learners=5)
+    two = ThrowingTask(ThrowingConfig(arm=two_link_arm(), swing=LOCKED), n_learners=5)
     release = torch.linspace(-0.03, 0.0, 5, dtype=torch.float64)
     state = two._state_at(two.swing_batch(), release)
     flight = two.throw(state)
@@ -71,8 +72,8 @@ def test_the_mossy_fibres_carry_both_joints():
     batch = task.swing_batch()
     names = task.mossy_names()
     elbow = batch.mossy[0, :, names.index("theta2")]
-    assert float(elbow[0]) == pytest.approx(cfg.elbow.start_rad, abs=1e-6)
-    assert float(elbow[-1]) == pytest.approx(cfg.elbow.end_rad, abs=1e-3)
+    assert float(elbow[0]) == pytest.approx(cfg.swing.start_rad, abs=1e-6)
+    assert float(elbow[-1]) == pytest.approx(cfg.swing.end_rad, abs=1e-3)
 
 
 def test_the_model_learns_the_two_link_release():
@@ -87,9 +88,11 @@ def test_the_model_learns_the_two_link_release():
     assert float(rate.mean()) > 0.5
 
 
-def test_unsupported_arms_are_refused_naming_the_field():
-    with pytest.raises(ConfigError, match="arm.links must have 1 or 2 links, got 3"):
+def test_an_arm_the_swing_cannot_drive_is_refused_naming_the_fields():
+    with pytest.raises(ConfigError, match="swing PaperSwing drives 1 joint.*arm.links has 3 link"):
         ThrowingConfig(arm=ArmParams(links=[LinkParams()] * 3))
+    with pytest.raises(ConfigError, match="swing TwoLinkSwing drives 2 joint.*arm.links has 1 link"):
+        ThrowingConfig(swing=TwoLinkSwing())
 
 
 def test_motor_noise_moves_the_two_link_arm_by_forward_dynamics():
@@ -114,7 +117,7 @@ def test_motor_noise_moves_the_two_link_arm_by_forward_dynamics():
 
 def test_elbow_variables_need_the_elbow():
     cfg = two_link_config()
-    with pytest.raises(ConfigError, match="'theta2' is not produced by the task with a 1-link arm"):
+    with pytest.raises(ConfigError, match="'theta2' is not produced by the task with the swing PaperSwing"):
         ThrowingConfig(encoding=cfg.encoding)
 
 
