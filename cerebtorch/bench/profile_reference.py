@@ -32,22 +32,22 @@ def _staged_kernel(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus_
         fibres = np.empty(capacity, np.int32)
         times = np.empty(capacity, np.int32)
         starts = np.empty(n_in + 1, np.int64)
-        k = ref._draw_input_spikes(seeds[b], cells, cum, n_in, T, fibres, times, starts)
+        k = ref.draw_input_spikes(seeds[b], cells, cum, n_in, T, fibres, times, starts)
         if stop_after == 0:
             continue
         y = np.zeros((T, n_cells))
-        ref._drive_pass(w[b], fibres, times, k, y, cell_lanes)
+        ref.drive_pass(w[b], fibres, times, k, y, cell_lanes)
         if stop_after == 1:
             continue
-        ref._cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
+        ref.cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
         if stop_after == 2:
             continue
         q = np.empty((T + 1, n_cells))
         post = np.empty(n_cells)
-        ref._post_filter(spikes[b], d_x, q, post, cell_lanes)
+        ref.post_filter(spikes[b], d_x, q, post, cell_lanes)
         if stop_after == 3:
             continue
-        ref._hebbian_pass(w[b], times, starts, q, post, eta, d_x, cell_lanes)
+        ref.hebbian_pass(w[b], times, starts, q, post, eta, d_x, cell_lanes)
 
 
 def profile(n_learners: int = 16, repeats: int = 10, params: ref.ReferenceParams = ref.ReferenceParams()) -> dict:

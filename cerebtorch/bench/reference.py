@@ -45,8 +45,9 @@ import numba  # noqa: F401 - the kernels below are numba code
 import numpy as np
 import torch
 
-from cerebtorch.network.fast import _compile, _pick, _torch_thread_budget, neuron_step
-from cerebtorch.network.neurons import AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_step
+from cerebtorch.network.compiled import compile_kernel, pick_kernel, torch_thread_budget
+from cerebtorch.network.neurons import (AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_step,
+                                        neuron_step)
 from cerebtorch.validation import ConfigError, check_int, check_positive, check_range
 
 
@@ -174,7 +175,7 @@ _DRAW_BLOCK = 256
 
 
 @numba.njit(cache=True)
-def _draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts):
+def draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts):
     """One learner's input spikes, fibre-major: spike ``m`` is fibre ``fibres[m]`` at step
     ``times[m]``, sorted by fibre, then step; fibre i's spikes are ``starts[i]:starts[i + 1]``
     (starts (n_in + 1,)). Walks the flattened (n_in, T) grid by silent runs drawn from
@@ -242,7 +243,7 @@ def input_spikes(params: ReferenceParams, seed: int) -> tuple[np.ndarray, np.nda
     fibres = np.empty(_capacity(params), np.int32)
     times = np.empty(_capacity(params), np.int32)
     starts = np.empty(params.n_inputs + 1, np.int64)
-    k = _draw_input_spikes(int(seed), cells, cum, params.n_inputs, params.n_steps, fibres, times, starts)
+    k = draw_input_spikes(int(seed), cells, cum, params.n_inputs, params.n_steps, fibres, times, starts)
     if k < 0:
         raise RuntimeError("input_spikes: spike buffer too small")
     return fibres[:k].copy(), times[:k].copy()
@@ -302,7 +303,7 @@ def run_eager(params: ReferenceParams, w: torch.Tensor, inputs: torch.Tensor) ->
 # ``cell_lanes`` is a tuple of n_cells zeros: numba compiles one kernel per n_cells, with the loops
 # over cells of constant length (unrolled), ~1.6x faster per input spike than a loop of unknown length.
 @numba.njit(inline="always")
-def _drive_pass(wb, fibres, times, k, y, cell_lanes):
+def drive_pass(wb, fibres, times, k, y, cell_lanes):
     """Adds each input spike's weight row into the (T, n_cells) float64 drive ``y`` (zeroed by the
     caller): fibre-major spikes read one cache-resident row per fibre, ``y`` (24 kB) stays in cache."""
     n_cells = len(cell_lanes)
@@ -314,7 +315,7 @@ def _drive_pass(wb, fibres, times, k, y, cell_lanes):
 
 
 @numba.njit(inline="always")
-def _cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes_b, cell_lanes):
+def cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes_b, cell_lanes):
     """The adaptive-threshold cells on drive ``gain * y`` from rest; spikes into ``spikes_b`` (T, n_cells)."""
     n_cells = len(cell_lanes)
     v = np.zeros(n_cells, spikes_b.dtype)
@@ -331,7 +332,7 @@ def _cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, s
 
 
 @numba.njit(inline="always")
-def _post_filter(spikes_b, d_x, q, post, cell_lanes):
+def post_filter(spikes_b, d_x, q, post, cell_lanes):
     """Q_j(s) = sum_{t >= s} d^(t - s) z_j(t) into ``q`` (T + 1, n_cells), and the spike counts ``post``."""
     n_cells = len(cell_lanes)
     for j in range(n_cells):
@@ -344,7 +345,7 @@ def _post_filter(spikes_b, d_x, q, post, cell_lanes):
 
 
 @numba.njit(inline="always")
-def _hebbian_pass(wb, times, starts, q, post, eta, d_x, cell_lanes):
+def hebbian_pass(wb, times, starts, q, post, eta, d_x, cell_lanes):
     r"""The instar update of every weight row, in place: :math:`\sum_t x_i(t) z_j(t) = (1 - d)
     \sum_{\text{spikes of } i \text{ at } s} Q_j(s)`, one cache-resident ``q`` row per input
     spike, and a fibre's row updated as soon as its spikes are summed."""
@@ -371,19 +372,19 @@ def _fast_kernel_py(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus
         fibres = np.empty(capacity, np.int32)        # this learner's input spikes, drawn here
         times = np.empty(capacity, np.int32)
         starts = np.empty(n_in + 1, np.int64)
-        k = _draw_input_spikes(seeds[b], cells, cum, n_in, T, fibres, times, starts)
+        k = draw_input_spikes(seeds[b], cells, cum, n_in, T, fibres, times, starts)
         if k < 0:
             raise RuntimeError("spike buffer too small")
         y = np.zeros((T, n_cells))
-        _drive_pass(w[b], fibres, times, k, y, cell_lanes)
-        _cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
+        drive_pass(w[b], fibres, times, k, y, cell_lanes)
+        cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
         q = np.empty((T + 1, n_cells))
         post = np.empty(n_cells)
-        _post_filter(spikes[b], d_x, q, post, cell_lanes)
-        _hebbian_pass(w[b], times, starts, q, post, eta, d_x, cell_lanes)
+        post_filter(spikes[b], d_x, q, post, cell_lanes)
+        hebbian_pass(w[b], times, starts, q, post, eta, d_x, cell_lanes)
 
 
-_fast_kernel = _compile(_fast_kernel_py)
+_fast_kernel = compile_kernel(_fast_kernel_py)
 
 
 def run_fast(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray) -> torch.Tensor:
@@ -391,8 +392,8 @@ def run_fast(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray) -> tor
     inside the kernel: same spikes as :func:`run_eager` on those inputs; updates ``w`` in place."""
     spikes = torch.empty(w.shape[0], params.n_steps, params.n_cells, dtype=w.dtype)
     args = kernel_args(params, w, seeds, spikes)
-    with _torch_thread_budget():
-        _pick(_fast_kernel, w.shape[0])(*args)
+    with torch_thread_budget():
+        pick_kernel(_fast_kernel, w.shape[0])(*args)
     return spikes
 
 

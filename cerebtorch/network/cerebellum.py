@@ -17,7 +17,8 @@ activity is feed-forward shunting inhibition in its mean-field form; it makes th
 weighted *average* of the weights of the active fibres, so that with the instar rule of
 :mod:`cerebtorch.network.plasticity` a state PC's drive becomes a kernel-regression estimate of
 its AB variable (set ``normalise=False`` for the plain weighted sum). The drive feeds
-adaptive-threshold neurons (:mod:`cerebtorch.network.neurons`).
+neurons of the configured model (adaptive-threshold by default, :mod:`cerebtorch.network.neurons`;
+:func:`purkinje_spikes`).
 
 Ascending-branch inputs (all in [0, 1]):
 
@@ -44,6 +45,8 @@ from dataclasses import dataclass, field
 
 import torch
 
+from cerebtorch.network.backend import Backend
+from cerebtorch.network.neuron_model import NeuronParams, as_neuron_params
 from cerebtorch.network.neurons import AdaptiveThresholdParams
 from cerebtorch.validation import ConfigError, check_positive, check_range
 
@@ -72,10 +75,11 @@ class PurkinjeParams:
 
     state_cells: list[StateCell] = field(default_factory=_default_state_cells)
     """the state PCs (the release PC is cell 0 and is always present)"""
-    neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
+    neuron: NeuronParams = AdaptiveThresholdParams(
         tau_membrane_s=0.005, tau_threshold_s=0.020, threshold_jump=1.0)
-    """release-PC neuron parameters"""
-    state_neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
+    """release-PC neuron model and its parameters (any :class:`~cerebtorch.network.neuron_model.NeuronParams`;
+    in YAML ``class_path`` + ``init_args``, or the adaptive-threshold fields alone)"""
+    state_neuron: NeuronParams = AdaptiveThresholdParams(
         tau_membrane_s=0.002, tau_threshold_s=0.005, threshold_jump=1.0)
     """state-PC neuron parameters: faster threshold recovery, so that the rate follows the drive
     rather than its derivative (with a slow threshold an adapting cell signals change)"""
@@ -108,6 +112,9 @@ class PurkinjeParams:
     min(1, exp((v - threshold) / beta)); the release distribution is that, normalised"""
 
     def __post_init__(self) -> None:
+        for name in ("neuron", "state_neuron"):             # a mapping from a run's config.yaml
+            object.__setattr__(self, name, as_neuron_params(getattr(self, name), f"purkinje.{name}",
+                                                            AdaptiveThresholdParams))
         if not isinstance(self.state_cells, (list, tuple)) or not all(
                 isinstance(c, StateCell) for c in self.state_cells):
             raise ConfigError("purkinje.state_cells must be a list of {variable, lead_s}")
@@ -158,6 +165,25 @@ def purkinje_drive(granule: torch.Tensor, stellate: torch.Tensor, w_exc: torch.T
     return gE * torch.bmm(granule, w_exc) - gI * torch.bmm(stellate, w_inh) + bias
 
 
+def purkinje_spikes(drive: torch.Tensor, params: PurkinjeParams, dt_s: float, backend: Backend
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+    """PC drive (B, T, n_pc) -> (spikes, margin), both (B, T, n_pc): the release PC (cell 0) runs
+    ``params.neuron``, the state PCs ``params.state_neuron``, each through its model's
+    :meth:`~cerebtorch.network.neuron_model.NeuronModel.run` on ``backend``.
+
+    Each trial starts from rest (the arm rests between throws): the membrane settled at the
+    swing's first drive, adaptation at rest
+    (:meth:`~cerebtorch.network.neuron_model.NeuronModel.settled_state`).
+    """
+    out = []
+    for neuron, part in ((params.neuron, drive[..., :1]), (params.state_neuron, drive[..., 1:])):
+        part = part.contiguous()
+        start = neuron.model.settled_state(neuron, part[:, 0])
+        spikes, _, margin = neuron.model.run(part, neuron, dt_s, start, backend, record_margin=True)
+        out.append((spikes, margin))
+    return torch.cat([out[0][0], out[1][0]], -1), torch.cat([out[0][1], out[1][1]], -1)
+
+
 def release_ab(t_s: torch.Tensor, release_time_s: torch.Tensor, params: PurkinjeParams) -> torch.Tensor:
     """Release PC's AB input: (T,) swing times, (B,) release times -> (B, T) in [a_0, 1]."""
     z = (t_s[None, :] - release_time_s[:, None]) / params.release_ab_sigma_s
@@ -169,7 +195,7 @@ def spike_probability(margin: torch.Tensor, beta: float) -> torch.Tensor:
     r"""Per-step spike probability under escape noise: :math:`\min(1, e^{(v - \vartheta)/\beta})`.
 
     ``margin`` (B, T) is :math:`v - \vartheta` of the noise-free neuron at each step's decision
-    (:func:`cerebtorch.network.neurons.adaptive_threshold_run` with ``record_margin``); ``beta``
+    (:func:`purkinje_spikes`); ``beta``
     is the noise width in threshold units. Where the PC fires the probability is 1; below
     threshold it falls off exponentially, so the distribution covers the whole excited stretch of
     the swing (and a little around it) rather than only the first threshold crossing.

@@ -30,126 +30,20 @@ release's outcome depends on exactly that pair (Fig. 3B).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import torch
 
-from cerebtorch.network.neurons import AdaptiveThresholdParams, adaptive_threshold_run
-from cerebtorch.validation import ConfigError, check_choice, check_int, check_positive
+from cerebtorch.network.backend import Backend, check_compiled_device, legacy_backend
+from cerebtorch.network.encoding_params import (PAIRS, EncodingParams, FieldGrid, MossyVariable,
+                                                default_variables)
+from cerebtorch.network.events import SpikeEvents, spike_events
+from cerebtorch.network.fast import pair_drive_cpu
+from cerebtorch.network.neuron_model import NeuronParams
+from cerebtorch.network.traces import exponential_filter, exponential_filter_cpu
 
-
-@dataclass(frozen=True)
-class MossyVariable:
-    """One mossy-fibre variable and the range its receptive fields cover (SI units)."""
-
-    name: str
-    """name as produced by the task: theta, theta_dot, theta_ddot, torque, target_height, ..."""
-    low: float
-    """lower end of the covered range"""
-    high: float
-    """upper end of the covered range"""
-
-    def __post_init__(self) -> None:
-        check_positive(f"mossy variable {self.name!r}: high - low", self.high - self.low)
-
-
-@dataclass(frozen=True)
-class FieldGrid:
-    """A grid of receptive-field centres over one pair of mossy variables."""
-
-    variables: tuple[str, str]
-    """the two variable names"""
-    shape: tuple[int, int]
-    """number of centres along each of the two variables"""
-
-    def __post_init__(self) -> None:
-        if len(self.variables) != 2 or self.variables[0] == self.variables[1]:
-            raise ConfigError(f"a field grid needs two different variables, got {self.variables!r}")
-        for k, n in enumerate(self.shape):
-            check_int(f"grid {self.variables} shape[{k}]", n, 2, 1000)
-
-    @property
-    def n_cells(self) -> int:
-        return self.shape[0] * self.shape[1]
-
-
-PAIRS = (("theta", "theta_dot"), ("theta", "theta_ddot"), ("theta_dot", "theta_ddot"),
-         ("theta", "torque"), ("theta_dot", "torque"))
-
-
-def _default_variables() -> list[MossyVariable]:
-    # Ranges cover the paper swing at the initial gain alpha = 30 /s (and so every lower gain):
-    # theta in [0, pi]; theta_dot <= pi/2 * alpha = 47.1 rad/s; |theta_ddot| <= 0.385 * pi * alpha^2
-    # = 1088 rad/s^2; |torque| <= m L^2/3 * 1088 + m g L/2 = 93 N m.
-    return [MossyVariable("theta", 0.0, 3.14159265), MossyVariable("theta_dot", 0.0, 48.0),
-            MossyVariable("theta_ddot", -1100.0, 1100.0), MossyVariable("torque", -95.0, 95.0)]
-
-
-@dataclass(frozen=True)
-class EncodingParams:
-    """Mossy-fibre variables and the granule/stellate receptive-field layout."""
-
-    variables: list[MossyVariable] = field(default_factory=_default_variables)
-    """mossy-fibre variables, in the order the task supplies them"""
-    granule_grids: list[FieldGrid] = field(default_factory=lambda: [FieldGrid(PAIRS[0], (32, 40))] + [
-        FieldGrid(p, (24, 25)) for p in PAIRS[1:]])
-    """granule-cell grids (defaults: 3680 cells)"""
-    stellate_grids: list[FieldGrid] = field(default_factory=lambda: [FieldGrid(p, (10, 12)) for p in PAIRS])
-    """stellate-cell grids, coarser (defaults: 600 cells)"""
-    granule_width: float = 1.0
-    """Gaussian sigma in units of the grid spacing (1: neighbours overlap at exp(-1/2))"""
-    stellate_width: float = 1.0
-    """same for stellate cells, relative to their own (coarser) grid"""
-    granule_gain: float = 3.0
-    """peak drive of a granule cell, in units of its resting threshold"""
-    stellate_gain: float = 3.0
-    """peak drive of a stellate cell"""
-    granule_neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
-        tau_membrane_s=0.004, tau_threshold_s=0.020, threshold_jump=0.5)
-    """granule-cell neuron parameters"""
-    stellate_neuron: AdaptiveThresholdParams = AdaptiveThresholdParams(
-        tau_membrane_s=0.004, tau_threshold_s=0.020, threshold_jump=0.5)
-    """stellate-cell neuron parameters"""
-    trace_tau_s: float = 0.005
-    """time constant of the parallel-fibre trace (synaptic current and plasticity term), s"""
-    mode: str = "spiking"
-    """'spiking' (adaptive-threshold units, the paper) or 'rate' (Gaussian activity, no spikes)"""
-
-    def __post_init__(self) -> None:
-        names = [v.name for v in self.variables]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"encoding.variables has duplicate names: {names}")
-        for grids, label in ((self.granule_grids, "granule_grids"), (self.stellate_grids, "stellate_grids")):
-            if not grids:
-                raise ConfigError(f"encoding.{label} must list at least one grid")
-            for g in grids:
-                for name in g.variables:
-                    if name not in names:
-                        raise ConfigError(f"encoding.{label}: variable {name!r} is not one of "
-                                          f"encoding.variables {names}")
-        check_positive("encoding.granule_width", self.granule_width, upper=20.0)
-        check_positive("encoding.stellate_width", self.stellate_width, upper=20.0)
-        check_positive("encoding.granule_gain", self.granule_gain, upper=1e3)
-        check_positive("encoding.stellate_gain", self.stellate_gain, upper=1e3)
-        check_positive("encoding.trace_tau_s", self.trace_tau_s, upper=1.0)
-        check_choice("encoding.mode", self.mode, ("spiking", "rate"))
-
-    @property
-    def n_granule(self) -> int:
-        return sum(g.n_cells for g in self.granule_grids)
-
-    @property
-    def n_stellate(self) -> int:
-        return sum(g.n_cells for g in self.stellate_grids)
-
-    @property
-    def n_parallel_fibres(self) -> int:
-        return self.n_granule + self.n_stellate
-
-    def check_dt(self, dt_s: float) -> None:
-        self.granule_neuron.check_dt(dt_s, "dt_s (granule cells)")
-        self.stellate_neuron.check_dt(dt_s, "dt_s (stellate cells)")
-        check_positive("dt_s", dt_s, upper=self.trace_tau_s, upper_reason="encoding.trace_tau_s")
+__all__ = ["PAIRS", "EncodingParams", "FieldGrid", "MossyFibreEncoder", "MossyVariable", "PFTraces",
+           "default_variables", "exponential_filter"]
 
 
 def _grid_axes(grids, variables, width, offset=0):
@@ -261,8 +155,6 @@ class MossyFibreEncoder(torch.nn.Module):
             d1 = (rows[:, i1, None] - c1.to(rows)) / s1.to(rows)                     # (R, n1)
             halves.append((-0.5 * (d0 * d0), -0.5 * (d1 * d1)))
         if compiled and mossy.device.type == "cpu":
-            from cerebtorch.network.fast import pair_drive_cpu
-
             layout, o0, o1 = [], 0, 0
             for (start, _, _, c0, c1, _, _) in axes:
                 layout.append((o0, o1, c0.shape[0], c1.shape[0], start - first))
@@ -281,6 +173,51 @@ class MossyFibreEncoder(torch.nn.Module):
         """Neuron drive in threshold units: (B, T, n_vars) -> (B, T, n_pf)."""
         return self.receptive_fields(mossy) * self.field_gain.to(mossy.dtype)
 
+    def _populations(self):
+        """((name, neuron params), ...) of granule then stellate cells."""
+        p = self.params
+        return (("granule", p.granule_neuron), ("stellate", p.stellate_neuron))
+
+    @torch.no_grad()
+    def population_traces(self, mossy: torch.Tensor, backend: Backend) -> PFTraces:
+        r"""Mossy values (B, T, n_vars) -> :class:`PFTraces` of the B swings.
+
+        ``rate`` mode: the field activity itself, on every backend. ``spiking`` mode: each
+        population's neuron model runs from rest under its drive
+        (:meth:`~cerebtorch.network.neuron_model.NeuronModel.run`) and its spikes are filtered
+        with time constant ``trace_tau_s``. On the ``compiled`` backend (CPU) the drive is
+        :meth:`drive_by_pair`, the neurons and the filter run compiled (in one fused pass where
+        the model has one, :meth:`~cerebtorch.network.neuron_model.NeuronModel.compiled_swing_traces`)
+        and the spikes are also listed for the event-driven PC drive; on the other backends the
+        drive is :meth:`drive` and the filter :func:`exponential_filter`.
+        """
+        n_gc = self.n_granule
+        if self.params.mode == "rate":
+            a = self.receptive_fields(mossy)
+            return PFTraces(a[..., :n_gc].contiguous(), a[..., n_gc:].contiguous(), None)
+        if backend is Backend.COMPILED:
+            check_compiled_device(backend, mossy)
+            (g, g_events), (s, s_events) = (self._compiled_traces(self.drive_by_pair(mossy, name), neuron)
+                                            for name, neuron in self._populations())
+            return PFTraces(g, s, (g_events, s_events))
+        u = self.drive(mossy)
+        spikes = torch.cat([neuron.model.run(part.contiguous(), neuron, self.dt_s, None, backend,
+                                             record_margin=False)[0]
+                            for part, (_, neuron) in zip((u[..., :n_gc], u[..., n_gc:]), self._populations())],
+                           dim=-1)
+        traces = exponential_filter(spikes, self.params.trace_tau_s, self.dt_s)      # (B, T, n_pf)
+        return PFTraces(traces[..., :n_gc].contiguous(), traces[..., n_gc:].contiguous(), None)
+
+    def _compiled_traces(self, drive: torch.Tensor, neuron: NeuronParams):
+        """One population on the CPU: drive (B, T, n) -> (traces (B, T, n), [SpikeEvents] * B)."""
+        fused = neuron.model.compiled_swing_traces(drive, neuron, self.dt_s, self.params.trace_tau_s)
+        if fused is not None:
+            return fused
+        spikes, _, _ = neuron.model.run(drive, neuron, self.dt_s, None, Backend.COMPILED, record_margin=False)
+        return (exponential_filter_cpu(spikes, self.params.trace_tau_s, self.dt_s),
+                [spike_events(spikes[b]) for b in range(spikes.shape[0])])
+
+    # ---------------------------------------------------------------- the earlier per-call forms
     @torch.no_grad()
     def spikes(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:
         """Granule then stellate spikes, (B, T, n_pf) in {0, 1} (``spiking`` mode only)."""
@@ -290,32 +227,25 @@ class MossyFibreEncoder(torch.nn.Module):
     def population_spikes(self, mossy: torch.Tensor, fast: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         """Granule spikes (B, T, n_gc) and stellate spikes (B, T, n_sc), each contiguous.
 
-        ``fast``: :meth:`drive_by_pair` and the compiled neuron kernel on the CPU; otherwise
-        :meth:`drive` and the torch neuron loop.
+        ``fast``: :meth:`drive_by_pair` and the neuron models on the compiled backend on the CPU;
+        otherwise :meth:`drive` and their reference loops.
         """
-        p = self.params
         if fast:
-            u_g, u_s = self.drive_by_pair(mossy, "granule"), self.drive_by_pair(mossy, "stellate")
+            drives = [self.drive_by_pair(mossy, name) for name, _ in self._populations()]
         else:
             u = self.drive(mossy)
-            u_g, u_s = u[..., : self.n_granule].contiguous(), u[..., self.n_granule:].contiguous()
-        g, _ = adaptive_threshold_run(u_g, p.granule_neuron, self.dt_s, fast=fast)
-        s, _ = adaptive_threshold_run(u_s, p.stellate_neuron, self.dt_s, fast=fast)
+            drives = [u[..., : self.n_granule].contiguous(), u[..., self.n_granule:].contiguous()]
+        backend = legacy_backend(fast, mossy.device)
+        g, s = (neuron.model.run(u, neuron, self.dt_s, None, backend, record_margin=False)[0]
+                for u, (_, neuron) in zip(drives, self._populations()))
         return g, s
 
     @torch.no_grad()
     def population_traces_cpu(self, mossy: torch.Tensor):
-        """Granule and stellate PF traces and spike lists of B swings on the CPU, (B, T, n_vars)
-        mossy values -> ((granule traces (B, T, n_gc), [SpikeEvents] * B), (stellate ...)).
-
-        The spikes of :meth:`population_spikes` (``fast``) filtered as :meth:`traces` filters
-        them, by :func:`cerebtorch.network.fast.swing_traces_cpu` in one compiled pass.
-        """
-        from cerebtorch.network.fast import swing_traces_cpu
-
-        p = self.params
-        return tuple(swing_traces_cpu(self.drive_by_pair(mossy, population), neuron, self.dt_s, p.trace_tau_s)
-                     for population, neuron in (("granule", p.granule_neuron), ("stellate", p.stellate_neuron)))
+        """((granule traces (B, T, n_gc), [SpikeEvents] * B), (stellate ...)) on the CPU: the
+        earlier form of :meth:`population_traces` with the ``compiled`` backend."""
+        out = self.population_traces(mossy, Backend.COMPILED)
+        return (out.granule, out.events[0]), (out.stellate, out.events[1])
 
     @torch.no_grad()
     def traces(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:
@@ -323,25 +253,16 @@ class MossyFibreEncoder(torch.nn.Module):
         if self.params.mode == "rate":
             return self.receptive_fields(mossy)
         spikes = self.spikes(mossy, fast)
-        if fast and spikes.device.type == "cpu":   # the recursion, O(T n) (see fast.py)
-            from cerebtorch.network.fast import exponential_filter_cpu
-
+        if fast and spikes.device.type == "cpu":   # the recursion, O(T n)
             return exponential_filter_cpu(spikes, self.params.trace_tau_s, self.dt_s)
         return exponential_filter(spikes, self.params.trace_tau_s, self.dt_s)
 
 
-def exponential_filter(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.Tensor:
-    r"""Causal unit-gain low-pass along dim 1: :math:`y_t = d\,y_{t-1} + (1-d)\,x_t`, (B, T, N).
+class PFTraces(NamedTuple):
+    """The parallel-fibre traces of B swings, per population."""
 
-    Computed as a matrix product with the (T, T) lower-triangular kernel, which is exact to
-    rounding and far faster than a Python loop over T.
-    """
-    import math
-
-    T = x.shape[1]
-    d = math.exp(-dt_s / tau_s)
-    t = torch.arange(T, device=x.device, dtype=x.dtype)
-    lag = t[:, None] - t[None, :]                                        # (T, T)
-    kernel = torch.where(lag >= 0, (1 - d) * torch.pow(torch.tensor(d, dtype=x.dtype), lag.clamp(min=0)),
-                         torch.zeros((), dtype=x.dtype, device=x.device))
-    return torch.einsum("ts,bsn->btn", kernel, x)
+    granule: torch.Tensor         # (B, T, n_gc) excitatory PF traces, contiguous
+    stellate: torch.Tensor        # (B, T, n_sc) inhibitory PF traces, contiguous
+    events: tuple[list[SpikeEvents], list[SpikeEvents]] | None
+    """(granule, stellate) spikes as per-swing :class:`~cerebtorch.network.events.SpikeEvents`:
+    on the compiled backend in spiking mode, None otherwise"""

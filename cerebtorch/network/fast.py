@@ -1,111 +1,28 @@
-"""Compiled CPU kernels for the time loops (numba), giving the same spikes as the torch loop.
+"""Compiled CPU kernels (numba) for the cerebellar learner's fast path, giving the reference's results.
 
 A Python loop over 500 time steps costs several microseconds per torch op, which dominates a
-trial for small batches. These kernels run the identical per-step arithmetic of
-:func:`cerebtorch.network.neurons.adaptive_threshold_step` in the tensor's own dtype (float32
-stays float32, no fused multiply-add), so spikes agree exactly with the reference path; the tests
-hold them to that. They operate on the tensors' memory through zero-copy NumPy views.
+trial for small batches. These kernels run the reference arithmetic in the tensors' own dtype
+(see :mod:`cerebtorch.network.compiled`): the receptive-field drive, the event-driven PC drive,
+the fused AB-PF LTP + commit and the finiteness check. The neuron kernels sit beside their
+reference in the neuron model's module (:mod:`cerebtorch.network.neurons`), the trace filter's in
+:mod:`cerebtorch.network.traces`; they are re-exported here for the callers that import them
+from this module.
 """
 
 from __future__ import annotations
-
-import contextlib
-from typing import NamedTuple
 
 import numba
 import numpy as np
 import torch
 
-from cerebtorch.network.neurons import AdaptiveThresholdParams, AdaptiveThresholdState
+from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, torch_thread_budget
+from cerebtorch.network.events import SpikeEvents, spike_events
+from cerebtorch.network.neurons import adaptive_threshold_run_cpu, neuron_step, swing_traces_cpu
+from cerebtorch.network.traces import exponential_filter_cpu
 
-
-def _compile(kernel):
-    """(parallel, serial) compiled versions of a kernel whose outer loop is ``numba.prange``.
-
-    The serial one is for small batches: waking numba's thread pool costs more than a one-learner
-    loop, and on a shared 2-core host far more (a descheduled worker stalls the whole call).
-    """
-    return (numba.njit(cache=True, parallel=True, fastmath=False)(kernel),
-            numba.njit(cache=True, fastmath=False)(kernel))
-
-
-PARALLEL_MIN_ITEMS = 4
-"""outer-loop length (learners) from which the parallel version is used"""
-
-
-def _pick(kernels, n_items: int):
-    parallel, serial = kernels
-    return parallel if n_items >= PARALLEL_MIN_ITEMS and numba.get_num_threads() > 1 else serial
-
-
-@numba.njit(inline="always", fastmath=False)
-def neuron_step(v, thr, drive, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset):
-    """One adaptive-threshold step for one cell, the arithmetic of ``adaptive_threshold_step``:
-    returns (v, threshold, spiked, margin before the jump). Shared by every compiled kernel."""
-    vb = v * d_m + drive * one_minus_d_m
-    th = rest + (thr - rest) * d_th
-    margin = vb - th
-    spiked = vb >= th
-    if spiked:
-        th = th + jump
-        if reset:
-            vb = v_reset
-    return vb, th, spiked, margin
-
-
-def _run_kernel_py(drive, v, thr, spikes, margin, record, d_m, one_minus_d_m, d_th, rest, jump, reset,
-                v_reset):
-    B, T, N = drive.shape
-    for b in numba.prange(B):
-        for t in range(T):
-            for n in range(N):
-                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
-                                                d_th, rest, jump, reset, v_reset)
-                if record:
-                    margin[b, t, n] = m
-                spikes[b, t, n] = 1.0 if spiked else 0.0
-                v[b, n] = vb
-                thr[b, n] = th
-
-
-
-_run_kernel = _compile(_run_kernel_py)
-def adaptive_threshold_run_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
-                               state: AdaptiveThresholdState, record_margin: bool = False):
-    """``drive`` (B, T, N) on the CPU -> spikes (B, T, N), final state (, margin); as the torch loop."""
-    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[drive.dtype]
-    cast = np_dtype
-    d_m, d_th = params.decays(dt_s)
-    drive_np = drive.detach().contiguous().numpy()
-    v = state.v.detach().clone().contiguous()
-    thr = state.threshold.detach().clone().contiguous()
-    spikes = torch.empty_like(drive)
-    margin = torch.empty_like(drive) if record_margin else torch.empty((1, 1, 1), dtype=drive.dtype)
-    with _torch_thread_budget():
-        _pick(_run_kernel, drive_np.shape[0])(drive_np, v.numpy(), thr.numpy(), spikes.numpy(), margin.numpy(), bool(record_margin),
-                    cast(d_m), cast(1.0 - d_m),
-                    cast(d_th), cast(params.threshold_rest), cast(params.threshold_jump),
-                    bool(params.reset), cast(params.v_reset))
-    state = AdaptiveThresholdState(v, thr)
-    return (spikes, state, margin) if record_margin else (spikes, state)
-
-
-@contextlib.contextmanager
-def _torch_thread_budget():
-    """Run numba's parallel loop on torch's thread budget and leave torch's setting as it was.
-
-    numba's OpenMP layer shares libgomp with torch and, when it launches, sets the OpenMP thread
-    count to its own (all cores). That silently overrode ``torch.set_num_threads`` /
-    ``OMP_NUM_THREADS`` for every later torch op, and on a busy machine the extra spinning
-    threads made small torch ops (a 0.1 ms ``bmm``) take ~8 ms.
-    """
-    n_torch = torch.get_num_threads()
-    numba.set_num_threads(max(1, min(n_torch, numba.config.NUMBA_NUM_THREADS)))
-    try:
-        yield
-    finally:
-        if torch.get_num_threads() != n_torch:
-            torch.set_num_threads(n_torch)
+__all__ = ["SpikeEvents", "adaptive_threshold_run_cpu", "all_finite_cpu", "event_drive_cpu",
+           "exponential_filter_cpu", "ltp_commit_cpu", "neuron_step", "pair_drive_cpu", "spike_events",
+           "swing_traces_cpu"]
 
 
 # ---------------------------------------------------------------------------- receptive-field drive
@@ -130,8 +47,8 @@ def _finish_fields_kernel_py(x, gain, zero):
             x[r, n] = zero if v != v else v * gain
 
 
-_pair_exponent_kernel = _compile(_pair_exponent_kernel_py)
-_finish_fields_kernel = _compile(_finish_fields_kernel_py)
+_pair_exponent_kernel = compile_kernel(_pair_exponent_kernel_py)
+_finish_fields_kernel = compile_kernel(_finish_fields_kernel_py)
 
 
 def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floor: float,
@@ -147,91 +64,20 @@ def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floo
     off (NaN is as cheap as any value, an exponent below the floor is not).
     """
     dtype = h0.dtype
-    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[dtype]
+    np_dtype = numpy_dtype(dtype)
     g = np.asarray(grids, dtype=np.int64).reshape(-1, 5)
     out = torch.empty(h0.shape[0], n_cells, dtype=dtype)
     x = out.numpy()
-    with _torch_thread_budget():
-        _pick(_pair_exponent_kernel, h0.shape[0] // 64)(
+    with torch_thread_budget():
+        pick_kernel(_pair_exponent_kernel, h0.shape[0] // 64)(
             h0.contiguous().numpy(), h1.contiguous().numpy(), g[:, 0].copy(), g[:, 1].copy(),
             g[:, 2].copy(), g[:, 3].copy(), g[:, 4].copy(), np_dtype(floor), np_dtype(np.nan), x)
         out.exp_()
-        _pick(_finish_fields_kernel, h0.shape[0] // 64)(x, np_dtype(gain), np_dtype(0.0))
+        pick_kernel(_finish_fields_kernel, h0.shape[0] // 64)(x, np_dtype(gain), np_dtype(0.0))
     return out
 
 
 # ---------------------------------------------------------------------------- event-driven PC drive
-class SpikeEvents(NamedTuple):
-    """A swing's spikes as per-step lists (CSR): fibre ``index[ptr[t]:ptr[t+1]]`` spiked at step t."""
-
-    ptr: np.ndarray               # (T + 1,) int64
-    index: np.ndarray             # (n_spikes,) int64, fibre index within its population
-
-
-def spike_events(spikes: torch.Tensor) -> SpikeEvents:
-    """(T, n) spikes in {0, 1} -> :class:`SpikeEvents` (row-major, so sorted by step)."""
-    T = spikes.shape[0]
-    nz = torch.nonzero(spikes.detach().cpu() > 0)                                  # (n_spikes, 2)
-    counts = torch.bincount(nz[:, 0], minlength=T)
-    ptr = torch.zeros(T + 1, dtype=torch.int64)
-    ptr[1:] = torch.cumsum(counts, 0)
-    return SpikeEvents(ptr.numpy(), nz[:, 1].contiguous().numpy())
-
-
-def _swing_kernel_py(drive, v, thr, traces, ptr, index, d_m, one_minus_d_m, d_th, rest, jump, reset,
-                     v_reset, decay, one_minus_decay):
-    B, T, N = drive.shape
-    for b in numba.prange(B):
-        acc = np.zeros(N)                          # float64 trace state, cast on store
-        p = 0
-        ptr[b, 0] = 0
-        for t in range(T):
-            for n in range(N):
-                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
-                                                d_th, rest, jump, reset, v_reset)
-                v[b, n] = vb
-                thr[b, n] = th
-                acc[n] = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
-                traces[b, t, n] = acc[n]
-                if spiked:
-                    index[b, p] = n
-                    p += 1
-            ptr[b, t + 1] = p
-
-
-_swing_kernel = _compile(_swing_kernel_py)
-
-
-def swing_traces_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
-                     trace_tau_s: float) -> tuple[torch.Tensor, list[SpikeEvents]]:
-    r"""Neurons from rest under ``drive`` (B, T, N) -> their PF traces (B, T, N) and, per swing,
-    their spikes as :class:`SpikeEvents`.
-
-    One pass doing what :func:`adaptive_threshold_run_cpu` (from the resting state),
-    :func:`exponential_filter_cpu` and :func:`spike_events` do in three: the same
-    :func:`neuron_step`, the same float64 trace recursion cast to the drive's dtype on store, the
-    same spike lists, without writing the (B, T, N) spike array and reading it back twice.
-    """
-    import math
-
-    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[drive.dtype]
-    cast = np_dtype
-    d_m, d_th = params.decays(dt_s)
-    decay = math.exp(-dt_s / trace_tau_s)
-    x = drive.detach().contiguous().numpy()
-    B, T, N = x.shape
-    v = np.zeros((B, N), dtype=np_dtype)
-    thr = np.full((B, N), params.threshold_rest, dtype=np_dtype)
-    traces = torch.empty_like(drive)
-    ptr = np.empty((B, T + 1), dtype=np.int64)
-    index = np.empty((B, T * N), dtype=np.int64)   # pages are touched only as spikes are written
-    with _torch_thread_budget():
-        _pick(_swing_kernel, B)(x, v, thr, traces.numpy(), ptr, index, cast(d_m), cast(1.0 - d_m), cast(d_th),
-                                cast(params.threshold_rest), cast(params.threshold_jump), bool(params.reset),
-                                cast(params.v_reset), float(decay), float(1.0 - decay))
-    return traces, [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]
-
-
 def _event_drive_kernel_py(ptr_e, idx_e, inv_e, w_e, ptr_i, idx_i, inv_i, w_i, learners, decay,
                         one_minus_decay, gain_e, gain_i, bias, normalise, out):
     T = ptr_e.shape[0] - 1
@@ -264,7 +110,9 @@ def _event_drive_kernel_py(ptr_e, idx_e, inv_e, w_e, ptr_i, idx_i, inv_i, w_i, l
 
 
 
-_event_drive_kernel = _compile(_event_drive_kernel_py)
+_event_drive_kernel = compile_kernel(_event_drive_kernel_py)
+
+
 def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, inv_norm_granule: torch.Tensor,
                     inv_norm_stellate: torch.Tensor, w_exc: torch.Tensor, w_inh: torch.Tensor,
                     learners: torch.Tensor, trace_decay: float, gain_exc: torch.Tensor,
@@ -278,8 +126,8 @@ def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, inv_norm_granul
     the dense product would round, then normalised and gained as in
     :meth:`cerebtorch.learners.cerebellar.CerebellarLearner.drive`; same value to rounding.
     """
-    with _torch_thread_budget():
-        _pick(_event_drive_kernel, len(learners))(granule.ptr, granule.index, inv_norm_granule.contiguous().numpy(),
+    with torch_thread_budget():
+        pick_kernel(_event_drive_kernel, len(learners))(granule.ptr, granule.index, inv_norm_granule.contiguous().numpy(),
                             w_exc.numpy(), stellate.ptr, stellate.index,
                             inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
                             learners.to(torch.int64).cpu().contiguous().numpy(), float(trace_decay),
@@ -326,7 +174,9 @@ def _ltp_commit_kernel_py(granule, stellate, G_exc, A_exc, G_inh, A_inh, learner
                     w[b, i, j] = min(max(w[b, i, j] + dw, zero), one)
 
 
-_ltp_commit_kernel = _compile(_ltp_commit_kernel_py)
+_ltp_commit_kernel = compile_kernel(_ltp_commit_kernel_py)
+
+
 def ltp_commit_cpu(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc, w_inh,
                    rate_exc, rate_inh, keep, a0: float, dt_s: float) -> None:
     r"""The AB-PF instar change of one swing's learners, committed in place where ``keep`` (B, n_pc).
@@ -340,8 +190,8 @@ def ltp_commit_cpu(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows
     written, so a discarded change leaves it bit-for-bit as it was.
     """
     np_dtype = w_exc.numpy().dtype.type
-    with _torch_thread_budget():
-        _pick(_ltp_commit_kernel, len(learners))(granule.contiguous().numpy(), stellate.contiguous().numpy(),
+    with torch_thread_budget():
+        pick_kernel(_ltp_commit_kernel, len(learners))(granule.contiguous().numpy(), stellate.contiguous().numpy(),
                            G_exc.contiguous().numpy(), A_exc.contiguous().numpy(),
                            G_inh.contiguous().numpy(), A_inh.contiguous().numpy(),
                            learners.to(torch.int64).contiguous().numpy(), rows.contiguous().numpy(),
@@ -364,42 +214,14 @@ def _all_finite_kernel_py(w, out):
         out[b] = out[b] and ok
 
 
-_all_finite_kernel = _compile(_all_finite_kernel_py)
+_all_finite_kernel = compile_kernel(_all_finite_kernel_py)
 
 
 def all_finite_cpu(*weights: torch.Tensor) -> torch.Tensor:
     """(B,) True where every entry of each (B, ...) tensor is finite; one pass, no temporaries."""
     out = np.ones(weights[0].shape[0], dtype=np.bool_)
-    with _torch_thread_budget():
+    with torch_thread_budget():
         for w in weights:
             w3 = w.detach().reshape(w.shape[0], -1, 1).numpy()
-            _pick(_all_finite_kernel, w.shape[0])(w3, out)
+            pick_kernel(_all_finite_kernel, w.shape[0])(w3, out)
     return torch.from_numpy(out)
-
-
-# ---------------------------------------------------------------------------- recursive trace filter
-def _filter_kernel_py(x, y, decay, one_minus_decay):
-    B, T, N = x.shape
-    for b in numba.prange(B):
-        acc = np.zeros(N)                          # float64 state, cast on store
-        for t in range(T):
-            for n in range(N):
-                acc[n] = decay * acc[n] + one_minus_decay * x[b, t, n]
-                y[b, t, n] = acc[n]
-
-
-_filter_kernel = _compile(_filter_kernel_py)
-
-
-def exponential_filter_cpu(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.Tensor:
-    r""":math:`y_t = d\,y_{t-1} + (1-d)\,x_t` along dim 1 of (B, T, N), by the recursion itself:
-    O(T N) instead of the (T, T) kernel product's O(T^2 N); float64 state, so it is at least as
-    close to the exact filter as :func:`cerebtorch.network.encoding.exponential_filter`."""
-    import math
-
-    d = math.exp(-dt_s / tau_s)
-    x = x.detach().contiguous()
-    y = torch.empty_like(x)
-    with _torch_thread_budget():
-        _pick(_filter_kernel, x.shape[0])(x.numpy(), y.numpy(), float(d), float(1.0 - d))
-    return y

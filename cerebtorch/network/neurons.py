@@ -32,25 +32,37 @@ and the rheobase is :math:`u = \vartheta_0`. With reset, :math:`T` solves
 :math:`u(1 - e^{-T/\tau_m}) = \vartheta_0 + (\vartheta^+ - \vartheta_0) e^{-T/\tau_\vartheta}` with
 :math:`\vartheta^+` the post-spike threshold of the periodic orbit (a one-dimensional root).
 
-Two implementations give the same spikes: :func:`adaptive_threshold_step` (pure torch, any
-device, the reference) looped by :func:`adaptive_threshold_run`, and a compiled CPU kernel in
-:mod:`cerebtorch.network.fast` used by :func:`adaptive_threshold_run` when ``fast=True``.
+Two implementations give the same spikes, side by side in this module:
+:func:`adaptive_threshold_step` (pure torch, any device, the reference) looped by
+:meth:`AdaptiveThresholdModel.run`, and its compiled CPU twin (numba, :func:`neuron_step` inside
+:func:`adaptive_threshold_run_cpu`, and the fused neurons + trace filter + spike lists kernel
+:func:`swing_traces_cpu` the encoder uses on the ``compiled`` backend). Both run the same
+per-step arithmetic in the tensor's dtype (no fused multiply-add); the tests hold them to the
+same spikes bit for bit.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
+import numba
+import numpy as np
 import torch
 
+from cerebtorch.network.backend import Backend, legacy_backend
+from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, torch_thread_budget
+from cerebtorch.network.events import SpikeEvents
+from cerebtorch.network.neuron_model import NeuronModel, NeuronParams, NeuronPopulation
 from cerebtorch.validation import ConfigError, check_finite, check_positive
 
 
 @dataclass(frozen=True)
-class AdaptiveThresholdParams:
+class AdaptiveThresholdParams(NeuronParams):
     """Parameters of one population of adaptive-threshold neurons (physical units)."""
+
+    model: ClassVar[NeuronModel]            # AdaptiveThresholdModel(), set below
 
     tau_membrane_s: float = 0.005
     """membrane time constant (s)"""
@@ -114,71 +126,184 @@ def adaptive_threshold_step(drive: torch.Tensor, state: AdaptiveThresholdState,
     return spikes, AdaptiveThresholdState(v, threshold)
 
 
-def adaptive_threshold_run(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
-                           state: AdaptiveThresholdState | None = None, fast: bool = False,
-                           record_margin: bool = False):
-    """Run over time: ``drive`` (B, T, N) -> spikes (B, T, N), final state (B, N).
-
-    With ``record_margin`` also returns the margin ``v - threshold`` (B, T, N) at each step's
-    spike decision (before the threshold jump): ``spikes, state, margin``. The release PC's
-    spike probability is computed from it (:func:`cerebtorch.network.cerebellum.release_distribution`).
-
-    ``fast=True`` uses the compiled CPU kernel when the tensors are on the CPU (same spikes as
-    the torch loop; see :mod:`cerebtorch.network.fast`), and the torch loop elsewhere.
-    Raises ``ValueError`` naming ``dt_s`` unless ``dt_s <= min(tau) / 2`` (the step function
-    itself trusts its caller, to stay cheap inside the loop).
-    """
-    params.check_dt(dt_s)
-    B, T, N = drive.shape
-    if state is None:
-        state = initial_state((B, N), params, drive.dtype, drive.device)
-    if fast and drive.device.type == "cpu":
-        from cerebtorch.network.fast import adaptive_threshold_run_cpu
-
-        return adaptive_threshold_run_cpu(drive, params, dt_s, state, record_margin)
-    spikes = torch.empty_like(drive)
-    margin = torch.empty_like(drive) if record_margin else None
+def adaptive_threshold_margin(drive: torch.Tensor, state: AdaptiveThresholdState,
+                              params: AdaptiveThresholdParams, dt_s: float) -> torch.Tensor:
+    """``v - threshold`` at the spike decision of :func:`adaptive_threshold_step` (before the
+    jump), by the step's own arithmetic: (..., N)."""
     d_m, d_th = params.decays(dt_s)
-    for t in range(T):
-        if record_margin:   # the step's own arithmetic, so the margin matches its decision
-            margin[:, t] = (state.v * d_m + drive[:, t] * (1.0 - d_m)) - (
-                params.threshold_rest + (state.threshold - params.threshold_rest) * d_th)
-        spikes[:, t], state = adaptive_threshold_step(drive[:, t], state, params, dt_s)
+    return (state.v * d_m + drive * (1.0 - d_m)) - (
+        params.threshold_rest + (state.threshold - params.threshold_rest) * d_th)
+
+
+# ---------------------------------------------------------------------------- compiled twin (CPU)
+@numba.njit(inline="always", fastmath=False)
+def neuron_step(v, thr, drive, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset):
+    """One adaptive-threshold step for one cell, the arithmetic of ``adaptive_threshold_step``:
+    returns (v, threshold, spiked, margin before the jump). Shared by every compiled kernel."""
+    vb = v * d_m + drive * one_minus_d_m
+    th = rest + (thr - rest) * d_th
+    margin = vb - th
+    spiked = vb >= th
+    if spiked:
+        th = th + jump
+        if reset:
+            vb = v_reset
+    return vb, th, spiked, margin
+
+
+def _run_kernel_py(drive, v, thr, spikes, margin, record, d_m, one_minus_d_m, d_th, rest, jump, reset,
+                   v_reset):
+    B, T, N = drive.shape
+    for b in numba.prange(B):
+        for t in range(T):
+            for n in range(N):
+                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
+                                                d_th, rest, jump, reset, v_reset)
+                if record:
+                    margin[b, t, n] = m
+                spikes[b, t, n] = 1.0 if spiked else 0.0
+                v[b, n] = vb
+                thr[b, n] = th
+
+
+_run_kernel = compile_kernel(_run_kernel_py)
+
+
+def _kernel_constants(params: AdaptiveThresholdParams, dt_s: float, cast) -> tuple:
+    """(d_m, 1 - d_m, d_th, rest, jump, reset, v_reset) cast to the kernel's dtype."""
+    d_m, d_th = params.decays(dt_s)
+    return (cast(d_m), cast(1.0 - d_m), cast(d_th), cast(params.threshold_rest),
+            cast(params.threshold_jump), bool(params.reset), cast(params.v_reset))
+
+
+def adaptive_threshold_run_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
+                               state: AdaptiveThresholdState, record_margin: bool = False):
+    """``drive`` (B, T, N) on the CPU -> spikes (B, T, N), final state (, margin); as the torch loop."""
+    cast = numpy_dtype(drive.dtype)
+    drive_np = drive.detach().contiguous().numpy()
+    v = state.v.detach().clone().contiguous()
+    thr = state.threshold.detach().clone().contiguous()
+    spikes = torch.empty_like(drive)
+    margin = torch.empty_like(drive) if record_margin else torch.empty((1, 1, 1), dtype=drive.dtype)
+    with torch_thread_budget():
+        pick_kernel(_run_kernel, drive_np.shape[0])(drive_np, v.numpy(), thr.numpy(), spikes.numpy(),
+                                                    margin.numpy(), bool(record_margin),
+                                                    *_kernel_constants(params, dt_s, cast))
+    state = AdaptiveThresholdState(v, thr)
     return (spikes, state, margin) if record_margin else (spikes, state)
 
 
-class AdaptiveThresholdNeurons(torch.nn.Module):
-    """A population of ``n`` neurons for ``batch`` independent learners, owning its state.
+def _swing_kernel_py(drive, v, thr, traces, ptr, index, d_m, one_minus_d_m, d_th, rest, jump, reset,
+                     v_reset, decay, one_minus_decay):
+    B, T, N = drive.shape
+    for b in numba.prange(B):
+        acc = np.zeros(N)                          # float64 trace state, cast on store
+        p = 0
+        ptr[b, 0] = 0
+        for t in range(T):
+            for n in range(N):
+                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
+                                                d_th, rest, jump, reset, v_reset)
+                v[b, n] = vb
+                thr[b, n] = th
+                acc[n] = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
+                traces[b, t, n] = acc[n]
+                if spiked:
+                    index[b, p] = n
+                    p += 1
+            ptr[b, t + 1] = p
 
-    The state lives in buffers (so it moves with ``.to(device)`` and is checkpointed);
-    :meth:`forward` advances one step in place and returns the spikes.
+
+_swing_kernel = compile_kernel(_swing_kernel_py)
+
+
+def swing_traces_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
+                     trace_tau_s: float) -> tuple[torch.Tensor, list[SpikeEvents]]:
+    r"""Neurons from rest under ``drive`` (B, T, N) -> their PF traces (B, T, N) and, per swing,
+    their spikes as :class:`~cerebtorch.network.events.SpikeEvents`.
+
+    One pass doing what :func:`adaptive_threshold_run_cpu` (from the resting state),
+    :func:`~cerebtorch.network.traces.exponential_filter_cpu` and
+    :func:`~cerebtorch.network.events.spike_events` do in three: the same :func:`neuron_step`, the
+    same float64 trace recursion cast to the drive's dtype on store, the same spike lists, without
+    writing the (B, T, N) spike array and reading it back twice.
     """
+    np_dtype = numpy_dtype(drive.dtype)
+    decay = math.exp(-dt_s / trace_tau_s)
+    x = drive.detach().contiguous().numpy()
+    B, T, N = x.shape
+    v = np.zeros((B, N), dtype=np_dtype)
+    thr = np.full((B, N), params.threshold_rest, dtype=np_dtype)
+    traces = torch.empty_like(drive)
+    ptr = np.empty((B, T + 1), dtype=np.int64)
+    index = np.empty((B, T * N), dtype=np.int64)   # pages are touched only as spikes are written
+    with torch_thread_budget():
+        pick_kernel(_swing_kernel, B)(x, v, thr, traces.numpy(), ptr, index,
+                                      *_kernel_constants(params, dt_s, np_dtype),
+                                      float(decay), float(1.0 - decay))
+    return traces, [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]
+
+
+# ---------------------------------------------------------------------------- the model
+class AdaptiveThresholdModel(NeuronModel):
+    """The adaptive-threshold neuron as a :class:`~cerebtorch.network.neuron_model.NeuronModel`."""
+
+    name = "adaptive_threshold"
+    step = staticmethod(adaptive_threshold_step)
+    margin = staticmethod(adaptive_threshold_margin)
+
+    def initial_state(self, params, shape, dtype=torch.float32, device=None) -> AdaptiveThresholdState:
+        return initial_state(shape, params, dtype, device)
+
+    def settled_state(self, params, drive) -> AdaptiveThresholdState:
+        """Membrane at the drive (a constant drive holds ``v = u``), threshold at rest."""
+        return AdaptiveThresholdState(drive.clone(), torch.full_like(drive, params.threshold_rest))
+
+    def constant_drive_interval_s(self, params, drive: float) -> float | None:
+        r"""Without reset, :math:`\tau_\vartheta \ln((u + J - \vartheta_0)/(u - \vartheta_0))`
+        (module docstring); with reset the interval is a root, not a closed form: None."""
+        excess = drive - params.threshold_rest
+        if params.reset or excess <= 0 or params.threshold_jump == 0:
+            return None
+        return params.tau_threshold_s * math.log((excess + params.threshold_jump) / excess)
+
+    def compiled_run(self, drive, params, dt_s, state, record_margin):
+        out = adaptive_threshold_run_cpu(drive, params, dt_s, state, record_margin)
+        return out if record_margin else (*out, None)
+
+    def compiled_swing_traces(self, drive, params, dt_s, trace_tau_s):
+        return swing_traces_cpu(drive, params, dt_s, trace_tau_s)
+
+
+AdaptiveThresholdParams.model = AdaptiveThresholdModel()
+
+
+def adaptive_threshold_run(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
+                           state: AdaptiveThresholdState | None = None, fast: bool = False,
+                           record_margin: bool = False):
+    """Run over time: ``drive`` (B, T, N) -> spikes (B, T, N), final state (B, N) (, margin).
+
+    The earlier form of ``params.model.run(drive, params, dt_s, state, backend, record_margin)``:
+    ``fast=True`` means the compiled backend for CPU tensors and the reference loop elsewhere
+    (:func:`cerebtorch.network.backend.legacy_backend`), and the margin is returned only with
+    ``record_margin`` (``spikes, state, margin``). Raises naming ``dt_s`` unless
+    ``dt_s <= min(tau) / 2``.
+    """
+    spikes, state, margin = params.model.run(drive, params, dt_s, state,
+                                             legacy_backend(fast, drive.device), record_margin)
+    return (spikes, state, margin) if record_margin else (spikes, state)
+
+
+class AdaptiveThresholdNeurons(NeuronPopulation):
+    """A population of ``n`` adaptive-threshold neurons for ``batch`` learners, owning its state
+    (buffers ``v`` and ``threshold``); :meth:`forward` advances one step in place."""
 
     def __init__(self, n: int, params: AdaptiveThresholdParams, dt_s: float, batch: int = 1,
                  dtype: torch.dtype = torch.float32):
-        super().__init__()
-        params.check_dt(dt_s)
-        self.params, self.dt_s = params, dt_s
-        s = initial_state((batch, n), params, dtype)
-        self.register_buffer("v", s.v)
-        self.register_buffer("threshold", s.threshold)
-
-    def reset_state(self) -> None:
-        self.v.zero_()
-        self.threshold.fill_(self.params.threshold_rest)
+        super().__init__(n, params, dt_s, batch, dtype)
 
     @torch.no_grad()
-    def forward(self, drive: torch.Tensor) -> torch.Tensor:  # (B, n) -> (B, n)
-        spikes, s = adaptive_threshold_step(drive, AdaptiveThresholdState(self.v, self.threshold),
-                                            self.params, self.dt_s)
-        self.v.copy_(s.v)
-        self.threshold.copy_(s.threshold)
-        return spikes
-
-    @torch.no_grad()
-    def run(self, drive: torch.Tensor, fast: bool = False) -> torch.Tensor:  # (B, T, n) -> (B, T, n)
-        spikes, s = adaptive_threshold_run(drive, self.params, self.dt_s,
-                                           AdaptiveThresholdState(self.v, self.threshold), fast)
-        self.v.copy_(s.v)
-        self.threshold.copy_(s.threshold)
-        return spikes
+    def run(self, drive: torch.Tensor, fast: bool | Backend = False) -> torch.Tensor:  # (B, T, n) -> (B, T, n)
+        """:meth:`run_steps` with the backend given, or ``fast`` as in :func:`adaptive_threshold_run`."""
+        backend = fast if isinstance(fast, Backend) else legacy_backend(fast, drive.device)
+        return self.run_steps(drive, backend)

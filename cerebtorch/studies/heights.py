@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from cerebtorch.network.cerebellum import PurkinjeParams
-from cerebtorch.network.encoding import PAIRS, EncodingParams, FieldGrid, MossyVariable, _default_variables
+from cerebtorch.network.encoding import PAIRS, EncodingParams, FieldGrid, MossyVariable, default_variables
 from cerebtorch.task.targets import TargetHeights
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
 
@@ -42,7 +42,7 @@ def heights_encoding(sense_height: bool = True) -> EncodingParams:
     """The paper's layout plus granule cells over (height, θ) and (height, θ̇), 7 x 60 each, and
     stellate cells over (height, θ), 7 x 12: cells tuned to one height (0.5 m apart, so the
     study's heights, 1 m apart, overlap at exp(-2))."""
-    variables = _default_variables()
+    variables = default_variables()
     granule = [FieldGrid(PAIRS[0], (32, 40))] + [FieldGrid(p, (24, 25)) for p in PAIRS[1:]]
     stellate = [FieldGrid(p, (10, 12)) for p in PAIRS]
     if sense_height:

@@ -1,0 +1,61 @@
+"""What every numba kernel of the network shares: compiling a parallel and a serial version,
+picking one for the batch size, and running on torch's thread budget.
+
+Kernels run the reference arithmetic in the tensor's own dtype (float32 stays float32, no fused
+multiply-add) on zero-copy NumPy views of the tensors' memory, so that their results agree
+exactly with the torch code they accelerate.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import numba
+import numpy as np
+import torch
+
+PARALLEL_MIN_ITEMS = 4
+"""outer-loop length (learners) from which the parallel version is used"""
+
+
+def compile_kernel(kernel):
+    """(parallel, serial) compiled versions of a kernel whose outer loop is ``numba.prange``.
+
+    The serial one is for small batches: waking numba's thread pool costs more than a one-learner
+    loop, and on a shared 2-core host far more (a descheduled worker stalls the whole call).
+    """
+    return (numba.njit(cache=True, parallel=True, fastmath=False)(kernel),
+            numba.njit(cache=True, fastmath=False)(kernel))
+
+
+def pick_kernel(kernels, n_items: int):
+    """The parallel version of :func:`compile_kernel`'s pair for ``n_items`` outer iterations
+    when that many are worth the thread pool and numba has more than one thread, else the serial."""
+    parallel, serial = kernels
+    return parallel if n_items >= PARALLEL_MIN_ITEMS and numba.get_num_threads() > 1 else serial
+
+
+def numpy_dtype(dtype: torch.dtype):
+    """The NumPy scalar type of a float32 / float64 torch dtype (the kernels' arguments are cast to it)."""
+    try:
+        return {torch.float32: np.float32, torch.float64: np.float64}[dtype]
+    except KeyError:
+        raise TypeError(f"compiled kernels take float32 or float64 tensors, got {dtype}") from None
+
+
+@contextlib.contextmanager
+def torch_thread_budget():
+    """Run numba's parallel loop on torch's thread budget and leave torch's setting as it was.
+
+    numba's OpenMP layer shares libgomp with torch and, when it launches, sets the OpenMP thread
+    count to its own (all cores). That silently overrode ``torch.set_num_threads`` /
+    ``OMP_NUM_THREADS`` for every later torch op, and on a busy machine the extra spinning
+    threads made small torch ops (a 0.1 ms ``bmm``) take ~8 ms.
+    """
+    n_torch = torch.get_num_threads()
+    numba.set_num_threads(max(1, min(n_torch, numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != n_torch:
+            torch.set_num_threads(n_torch)

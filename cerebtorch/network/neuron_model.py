@@ -1,0 +1,227 @@
+r"""The neuron-model contract: what a spiking unit of the network must provide to be plugged in.
+
+A model is, in the functional-core / module-shell style:
+
+- a ``Params`` class: a frozen dataclass deriving from :class:`NeuronParams`, a docstring per
+  field, validated in ``__post_init__``, whose class attribute ``model`` is the model's
+  :class:`NeuronModel` (so a config that names the params class names the model);
+- a ``State``: a ``NamedTuple`` of tensors (..., N);
+- a pure :meth:`NeuronModel.step` ``(drive (..., N), state, params, dt_s) -> (spikes, state)``;
+- optionally a compiled :meth:`NeuronModel.compiled_run` (and a fused
+  :meth:`NeuronModel.compiled_swing_traces`) beside its reference, used on the ``compiled``
+  backend; a model without one runs the reference loop on every backend.
+
+:meth:`NeuronModel.run` is what the encoder and the Purkinje layer call, whatever the model:
+``drive`` (B, T, N) -> spikes (B, T, N), final state (B, N), and the margin (B, T, N), the
+signed distance to the spike decision at each step (for an escape-noise read-out of the cell).
+:class:`NeuronPopulation` is the thin ``torch.nn.Module`` that owns one population's state.
+
+A new neuron model is therefore one file holding its params, state, step and model, and a config
+that names the params class (``class_path`` + ``init_args`` in the YAML).
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import importlib
+from typing import ClassVar, NamedTuple
+
+import torch
+
+from cerebtorch.network.backend import Backend, check_compiled_device
+from cerebtorch.validation import ConfigError
+
+
+class NeuronParams:
+    """Base of every neuron model's parameters; subclasses are frozen dataclasses.
+
+    Not itself a dataclass, so that a config field typed ``NeuronParams`` accepts any model's
+    params (jsonargparse selects the subclass by ``class_path``).
+    """
+
+    model: ClassVar[NeuronModel]
+    """the model these parameters belong to"""
+
+    def check_dt(self, dt_s: float, name: str = "dt_s") -> None:
+        """Raise :class:`~cerebtorch.validation.ConfigError` naming ``name`` unless ``dt_s``
+        resolves the model's time constants."""
+        raise NotImplementedError(f"{type(self).__name__} must define check_dt")
+
+
+class NeuronModel(abc.ABC):
+    """A neuron model's functions; one instance per model, held as ``Params.model``."""
+
+    name: ClassVar[str]
+    """short name of the model (for messages and tables)"""
+
+    # ------------------------------------------------------------------ the pure core
+    @abc.abstractmethod
+    def step(self, drive: torch.Tensor, state: NamedTuple, params: NeuronParams, dt_s: float
+             ) -> tuple[torch.Tensor, NamedTuple]:
+        """One step for any batch shape: ``drive`` (..., N) -> (spikes (..., N) in {0, 1}, state)."""
+
+    @abc.abstractmethod
+    def margin(self, drive: torch.Tensor, state: NamedTuple, params: NeuronParams, dt_s: float
+               ) -> torch.Tensor:
+        """What :meth:`step` from ``state`` compares with 0 to decide a spike (spike where >= 0),
+        by the step's own arithmetic: (..., N)."""
+
+    @abc.abstractmethod
+    def initial_state(self, params: NeuronParams, shape: tuple[int, ...],
+                      dtype: torch.dtype = torch.float32, device=None) -> NamedTuple:
+        """The resting state, each tensor of ``shape``."""
+
+    @abc.abstractmethod
+    def settled_state(self, params: NeuronParams, drive: torch.Tensor) -> NamedTuple:
+        """The state in which the membrane has settled under ``drive`` (..., N) held from long
+        before, without having spiked (adaptation at rest): where a trial's PCs start."""
+
+    def constant_drive_interval_s(self, params: NeuronParams, drive: float) -> float | None:
+        """The continuous-time inter-spike interval under a constant ``drive`` where the model has a
+        closed form (None where it has none, the default, or the drive is below rheobase)."""
+        return None
+
+    # ------------------------------------------------------------------ optional accelerators
+    def compiled_run(self, drive: torch.Tensor, params: NeuronParams, dt_s: float, state: NamedTuple,
+                     record_margin: bool) -> tuple | None:
+        """The compiled twin of :meth:`reference_run` on CPU tensors, or None where the model has
+        none (the default): then :meth:`run` loops :meth:`step` on every backend."""
+        return None
+
+    def compiled_swing_traces(self, drive: torch.Tensor, params: NeuronParams, dt_s: float,
+                              trace_tau_s: float) -> tuple | None:
+        """Neurons from rest under ``drive`` (B, T, N) on the CPU, filtered into PF traces in one
+        fused pass: ``(traces (B, T, N), [SpikeEvents] * B)``, or None where the model has no
+        fused kernel (the default; the encoder then runs :meth:`run`, filters and lists)."""
+        return None
+
+    # ------------------------------------------------------------------ time loop
+    def run(self, drive: torch.Tensor, params: NeuronParams, dt_s: float, state: NamedTuple | None = None,
+            backend: Backend = Backend.REFERENCE, record_margin: bool = True):
+        """Run over time: ``drive`` (B, T, N) -> ``(spikes (B, T, N), final state (B, N),
+        margin (B, T, N) or None without record_margin)``.
+
+        ``state`` None starts from :meth:`initial_state`; the caller's state tensors are never
+        modified. ``backend`` ``compiled`` uses :meth:`compiled_run` where the model has one
+        (CPU tensors only), every other case the reference loop. Raises
+        :class:`~cerebtorch.validation.ConfigError` naming ``dt_s`` unless the step resolves the
+        model's time constants (the step itself trusts its caller, to stay cheap in the loop).
+        """
+        params.check_dt(dt_s)
+        B, T, N = drive.shape
+        if state is None:
+            state = self.initial_state(params, (B, N), drive.dtype, drive.device)
+        if backend is Backend.COMPILED:
+            check_compiled_device(backend, drive)
+            out = self.compiled_run(drive, params, dt_s, state, record_margin)
+            if out is not None:
+                return out
+        return self.reference_run(drive, params, dt_s, state, record_margin)
+
+    def reference_run(self, drive: torch.Tensor, params: NeuronParams, dt_s: float, state: NamedTuple,
+                      record_margin: bool = True):
+        """:meth:`step` looped over dim 1 of ``drive`` (B, T, N); returns as :meth:`run`."""
+        spikes = torch.empty_like(drive)
+        margin = torch.empty_like(drive) if record_margin else None
+        for t in range(drive.shape[1]):
+            if record_margin:
+                margin[:, t] = self.margin(drive[:, t], state, params, dt_s)
+            spikes[:, t], state = self.step(drive[:, t], state, params, dt_s)
+        return spikes, state, margin
+
+
+class NeuronPopulation(torch.nn.Module):
+    """``n`` neurons of any model for ``batch`` independent learners, owning their state.
+
+    The state lives in buffers named after the model's state fields (so it moves with
+    ``.to(device)`` and is checkpointed); :meth:`forward` advances one step in place.
+    """
+
+    def __init__(self, n: int, params: NeuronParams, dt_s: float, batch: int = 1,
+                 dtype: torch.dtype = torch.float32):
+        super().__init__()
+        params.check_dt(dt_s)
+        self.params, self.dt_s, self.model = params, dt_s, params.model
+        s = self.model.initial_state(params, (batch, n), dtype)
+        self._state_type = type(s)
+        for name, value in zip(s._fields, s):
+            self.register_buffer(name, value)
+
+    @property
+    def state(self) -> NamedTuple:
+        """The current state (views of the buffers)."""
+        return self._state_type(*(getattr(self, name) for name in self._state_type._fields))
+
+    def _store(self, s: NamedTuple) -> None:
+        for name, value in zip(s._fields, s):
+            getattr(self, name).copy_(value)
+
+    def reset_state(self) -> None:
+        first = self.state[0]
+        self._store(self.model.initial_state(self.params, first.shape, first.dtype, first.device))
+
+    @torch.no_grad()
+    def forward(self, drive: torch.Tensor) -> torch.Tensor:  # (B, n) -> (B, n)
+        spikes, s = self.model.step(drive, self.state, self.params, self.dt_s)
+        self._store(s)
+        return spikes
+
+    @torch.no_grad()
+    def run_steps(self, drive: torch.Tensor, backend: Backend = Backend.REFERENCE) -> torch.Tensor:
+        """(B, T, n) -> spikes (B, T, n), the state carried on from and into the buffers."""
+        spikes, s, _ = self.model.run(drive, self.params, self.dt_s, self.state, backend, record_margin=False)
+        self._store(s)
+        return spikes
+
+
+def neuron_params_classes() -> list[type]:
+    """Every params class of a neuron model imported so far (subclasses of :class:`NeuronParams`
+    that have a ``model``), in definition order."""
+    found, stack = [], list(NeuronParams.__subclasses__())
+    while stack:
+        cls = stack.pop(0)
+        if dataclasses.is_dataclass(cls) and isinstance(getattr(cls, "model", None), NeuronModel):
+            found.append(cls)
+        stack.extend(cls.__subclasses__())
+    return found
+
+
+def as_neuron_params(value, name: str, default: type) -> NeuronParams:
+    """A config value for a neuron field -> the params instance it describes.
+
+    An instance passes through; a mapping with ``class_path`` (and ``init_args``) builds that
+    class, which must be a :class:`NeuronParams`; any other mapping builds ``default`` (the form
+    a run's ``config.yaml`` has always had). Errors name the field ``name``.
+    """
+    if isinstance(value, NeuronParams):
+        return value
+    if not isinstance(value, dict):
+        raise ConfigError(f"{name} must be neuron parameters (a mapping of fields, or class_path + "
+                          f"init_args), got {value!r}")
+    cls, fields = default, value
+    if "class_path" in value:
+        unknown = sorted(set(value) - {"class_path", "init_args"})
+        if unknown:
+            raise ConfigError(f"{name}: unknown key(s) {unknown} beside class_path; allowed: init_args")
+        cls = _import_class(value["class_path"], name)
+        fields = value.get("init_args") or {}
+        if not isinstance(fields, dict):
+            raise ConfigError(f"{name}.init_args must be a mapping of fields, got {fields!r}")
+    allowed = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(fields) - allowed)
+    if unknown:
+        raise ConfigError(f"{name}: unknown key(s) {unknown} for {cls.__name__}; allowed: {sorted(allowed)}")
+    return cls(**fields)
+
+
+def _import_class(path: str, name: str) -> type:
+    module, _, attr = str(path).rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError, ValueError) as err:
+        raise ConfigError(f"{name}.class_path: cannot import {path!r} ({err})") from None
+    if not (isinstance(cls, type) and issubclass(cls, NeuronParams) and dataclasses.is_dataclass(cls)):
+        raise ConfigError(f"{name}.class_path: {path!r} is not a neuron model's params class "
+                          "(a dataclass deriving from cerebtorch.network.neuron_model.NeuronParams)")
+    return cls

@@ -1,0 +1,250 @@
+r"""Contract of every neuron model found (the package's and the test-only one in
+``tests/network/neuron_models/``), and proof that a model that lives outside the package plugs
+into the encoder and the Purkinje layer unchanged.
+
+Models are discovered, not listed: every module of :mod:`cerebtorch.network` and of the fixture
+directory is imported, then every :class:`~cerebtorch.network.neuron_model.NeuronParams`
+dataclass with a model is collected.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+import pkgutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import cerebtorch.network
+from cerebtorch.network.backend import Backend, choose_backend
+from cerebtorch.network.cerebellum import PurkinjeParams, purkinje_spikes
+from cerebtorch.network.encoding import EncodingParams, MossyFibreEncoder
+from cerebtorch.network.neuron_model import NeuronModel, NeuronPopulation, neuron_params_classes
+from cerebtorch.network.traces import exponential_filter
+from cerebtorch.validation import ConfigError
+
+DT = 1e-3
+FIXTURES = Path(__file__).parent / "neuron_models"
+
+
+def _import_fixture_models() -> None:
+    for path in sorted(FIXTURES.glob("*.py")):
+        if path.stem not in sys.modules:
+            spec = importlib.util.spec_from_file_location(path.stem, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[path.stem] = module          # importable by name, as a class_path needs
+            spec.loader.exec_module(module)
+
+
+def _all_models() -> list[type]:
+    for info in pkgutil.walk_packages(cerebtorch.network.__path__, "cerebtorch.network."):
+        importlib.import_module(info.name)
+    _import_fixture_models()
+    return neuron_params_classes()
+
+
+MODELS = _all_models()
+lif = sys.modules["fixed_threshold_lif"]
+
+
+def test_discovery_finds_the_package_model_and_the_fixture_model():
+    names = {cls.__name__ for cls in MODELS}
+    assert {"AdaptiveThresholdParams", "FixedThresholdLIFParams"} <= names
+
+
+def _random_drive(shape, dtype, seed):
+    g = torch.Generator().manual_seed(seed)
+    return (torch.rand(shape, generator=g, dtype=torch.float64) * 4.0).to(dtype)   # threshold units
+
+
+def _has_compiled_kernel(params) -> bool:
+    return type(params.model).compiled_run is not NeuronModel.compiled_run
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
+def test_run_equals_a_loop_of_step_and_margin_decides_the_spike(cls, dtype):
+    """``run`` (reference) is the step looped by hand, bit for bit; a spike happens exactly where
+    the recorded margin is >= 0 (the margin is what the step compares)."""
+    p, model = cls(), cls.model
+    drive = _random_drive((3, 150, 6), dtype, seed=1)
+    spikes, state, margin = model.run(drive, p, DT)
+    assert 0.01 < float(spikes.mean()) < 0.9
+    s = model.initial_state(p, (3, 6), dtype)
+    for t in range(150):
+        m = model.margin(drive[:, t], s, p, DT)
+        z, s = model.step(drive[:, t], s, p, DT)
+        assert torch.equal(z, spikes[:, t]) and torch.equal(m, margin[:, t]), t
+    assert all(torch.equal(a, b) for a, b in zip(s, state))
+    assert torch.equal(spikes, (margin >= 0).to(dtype))
+
+
+@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
+def test_every_backend_gives_the_reference_spikes(cls):
+    """Compiled (where the model has a kernel; otherwise the reference loop runs) and grouped
+    equal the reference: spikes, margin and final state, from a non-resting start, and the
+    caller's state is left untouched."""
+    p, model = cls(), cls.model
+    drive = _random_drive((4, 200, 9), torch.float32, seed=2)
+    start = model.settled_state(p, 0.5 * drive[:, 0])
+    before = [x.clone() for x in start]
+    ref = model.run(drive, p, DT, start, Backend.REFERENCE)
+    for backend in (Backend.GROUPED, Backend.COMPILED):
+        out = model.run(drive, p, DT, start, backend)
+        assert torch.equal(out[0], ref[0]) and torch.equal(out[2], ref[2]), backend
+        assert all(torch.equal(a, b) for a, b in zip(out[1], ref[1])), backend
+    assert all(torch.equal(a, b) for a, b in zip(start, before))
+    if _has_compiled_kernel(p):
+        spikes, _, margin = model.run(drive, p, DT, start, Backend.COMPILED, record_margin=False)
+        assert margin is None and torch.equal(spikes, ref[0])
+
+
+@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
+def test_batch_equals_one_neuron_at_a_time(cls):
+    p, model = cls(), cls.model
+    drive = _random_drive((3, 120, 5), torch.float64, seed=3)
+    for backend in (Backend.REFERENCE, Backend.COMPILED):
+        spikes, state, _ = model.run(drive, p, DT, backend=backend)
+        for b in range(3):
+            for n in range(5):
+                alone, st, _ = model.run(drive[b:b + 1, :, n:n + 1].contiguous(), p, DT, backend=backend)
+                assert torch.equal(alone[0, :, 0], spikes[b, :, n])
+                assert all(torch.equal(x[0, 0], y[b, n]) for x, y in zip(st, state))
+
+
+@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
+def test_constant_drive_interval_where_the_model_has_a_closed_form(cls):
+    """Mean steady interval within one step of the model's continuous-time interval (each model's
+    closed form is derived in its module; the adaptive threshold's is also checked exactly in
+    test_neurons.py, the LIF's below)."""
+    p, model = cls(), cls.model
+    drives = torch.linspace(1.1, 5.0, 40, dtype=torch.float64)
+    intervals = [model.constant_drive_interval_s(p, float(u)) for u in drives]
+    if all(T is None for T in intervals):
+        pytest.skip(f"{cls.__name__} has no closed-form interval")
+    spikes, _, _ = model.run(drives[None, None, :].expand(1, 3000, -1).contiguous(), p, DT)
+    for k, T in enumerate(intervals):
+        isi = np.diff(torch.nonzero(spikes[0, :, k]).flatten().numpy())[10:]
+        assert len(isi) > 10 and abs(isi.mean() * DT - T) < DT, float(drives[k])
+
+
+@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
+def test_module_shell_steps_equal_run_and_reset(cls):
+    p, model = cls(), cls.model
+    drive = _random_drive((2, 60, 4), torch.float32, seed=4)
+    expected, _, _ = model.run(drive, p, DT)
+    shell = NeuronPopulation(4, p, DT, batch=2)
+    assert torch.equal(torch.stack([shell(drive[:, t]) for t in range(60)], 1), expected)
+    shell.reset_state()
+    assert torch.equal(shell.run_steps(drive[:, :25]), expected[:, :25])
+    assert torch.equal(shell.run_steps(drive[:, 25:], Backend.COMPILED), expected[:, 25:])
+
+
+def test_choose_backend_reproduces_the_config_rules():
+    assert choose_backend("cpu", fast=False, compiled_kernels=True) is Backend.REFERENCE
+    assert choose_backend("cuda", fast=False, compiled_kernels=True) is Backend.REFERENCE
+    assert choose_backend("cpu", fast=True, compiled_kernels=True) is Backend.COMPILED
+    assert choose_backend("cpu", fast=True, compiled_kernels=False) is Backend.GROUPED
+    assert choose_backend(torch.device("cuda", 0), fast=True, compiled_kernels=True) is Backend.GROUPED
+    with pytest.raises(ConfigError, match="fast"):
+        choose_backend("cpu", fast="yes", compiled_kernels=True)
+
+
+# --------------------------------------------------------------------------- the test-only model
+def _lif_spike_steps(u: float, p, n_steps: int, first_from_settled: bool) -> list[int] | None:
+    """Steps at which the LIF fires under constant ``u``, from its closed form: the interval is
+    ``K = ceil(T / dt)``, T = tau ln(u / (u - theta)) (None where T/dt is within 1e-6 of a whole
+    number, where rounding could go either way). From rest the first spike is at step K - 1;
+    from the settled state (v = u >= theta) at step 0."""
+    T = p.tau_membrane_s * math.log(u / (u - p.threshold))
+    if abs(T / DT - round(T / DT)) < 1e-6:
+        return None
+    K = math.ceil(T / DT)
+    first = 0 if first_from_settled else K - 1
+    return list(range(first, n_steps, K))
+
+
+def test_fixture_lif_plugs_into_the_encoder_with_its_closed_form_interval():
+    """Granule and stellate cells as fixed-threshold LIFs: under a constant mossy state each cell
+    has a constant drive u_i, and fires at the steps the LIF's closed form gives (the compiled
+    backend's spike lists), its traces on the reference backend are those spikes filtered."""
+    neuron = lif.FixedThresholdLIFParams(tau_membrane_s=0.008, threshold=1.0)
+    params = EncodingParams(granule_neuron=neuron, stellate_neuron=neuron)
+    enc = MossyFibreEncoder(params, DT)
+    T = 200
+    mossy = torch.tensor([1.3, 20.0, 100.0, 10.0], dtype=torch.float64)[None, None].expand(1, T, 4).contiguous()
+    u = enc.drive(mossy)[0, 0]                                                     # (n_pf,) constant
+    expected = torch.zeros(T, params.n_parallel_fibres, dtype=torch.float64)
+    checked = []
+    for i in range(params.n_parallel_fibres):
+        if u[i] > neuron.threshold * (1 + 1e-9):
+            steps = _lif_spike_steps(float(u[i]), neuron, T, first_from_settled=False)
+            if steps is None:
+                continue
+            expected[steps, i] = 1.0
+            checked.append(i)
+    assert len(checked) > 50
+    compiled = enc.population_traces(mossy, Backend.COMPILED)
+    n_gc = params.n_granule
+    for events, offset in ((compiled.events[0][0], 0), (compiled.events[1][0], n_gc)):
+        got = torch.zeros(T, params.n_parallel_fibres, dtype=torch.float64)
+        for t in range(T):
+            got[t, offset + events.index[events.ptr[t]:events.ptr[t + 1]]] = 1.0
+        cols = [i for i in checked if (offset == 0) == (i < n_gc)]
+        assert torch.equal(got[:, cols], expected[:, cols])
+    ref = enc.population_traces(mossy, Backend.REFERENCE)
+    want = exponential_filter(expected[None], params.trace_tau_s, DT)[0]
+    torch.testing.assert_close(ref.granule[0][:, [i for i in checked if i < n_gc]],
+                               want[:, [i for i in checked if i < n_gc]], rtol=1e-9, atol=1e-12)
+    torch.testing.assert_close(compiled.granule, ref.granule, rtol=1e-9, atol=1e-12)
+
+
+def test_fixture_lif_plugs_into_the_purkinje_layer():
+    """Release and state PCs as LIFs, constant drive: spikes from step 0 (the trial starts with the
+    membrane settled at the first drive) every K steps, on every backend."""
+    neuron = lif.FixedThresholdLIFParams(tau_membrane_s=0.006, threshold=1.0)
+    p = PurkinjeParams(neuron=neuron, state_neuron=neuron)
+    levels = torch.tensor([1.2, 1.5, 2.0, 2.7, 3.3, 4.1], dtype=torch.float64)
+    drive = levels[None, None, :].expand(2, 150, -1).contiguous()                # (B, T, n_pc)
+    for backend in Backend:
+        spikes, margin = purkinje_spikes(drive, p, DT, backend)
+        assert torch.equal(spikes, (margin >= 0).to(spikes.dtype))
+        for j, u in enumerate(levels.tolist()):
+            steps = _lif_spike_steps(u, neuron, 150, first_from_settled=True)
+            assert steps is not None
+            for b in range(2):
+                assert torch.nonzero(spikes[b, :, j]).flatten().tolist() == steps, (backend, u)
+
+
+def test_a_config_names_the_model_by_class_path():
+    """A YAML mapping with class_path + init_args selects the model (through the run-file reader
+    and through jsonargparse, which the CLI uses); a plain mapping is the adaptive threshold; a
+    class_path that is not a neuron model is refused naming the field."""
+    from jsonargparse import ArgumentParser
+
+    from cerebtorch.runfiles.configs import from_dict
+
+    path = "fixed_threshold_lif.FixedThresholdLIFParams"
+    data = {"granule_neuron": {"class_path": path, "init_args": {"threshold": 1.5}},
+            "stellate_neuron": {"tau_membrane_s": 0.004, "tau_threshold_s": 0.02, "threshold_jump": 0.5}}
+    enc = from_dict(EncodingParams, data)
+    assert enc.granule_neuron == lif.FixedThresholdLIFParams(threshold=1.5)
+    assert type(enc.stellate_neuron).__name__ == "AdaptiveThresholdParams"
+    # jsonargparse (4.x) carries init_args of the default class over to the new class_path where
+    # the names agree (tau_membrane_s here), so a config gives every field of the new model
+    parser = ArgumentParser()
+    parser.add_argument("--encoding", type=EncodingParams, default=EncodingParams())
+    cfg = parser.instantiate(parser.parse_object({"encoding": {"granule_neuron": {
+        "class_path": path, "init_args": {"threshold": 1.5, "tau_membrane_s": 0.01}}}}))
+    assert cfg.encoding.granule_neuron == lif.FixedThresholdLIFParams(threshold=1.5, tau_membrane_s=0.01)
+    with pytest.raises(ConfigError, match="encoding.granule_neuron.class_path"):
+        EncodingParams(granule_neuron={"class_path": "cerebtorch.network.encoding.FieldGrid"})
+    with pytest.raises(ConfigError, match="encoding.granule_neuron: unknown key"):
+        EncodingParams(granule_neuron={"class_path": path, "init_args": {"jump": 1.0}})
+    with pytest.raises(ConfigError, match="purkinje.neuron"):
+        PurkinjeParams(neuron=3.0)
