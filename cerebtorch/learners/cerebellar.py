@@ -26,10 +26,11 @@ import torch
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
 from cerebtorch.learners.granule_swings import GranuleSwings
 from cerebtorch.learners.rules import AbPfLtpParams, RuleParams
-from cerebtorch.network.cerebellum import PurkinjeParams, purkinje_drive, release_distribution, spike_probability
+from cerebtorch.network.backend import Backend, choose_backend
+from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
+                                           spike_probability)
 from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.fast import all_finite_cpu, event_drive_cpu
-from cerebtorch.network.neurons import AdaptiveThresholdState, adaptive_threshold_run
 from cerebtorch.validation import ConfigError
 
 MAX_STATE_CELLS = 64
@@ -100,12 +101,9 @@ class CerebellarLearner(Learner):
         return self.purkinje.n_purkinje
 
     @property
-    def backend(self) -> str:
-        """'reference', 'grouped' or 'compiled': the one place the execution path is chosen."""
-        task = self.task_spec
-        if not task.fast:
-            return "reference"
-        return "compiled" if self.device.type == "cpu" and task.compiled_kernels else "grouped"
+    def backend(self) -> Backend:
+        """The execution path, chosen in one place from the device and the config."""
+        return choose_backend(self.device, self.task_spec.fast, self.task_spec.compiled_kernels)
 
     def clear_cache(self) -> None:
         self.swings.clear()
@@ -119,13 +117,13 @@ class CerebellarLearner(Learner):
     def drive(self, groups) -> torch.Tensor:
         """Purkinje drive for the current weights, (B, T, n_pc); no learning, no randomness."""
         backend = self.backend
-        if backend == "reference":
+        if backend is Backend.REFERENCE:
             gran, stel = self.expanded_traces(groups)
             return purkinje_drive(gran, stel, self.w_exc, self.w_inh, self.purkinje)
         T = groups[0][0].t_s.shape[0]
         U = torch.empty(self.n_learners, T, self.n_purkinje, dtype=self.w_exc.dtype, device=self.device)
         normalise = self.purkinje.normalise
-        if backend == "compiled" and all(swing.events is not None for swing, _ in groups):
+        if backend is Backend.COMPILED and all(swing.events is not None for swing, _ in groups):
             decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
             for swing, idx in groups:
                 event_drive_cpu(swing.events[0], swing.events[1], swing.inv_norm_granule,
@@ -153,20 +151,9 @@ class CerebellarLearner(Learner):
         return gran, stel
 
     def purkinje_spikes(self, drive: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, T, n_pc) drive -> (spikes, margin v - threshold), both (B, T, n_pc).
-
-        Each trial starts from rest (the arm rests between throws): the threshold at its resting
-        value and the membrane at the equilibrium of the swing's first drive.
-        """
-        p = self.purkinje
-        out = []
-        for neuron, part in ((p.neuron, drive[..., :1]), (p.state_neuron, drive[..., 1:])):
-            part = part.contiguous()
-            state = AdaptiveThresholdState(part[:, 0].clone(), torch.full_like(part[:, 0], neuron.threshold_rest))
-            spikes, _, margin = adaptive_threshold_run(part, neuron, self.task_spec.dt_s, state,
-                                                       fast=self.backend == "compiled", record_margin=True)
-            out.append((spikes, margin))
-        return torch.cat([out[0][0], out[1][0]], -1), torch.cat([out[0][1], out[1][1]], -1)
+        """(B, T, n_pc) drive -> (spikes, margin), both (B, T, n_pc); each trial starts from rest
+        (:func:`cerebtorch.network.cerebellum.purkinje_spikes`)."""
+        return purkinje_spikes(drive, self.purkinje, self.task_spec.dt_s, self.backend)
 
     def release_from_margin(self, margin: torch.Tensor) -> torch.Tensor:
         """Release-time distribution over the swing's steps, (B, T) float64, from (B, T, n_pc) margins."""
@@ -192,7 +179,7 @@ class CerebellarLearner(Learner):
 
     def finite(self) -> torch.Tensor:
         """(B,) True where every weight of the learner is finite."""
-        if self.backend == "compiled":
+        if self.backend is Backend.COMPILED:
             return all_finite_cpu(self.w_exc, self.w_inh)
         return torch.isfinite(self.w_exc).flatten(1).all(1) & torch.isfinite(self.w_inh).flatten(1).all(1)
 

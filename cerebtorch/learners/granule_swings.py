@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import torch
 
+from cerebtorch.network.backend import Backend
 from cerebtorch.network.cerebellum import inverse_norm
 from cerebtorch.network.encoding import MossyFibreEncoder
 
@@ -40,7 +41,7 @@ class GranuleSwings:
     def __init__(self, encoder: MossyFibreEncoder, purkinje, task, dtype: torch.dtype):
         self.encoder, self.purkinje, self.task, self.dtype = encoder, purkinje, task, dtype
         self._cache: dict[tuple, Swing] = {}
-        self.backend = "reference"      # set by the learner, which owns the choice
+        self.backend = Backend.REFERENCE      # set by the learner, which owns the choice
 
     def clear(self) -> None:
         self._cache.clear()
@@ -48,7 +49,7 @@ class GranuleSwings:
     @property
     def batched(self) -> bool:
         """True when several swings go through the compiled encoder kernels in one call."""
-        return self.backend == "compiled" and self.task.encoding.mode == "spiking"
+        return self.backend is Backend.COMPILED and self.task.encoding.mode == "spiking"
 
     def get(self, key, t_s: torch.Tensor, mossy: torch.Tensor, device) -> Swing:
         """The cached swing for ``key`` from its mossy values (T, n_vars); None: not cached."""
@@ -60,20 +61,17 @@ class GranuleSwings:
         return self._cache[key]
 
     def compute(self, t_s: torch.Tensor, mossy: torch.Tensor) -> Swing:
-        if self.batched:
-            return self.compute_many(t_s, mossy[None])[0]
-        traces = self.encoder.traces(mossy.to(self.dtype)[None], fast=self.backend == "compiled")[0]  # (T, n_pf)
-        n_gc = self.task.encoding.n_granule
-        return self._from_traces(t_s, mossy, traces[:, :n_gc].contiguous(), traces[:, n_gc:].contiguous(), None)
+        """One swing from its mossy values (T, n_vars)."""
+        return self.compute_many(t_s, mossy[None])[0]
 
     def compute_many(self, t_s: torch.Tensor, mossy: torch.Tensor) -> list[Swing]:
         """Swings of n learners at once, (n, T, n_vars) mossy values -> n :class:`Swing`, each as
-        :meth:`compute` would make it alone (compiled backend, spiking mode): the encoder, the
-        neuron kernel, the trace filter and the spike lists run once on (n, T, n_cells), which lets
-        the compiled kernels run the n swings in parallel."""
-        (granule, g_events), (stellate, s_events) = self.encoder.population_traces_cpu(
-            mossy.to(self.dtype))                                                  # (n, T, n_gc), (n, T, n_sc)
-        return [self._from_traces(t_s, mossy[k], granule[k], stellate[k], (g_events[k], s_events[k]))
+        :meth:`compute` would make it alone: the encoder's neurons and trace filter run once on
+        (n, T, n_cells), which lets the compiled kernels run the n swings in parallel; on the
+        compiled backend in spiking mode the spikes are also listed for the event-driven drive."""
+        tr = self.encoder.population_traces(mossy.to(self.dtype), self.backend)   # (n, T, n_gc), (n, T, n_sc)
+        return [self._from_traces(t_s, mossy[k], tr.granule[k], tr.stellate[k],
+                                  None if tr.events is None else (tr.events[0][k], tr.events[1][k]))
                 for k in range(mossy.shape[0])]
 
     def _from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:

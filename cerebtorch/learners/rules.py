@@ -27,6 +27,7 @@ from typing import ClassVar
 
 import torch
 
+from cerebtorch.network.backend import Backend
 from cerebtorch.network.cerebellum import release_ab
 from cerebtorch.network.fast import ltp_commit_cpu
 from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update
@@ -99,10 +100,10 @@ class AbPfLtp(PlasticityRule):
         if self.params.cf_forgets:
             keep[:, 0] = ~feedback.cf_error
         a0 = learner.purkinje.ab_spontaneous
-        if learner.backend == "compiled" and a0 > 0:
+        if learner.backend is Backend.COMPILED and a0 > 0:
             _ltp_commit_compiled(learner, groups, release_time_s, keep)
             return
-        pending = pending_grouped if learner.backend != "reference" and a0 > 0 else pending_reference
+        pending = pending_grouped if learner.backend.fast and a0 > 0 else pending_reference
         dw_exc, dw_inh, _ = pending(learner, groups, release_time_s)
         commit(learner.w_exc, dw_exc, keep)
         commit(learner.w_inh, dw_inh, keep)
@@ -129,7 +130,7 @@ class CfLtd(PlasticityRule):
 
     def learn(self, learner, groups, release_time_s, feedback) -> None:
         keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
-        fast = learner.backend != "reference" and learner.purkinje.ab_spontaneous > 0
+        fast = learner.backend.fast and learner.purkinje.ab_spontaneous > 0
         dw_exc, dw_inh, burst_exc = (pending_grouped if fast else pending_reference)(learner, groups, release_time_s)
         keep[:, 0] = feedback.cf_error          # no AB LTP on the release PC; a miss depresses instead
         dw_exc[..., 0] = cf_ltd(burst_exc, learner.w_exc[..., 0], self.params.ltd_rate_per_s)

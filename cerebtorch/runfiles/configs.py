@@ -87,6 +87,6 @@ def to_dict(obj):
 
 
 def throwing_config_from_dict(data: dict):
-    from cerebtorch.task.throwing import ThrowingConfig
+    from cerebtorch.task.config_io import config_from_dict
 
-    return from_dict(ThrowingConfig, data, "model.config")
+    return config_from_dict(data, "model.config")

@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = {"config": str(args.config), "n_learners": args.learners, "n_trials": args.trials, "seed": args.seed}
     for name, cfg in (("configured", config), ("no_lead", with_lead(config, 0.0))):
         summary[name] = run(cfg, args.learners, args.trials, args.seed, last)
-        print(f"{name}: lead {cfg.purkinje.release_ab_lead_s * 1e3:g} ms, final hit rate median "
+        print(f"{name}: lead {cfg.learner.purkinje.release_ab_lead_s * 1e3:g} ms, final hit rate median "
               f"{summary[name]['final_hit_rate_median']:.3f} (chance {summary[name]['chance_median']:.4f}), "
               f"{summary[name]['seconds']:.0f} s", file=sys.stderr, flush=True)
     out = Path(args.out)

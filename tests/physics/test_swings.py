@@ -27,7 +27,8 @@ from cerebtorch.physics.two_link import ElbowParams, two_link_arm, two_link_join
 from cerebtorch.validation import ConfigError
 
 SWINGS = [cls for _, cls in inspect.getmembers(swings_module, inspect.isclass)
-          if cls.__module__ == swings_module.__name__ and dataclasses.is_dataclass(cls)]
+          if cls.__module__ == swings_module.__name__ and dataclasses.is_dataclass(cls)
+          and cls is not swings_module.SwingParams]                     # the plug-in base, no swing of its own
 """every swing defined in the module: a new one is tested here without editing this file"""
 
 

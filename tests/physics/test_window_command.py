@@ -36,7 +36,8 @@ def test_physics_imports_no_plotting_and_no_command_line():
         for name in _imports(path):
             root = name.split(".")[0]
             assert root not in ("matplotlib", "argparse"), (path.name, name)
-            if name.startswith("cerebtorch.") and not name.startswith(("cerebtorch.physics", "cerebtorch.validation")):
+            if name.startswith("cerebtorch.") and not name.startswith(("cerebtorch.physics", "cerebtorch.validation",
+                                                                                   "cerebtorch.plugins")):
                 # the one exception: the lazy alias of the moved plot, for callers not yet moved
                 assert name == "cerebtorch.commands.window", (path.name, name)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from cerebtorch.network.backend import Backend
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 from conftest import assert_same_trials
 
@@ -18,6 +19,6 @@ def test_generic_fast_path_equals_the_compiled_kernels(noise):
     cfg = dict(dtype="float64", noise=noise)
     compiled = ThrowingTask(ThrowingConfig(**cfg), n_learners=3, seed=5)
     generic = ThrowingTask(ThrowingConfig(**cfg, compiled_kernels=False), n_learners=3, seed=5)
-    assert compiled.learner.backend == "compiled" and generic.learner.backend == "grouped"
+    assert compiled.learner.backend is Backend.COMPILED and generic.learner.backend is Backend.GROUPED
     assert_same_trials(compiled, generic, 8)
     assert float(compiled.learner.w_exc.abs().sum()) > 0          # something was learned and compared

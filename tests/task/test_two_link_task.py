@@ -43,7 +43,7 @@ def test_a_locked_elbow_throws_as_the_paper_arm():
     """Same release times -> the same ball at the wall as the paper's single link."""
     two = ThrowingTask(ThrowingConfig(arm=two_link_arm(), swing=LOCKED), n_learners=5)
     release = torch.linspace(-0.03, 0.0, 5, dtype=torch.float64)
-    state = two._state_at(two.swing_batch(), release)
+    state = two.swings.state_at(two.swing_batch(), release)
     flight = two.throw(state)
     position, velocity, *_ = release_state(release, 30.0)
     from cerebtorch.physics.ballistics import flight_to_wall
@@ -59,7 +59,7 @@ def test_releases_inside_the_exact_window_hit_and_just_outside_miss():
     t0, t1 = max(window.intervals_s, key=lambda iv: iv[1] - iv[0])
     times = torch.tensor([t0 - 1e-5, 0.5 * (t0 + t1), t1 + 1e-5], dtype=torch.float64)
     task = ThrowingTask(cfg, n_learners=3)
-    flight = task.throw(task._state_at(task.swing_batch(), times))
+    flight = task.throw(task.swings.state_at(task.swing_batch(), times))
     from cerebtorch.physics.target import classify
 
     codes = classify(flight, 3.0, 0.25).tolist()
