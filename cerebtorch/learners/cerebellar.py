@@ -345,6 +345,20 @@ class CerebellarLearner(torch.nn.Module):
             return all_finite_cpu(self.w_exc, self.w_inh)
         return torch.isfinite(self.w_exc).flatten(1).all(1) & torch.isfinite(self.w_inh).flatten(1).all(1)
 
+    # ------------------------------------------------------------------ what the trainer logs
+    def weight_histograms(self) -> dict[str, torch.Tensor]:
+        """The release PC's weights, (B, n_gc) and (B, n_sc)."""
+        return {"release_excitatory": self.w_exc[:, :, 0], "release_inhibitory": self.w_inh[:, :, 0]}
+
+    def synaptic_weights(self) -> list[torch.Tensor]:
+        """Every PF -> PC weight, (B, n_gc, n_pc) and (B, n_sc, n_pc)."""
+        return [self.w_exc, self.w_inh]
+
+    def cell_names(self) -> list[str]:
+        """'release', then each state cell's variable ('_ahead' when it predicts)."""
+        return ["release"] + [f"{c.variable}{'_ahead' if c.lead_s > 0 else ''}"
+                              for c in self.config.purkinje.state_cells]
+
     # ------------------------------------------------------------------ figures
     @torch.no_grad()
     def snapshot(self, batch, learners: int) -> dict:

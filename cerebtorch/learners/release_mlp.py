@@ -103,6 +103,18 @@ class AdamState:
             ok &= torch.isfinite(param.detach()).reshape(self.n_learners, -1).all(1)
         return ok
 
+    def weight_histograms(self) -> dict[str, torch.Tensor]:
+        """Every parameter by name, (B, ...) each."""
+        return {name: p.detach() for name, p in self.named_parameters()}
+
+    def synaptic_weights(self) -> list[torch.Tensor]:
+        """The MLP's per-learner parameters, (B, ...) each."""
+        return [p.detach() for p in self.parameters() if p.dim() >= 1 and p.shape[0] == self.n_learners]
+
+    def cell_names(self) -> list[str]:
+        """No spiking cells."""
+        return []
+
     def get_extra_state(self) -> dict:
         return {"optimizer": self.optimizer.state_dict()}
 
