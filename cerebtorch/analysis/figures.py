@@ -1,110 +1,37 @@
 """The paper's figures 3A–3F and 4A–4D, regenerated from a run directory.
 
-``cerebtorch figures RUN_DIR [--out DIR]`` reads ``trials.csv``, ``snapshots.pt`` (the network
+``cerebtorch figures RUN_DIR [--out DIR]`` (:mod:`cerebtorch.commands.figures`) reads ``trials.csv``, ``snapshots.pt`` (the network
 before, during and after training) and ``config.yaml``, and writes one PNG per panel. Nothing
-here feeds back into training; TensorBoard images reuse :func:`release_rate_figure` and
-:func:`height_figure`.
+here feeds back into training. :func:`release_rate_figure` and :func:`height_figure`, which the
+trainer also draws live in TensorBoard, live in :mod:`cerebtorch.runfiles.plots`.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import torch
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from cerebtorch.physics.target import TargetParams
 from cerebtorch.physics.trajectory import paper_trajectory
 from cerebtorch.physics.window import good_window, plot_good_region, release_state
+from cerebtorch.runfiles.plots import (final_alpha, height_figure, new_figure, release_rate_figure, shade_window,
+                                       smoothed_rate_hz)
+from cerebtorch.runfiles.run import load_config, load_snapshots, load_trials
+from cerebtorch.runfiles.trials import RunFileError
+
+__all__ = ["height_figure", "paper_figures", "release_rate_figure", "representative_learner", "r_squared",
+           "smoothed_rate_hz", "write_paper_figures"]
 
 DEG = 180.0 / math.pi
 
 
-def _figure(*size, rows=1, cols=1):
-    fig = Figure(figsize=size, layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, cols, squeeze=False)
-    return fig, axes
-
-
-def smoothed_rate_hz(spikes: torch.Tensor, dt_s: float, sigma_s: float = 0.004) -> np.ndarray:
-    """Spike trains (..., T) -> rate (Hz) smoothed with a Gaussian of ``sigma_s``."""
-    half = int(math.ceil(4 * sigma_s / dt_s))
-    k = torch.exp(-0.5 * (torch.arange(-half, half + 1, dtype=torch.float64) * dt_s / sigma_s) ** 2)
-    k = k / (k.sum() * dt_s)
-    x = spikes.double().reshape(-1, 1, spikes.shape[-1])
-    y = torch.nn.functional.conv1d(torch.nn.functional.pad(x, (half, half)), k.view(1, 1, -1))
-    return y.reshape(spikes.shape).numpy()
-
-
-def _shade_window(ax, alpha_per_s: float, target: TargetParams, label: bool = True, config=None) -> None:
-    """Shade the exact good window of the swing at ``alpha_per_s`` (``config``'s arm and swing when
-    given: one link or two)."""
-    if config is not None:
-        from cerebtorch.task.throwing import release_window
-
-        w = release_window(config, alpha_per_s, target.height_m)
-    else:
-        w = good_window(alpha_per_s, target)
-    for n, (t0, t1) in enumerate(w.intervals_s):
-        ax.axvspan(t0 * 1e3, t1 * 1e3, color="tab:green", alpha=0.25, lw=0,
-                   label=f"good window (α = {alpha_per_s:.1f})" if label and n == 0 else None)
-
-
-def _final_alpha(snap: dict) -> float:
-    return float(torch.as_tensor(snap["alpha_per_s"]).double().median())
-
-
-def release_rate_figure(snaps: dict, config) -> Figure:
-    """Fig. 3E: release-PC firing rate over the swing, mean over learners, per snapshot."""
-    fig, ax = _figure(6.5, 3.5)
-    ax = ax[0, 0]
-    styles = {"before": ("tab:blue", ":"), "during": ("0.55", "-"), "after": ("k", "-")}
-    last = None
-    for name in ("before", "during", "after"):
-        if name not in snaps:
-            continue
-        s = snaps[name]
-        if "spikes" in s:
-            rate = smoothed_rate_hz(s["spikes"][..., 0], s["dt_s"]).mean(0)
-        else:                           # a comparator: its release distribution, as a rate
-            rate = (s["release_probability"] / s["dt_s"]).mean(0).numpy()
-        color, ls = styles[name]
-        ax.plot(s["t_s"].numpy() * 1e3, rate, ls, color=color, label=f"{name} (trial {s['trial']})")
-        last = s
-    if last is not None and not config.targets.draws:   # several targets: no one window to shade
-        _shade_window(ax, _final_alpha(last), config.target, config=config)
-    ax.set_xlabel("time in swing (ms)")
-    ax.set_ylabel("release PC rate (Hz)")
-    ax.legend(fontsize=8)
-    return fig
-
-
-def height_figure(heights: torch.Tensor, target: TargetParams, first_trial: int = 0,
-                  learner: int = 0) -> Figure:
-    """Fig. 4C: height at the wall (m) vs trial; (n_trials, B) heights, all learners faint."""
-    fig, ax = _figure(6.5, 3.5)
-    ax = ax[0, 0]
-    n, B = heights.shape
-    trials = np.arange(first_trial, first_trial + n)
-    ax.plot(np.repeat(trials, B), heights.reshape(-1).numpy(), ".", ms=1.5, color="0.7", label="all learners")
-    ax.plot(trials, heights[:, learner].numpy(), ".", ms=3, color="k", label=f"learner {learner}")
-    ax.axhspan(target.bottom_m, target.top_m, color="tab:green", alpha=0.3, label="target")
-    ax.set_ylim(0, 2 * target.height_m + 1)
-    ax.set_xlabel("trial")
-    ax.set_ylabel("height at wall (m)")
-    ax.legend(fontsize=8, loc="upper right")
-    return fig
-
-
 # ----------------------------------------------------------------------- individual panels
 def fig_3a(alphas: tuple[float, float]) -> Figure:
-    fig, ax = _figure(6.5, 3.5)
+    fig, ax = new_figure(6.5, 3.5)
     ax = ax[0, 0]
     t = torch.linspace(-0.25, 0.25, 1001, dtype=torch.float64)
     for alpha, ls in zip(alphas, ("-", "--")):
@@ -120,7 +47,7 @@ def fig_3a(alphas: tuple[float, float]) -> Figure:
 
 
 def fig_3c(after: dict, learner: int, target: TargetParams) -> Figure:
-    fig, ax = _figure(6.5, 3.5)
+    fig, ax = new_figure(6.5, 3.5)
     ax = ax[0, 0]
     ms = after["t_s"].numpy() * 1e3
     exc = after["release_excitatory_current"][learner].numpy()
@@ -129,7 +56,7 @@ def fig_3c(after: dict, learner: int, target: TargetParams) -> Figure:
     ax.plot(ms, -inh, color="0.6", label="inhibitory (stellate)")
     ax.plot(ms, exc - inh + after["release_bias"], color="tab:red", label="net drive incl. bias")
     ax.axhline(1.0, color="tab:red", ls=":", lw=1, label="resting threshold")
-    _shade_window(ax, float(after["alpha_per_s"][learner]), target)
+    shade_window(ax, float(after["alpha_per_s"][learner]), target)
     ax.set_xlabel("time in swing (ms)")
     ax.set_ylabel("synaptic drive (threshold units)")
     ax.set_title(f"3C: net synaptic currents into the release PC after training (learner {learner})")
@@ -138,7 +65,7 @@ def fig_3c(after: dict, learner: int, target: TargetParams) -> Figure:
 
 
 def fig_3d(after: dict) -> Figure:
-    fig, ax = _figure(6.5, 3.5)
+    fig, ax = new_figure(6.5, 3.5)
     ax = ax[0, 0]
     bins = np.linspace(0, 1, 41)
     for key, color, label in (("w_exc_release", "k", "excitatory (granule)"),
@@ -156,7 +83,7 @@ def fig_3d(after: dict) -> Figure:
 
 def fig_3f(after: dict, learner: int) -> Figure:
     cells = after["state_cells"]
-    fig, axes = _figure(6.5, 1.6 * len(cells), rows=len(cells))
+    fig, axes = new_figure(6.5, 1.6 * len(cells), rows=len(cells))
     ms = after["t_s"].numpy() * 1e3
     rate = smoothed_rate_hz(after["spikes"][learner, :, 1:].T, after["dt_s"])      # (n_state, T)
     for j, (variable, lead) in enumerate(cells):
@@ -185,7 +112,7 @@ def r_squared(rate: np.ndarray, variable: np.ndarray) -> float:
 def fig_4ab(alpha: float, target: TargetParams, probability: np.ndarray | None, t_s: np.ndarray,
             title: str) -> Figure:
     """Throws at 2 ms intervals; with ``probability`` (T,), only the likely ones, shaded by it."""
-    fig, ax = _figure(6.5, 4.0)
+    fig, ax = new_figure(6.5, 4.0)
     ax = ax[0, 0]
     releases = np.arange(-0.25, 0.25, 0.002)
     if probability is not None:
@@ -224,7 +151,7 @@ def _first_last(df, n: int = 100) -> tuple[int, int, int]:
 
 
 def fig_4d(df, target: TargetParams) -> Figure:
-    fig, ax = _figure(6.5, 3.5)
+    fig, ax = new_figure(6.5, 3.5)
     ax = ax[0, 0]
     k, first_end, last_start = _first_last(df)
     total = int(df.trial.max()) + 1
@@ -273,16 +200,12 @@ def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
     assume the paper's single link and single target: 3D (spikes), 3E (release-PC rate, with the
     good window of its own arm's swing when it has one target) and 3F (state PCs).
     """
-    from cerebtorch.runfiles.run import load_config, load_snapshots, load_trials
-
     run_dir = Path(run_dir)
     config = load_config(run_dir)
     df = load_trials(run_dir)
     snaps = load_snapshots(run_dir / "snapshots.pt")
     before, after = snaps.get("before"), snaps.get("after", snaps.get("during"))
     if before is None or after is None:
-        from cerebtorch.runfiles.trials import RunFileError
-
         raise RunFileError(f"{run_dir / 'snapshots.pt'}: needs the 'before' and 'after' snapshots "
                            "(is the run finished?)")
     target = config.target
@@ -290,7 +213,7 @@ def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
     if not is_paper_task(config):
         return {"fig_3d": fig_3d(after), "fig_3e": release_rate_figure(snaps, config),
                 "fig_3f": fig_3f(after, learner)}
-    a0, a1 = _final_alpha(before), float(after["alpha_per_s"][learner])
+    a0, a1 = final_alpha(before), float(after["alpha_per_s"][learner])
     heights = torch.tensor(df.pivot(index="trial", columns="learner", values="height_at_wall_m").to_numpy())
     figs = {
         "fig_3a": fig_3a((a0, a1)),
@@ -306,21 +229,3 @@ def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
         "fig_4d": fig_4d(df, target),
     }
     return figs
-
-
-def figures_command(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="cerebtorch figures",
-                                     description="Write the paper's figures 3A-3F and 4A-4D from a run.")
-    parser.add_argument("run_dir", help="a run directory (holding trials.csv, snapshots.pt, config.yaml)")
-    parser.add_argument("--out", default=None, help="output folder (default: RUN_DIR/figures)")
-    args = parser.parse_args(argv)
-    from cerebtorch.runfiles.trials import RunFileError
-
-    try:
-        paths = write_paper_figures(args.run_dir, args.out)
-    except RunFileError as e:
-        print(f"cerebtorch figures: {e}", file=sys.stderr)
-        return 2
-    for p in paths:
-        print(p)
-    return 0

@@ -10,9 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from cerebtorch.analysis.figures import r_squared, smoothed_rate_hz
+from cerebtorch.analysis.figures import r_squared
 from cerebtorch.physics.target import TargetParams
 from cerebtorch.physics.window import good_window
+from cerebtorch.runfiles.plots import smoothed_rate_hz
 
 
 def per_learner(df: pd.DataFrame, first: int, last: int, column: str, how: str = "mean") -> pd.Series:

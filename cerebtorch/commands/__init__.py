@@ -31,11 +31,12 @@ def main(argv: list[str] | None = None) -> int:
 
         return window_command(rest)
     if command == "fit":
+        from cerebtorch.commands.figures import figures_after_fit
         from cerebtorch.training.cli import fit_command
 
-        return fit_command(rest)
+        return fit_command(rest, write_figures=figures_after_fit)
     if command == "figures":
-        from cerebtorch.analysis.figures import figures_command
+        from cerebtorch.commands.figures import figures_command
 
         return figures_command(rest)
     if command == "bench":

@@ -7,7 +7,8 @@ import pandas as pd
 import torch
 
 from cerebtorch.analysis import metrics
-from cerebtorch.analysis.figures import r_squared, smoothed_rate_hz
+from cerebtorch.analysis.figures import r_squared
+from cerebtorch.runfiles.plots import smoothed_rate_hz
 from cerebtorch.physics.target import TargetParams
 from cerebtorch.physics.window import good_window
 
