@@ -9,10 +9,6 @@ model:
   n_learners: 16
   seed: 0
   n_trials: 1500
-  log_every_n_trials: 10
-  histogram_every_n_trials: 100
-  figure_every_n_trials: 500
-  checkpoint_every_n_trials: 100
   config:
     targets:
       heights_m: [2.0, 3.0, 4.0]
@@ -44,6 +40,14 @@ model:
 trainer:
   accelerator: cpu
   enable_progress_bar: false
+  callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 100}}
+    - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 500, learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.HParams}
+    - {class_path: cerebtorch.training.callbacks.Snapshots, init_args: {learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 100}}
 run:
   root: runs
   name: heights

@@ -3,12 +3,16 @@ model:
   n_learners: 8
   seed: 0
   n_trials: 300
-  log_every_n_trials: 10
-  histogram_every_n_trials: 50
-  figure_every_n_trials: 100
-  checkpoint_every_n_trials: 50
 trainer:
   accelerator: cpu
+  callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 50}}
+    - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 100, learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.HParams}
+    - {class_path: cerebtorch.training.callbacks.Snapshots, init_args: {learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 50}}
 run:
   root: runs
   name: quick

@@ -7,11 +7,6 @@ model:
   n_learners: 64
   seed: 1000
   n_trials: 100000
-  log_every_n_trials: 100
-  histogram_every_n_trials: 5000
-  figure_every_n_trials: 10000
-  checkpoint_every_n_trials: 500
-  snapshot_learners: 8
   on_nonfinite: drop_learner
   config:
     noise:
@@ -19,6 +14,14 @@ model:
 trainer:
   accelerator: cpu
   enable_progress_bar: false
+  callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 100}}
+    - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 100}}
+    - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 5000}}
+    - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 10000, learners: 8}}
+    - {class_path: cerebtorch.training.callbacks.HParams}
+    - {class_path: cerebtorch.training.callbacks.Snapshots, init_args: {learners: 8}}
+    - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 500}}
 run:
   root: runs
   name: soak

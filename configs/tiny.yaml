@@ -3,14 +3,17 @@ model:
   n_learners: 2
   seed: 0
   n_trials: 12
-  log_every_n_trials: 2
-  histogram_every_n_trials: 4
-  figure_every_n_trials: 6
-  checkpoint_every_n_trials: 4
-  snapshot_learners: 2
 trainer:
   accelerator: cpu
   enable_progress_bar: false
+  callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 2}}
+    - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 2}}
+    - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 4}}
+    - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 6, learners: 2}}
+    - {class_path: cerebtorch.training.callbacks.HParams}
+    - {class_path: cerebtorch.training.callbacks.Snapshots, init_args: {learners: 2}}
+    - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 4}}
 run:
   root: runs
   name: tiny

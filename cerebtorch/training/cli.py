@@ -1,8 +1,9 @@
 """``cerebtorch fit``: Lightning's CLI over :class:`ThrowingModule` and :class:`TrialDataModule`.
 
 Config files in ``configs/`` set ``model.*`` (the model, B, seed, trial count), ``trainer.*``
-(Lightning: device via ``trainer.accelerator``) and ``run.*`` (where the run directory goes);
-every key can be overridden on the command line, e.g.::
+(Lightning: device via ``trainer.accelerator``; what is logged and saved, and how often, via
+``trainer.callbacks``, see :mod:`cerebtorch.training.callbacks`) and ``run.*`` (where the run
+directory goes); every key can be overridden on the command line, e.g.::
 
     cerebtorch fit --config configs/paper.yaml --model.n_learners 64 --model.seed 7 \\
         --model.n_trials 500 --trainer.accelerator cpu --run.root runs --run.name my_run
@@ -28,24 +29,26 @@ import re
 import signal
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
 from pytorch_lightning.accelerators import CPUAccelerator, CUDAAccelerator
 from pytorch_lightning.cli import LightningCLI
 
+from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
+from cerebtorch.training.callbacks import DEFAULT_CALLBACKS, RunCheckpoint
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
-from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.validation import ConfigError
 
 TRAINER_DEFAULTS = {
     "max_epochs": 1,
     "accelerator": "cpu",
     "devices": 1,
-    "enable_checkpointing": False,      # the module writes checkpoints/last.ckpt itself, atomically
+    "enable_checkpointing": False,      # the RunCheckpoint callback writes checkpoints/last.ckpt, atomically
     "num_sanity_val_steps": 0,
     "enable_model_summary": False,
     "log_every_n_steps": 1,
@@ -67,6 +70,7 @@ class CerebCLI(LightningCLI):
         parser.add_argument("--ckpt_path", type=str | None, default=None,
                             help="resume from this checkpoint (a run's checkpoints/last.ckpt)")
         parser.link_arguments("model.n_trials", "data.n_trials")
+        parser.set_defaults({"trainer.callbacks": DEFAULT_CALLBACKS})
 
     def before_instantiate_classes(self) -> None:
         cfg = self.config
@@ -90,15 +94,15 @@ class CerebCLI(LightningCLI):
                 init.save_dir, init.name = str(version_dir.parent.parent), version_dir.parent.name
                 init.version = int(match.group(1))
 
-    def after_fit(self) -> None:
+    def after_fit(self, write_figures: Callable[[Path], object] | None = None) -> None:
+        """Rank 0: ``write_figures(run_dir)`` when ``run.figures`` is set and the run finished; then
+        where the run's files are."""
         if not self.trainer.is_global_zero:
             return
         run_dir = self.model.run_dir
-        cfg = self.config
-        if cfg.run.figures and int(self.model.task.trial_count) >= self.model.n_trials:
-            from cerebtorch.analysis.figures import write_paper_figures
-
-            write_paper_figures(run_dir, run_dir / "figures")
+        if write_figures is not None and self.config.run.figures and \
+                int(self.model.task.trial_count) >= self.model.n_trials:
+            write_figures(run_dir)
         print(f"\nrun directory: {run_dir}")
         print(f"  trials:      {run_dir / 'trials.csv'}")
         print(f"  checkpoint:  {run_dir / 'checkpoints' / 'last.ckpt'}")
@@ -191,13 +195,15 @@ def _report_warnings(caught) -> None:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
-def fit_command(argv: list[str]) -> int:
+def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None = None) -> int:
     """Entry for ``cerebtorch fit ...``: parse and validate everything, then train.
 
-    The classes are built first (``run=False``), so a bad value is reported as one line naming
-    the field, before a run directory exists; a ``--ckpt_path`` is read and checked against the
-    model; only then does ``Trainer.fit`` start, with SIGINT and SIGTERM turned into a save at the
-    next trial boundary and a clean stop.
+    The classes are built first (``run=False``), so a bad value (:class:`ConfigError`) is reported
+    as one line naming the field, before a run directory exists; a ``--ckpt_path`` is read and
+    checked against the model; only then does ``Trainer.fit`` start, with SIGINT and SIGTERM
+    turned into a save at the next trial boundary and a clean stop. ``write_figures(run_dir)``
+    (given by the console command, which may import analysis) draws the figures of a finished run
+    when ``run.figures`` is true. Any other exception is a bug and keeps its traceback.
     """
     saved_argv = sys.argv
     sys.argv = [saved_argv[0]]              # Lightning warns when args and sys.argv both carry options
@@ -207,7 +213,7 @@ def fit_command(argv: list[str]) -> int:
             cli = CerebCLI(ThrowingModule, TrialDataModule, args=argv, run=False,
                            trainer_defaults=TRAINER_DEFAULTS, seed_everything_default=False,
                            save_config_kwargs={"overwrite": True}, auto_configure_optimizers=False)
-    except ValueError as e:                 # ConfigError and the physics dataclasses' ValueError
+    except (ConfigError, RunFileError) as e:
         print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)
         return 2
     finally:
@@ -248,7 +254,7 @@ def fit_command(argv: list[str]) -> int:
             model.csv.close()
     if model.stop_requested is not None:
         reason = model.stop_requested
-        saved = model.saved_at_stop
+        saved = next((c.saved_at_stop for c in cli.trainer.callbacks if isinstance(c, RunCheckpoint)), None)
         last = model.run_dir / "checkpoints" / "last.ckpt"
         where = (f"checkpoints/last.ckpt saved at trial {saved}" if saved is not None
                  else "the last periodic checkpoint is intact" if last.is_file() else "no checkpoint yet")
@@ -257,5 +263,5 @@ def fit_command(argv: list[str]) -> int:
             print(f"cerebtorch fit: stopped by {reason} after trial {int(model.task.trial_count)}; {where}{hint}",
                   file=sys.stderr)
         return 128 + int(getattr(signal, reason, signal.SIGINT))
-    cli.after_fit()
+    cli.after_fit(write_figures)
     return 0

@@ -5,15 +5,19 @@ model:
   n_learners: 32
   seed: 0
   n_trials: 1000
-  log_every_n_trials: 10
-  histogram_every_n_trials: 100
-  figure_every_n_trials: 250
-  checkpoint_every_n_trials: 100
   config:
     learner: gradient
 trainer:
   accelerator: cpu
   enable_progress_bar: false
+  callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 100}}
+    - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 250, learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.HParams}
+    - {class_path: cerebtorch.training.callbacks.Snapshots, init_args: {learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 100}}
 run:
   root: runs/compare
   name: gradient

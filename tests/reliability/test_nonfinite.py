@@ -9,6 +9,7 @@ import pytorch_lightning as pl
 import torch
 
 from cerebtorch.task.throwing import NonFiniteError, NonFiniteWarning, ThrowingConfig, ThrowingTask
+from cerebtorch.training.callbacks import FigureImages, Health, RunCheckpoint, Snapshots, ThrowScalars, WeightHistograms
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.lit_module import ThrowingModule
 
@@ -61,12 +62,12 @@ class _Inject(pl.Callback):
 
 
 def _fit(tmp_path, policy: str):
-    module = ThrowingModule(n_learners=3, seed=0, n_trials=8, checkpoint_every_n_trials=4,
-                            log_every_n_trials=2, histogram_every_n_trials=4, figure_every_n_trials=1000,
-                            snapshot_learners=3, on_nonfinite=policy)
+    module = ThrowingModule(n_learners=3, seed=0, n_trials=8, on_nonfinite=policy)
+    logging = [ThrowScalars(2), Health(2), WeightHistograms(4), FigureImages(1000, learners=3), Snapshots(3),
+               RunCheckpoint(4)]
     trainer = pl.Trainer(max_epochs=1, logger=pl.loggers.TensorBoardLogger(str(tmp_path), name="nan"),
                          enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
-                         num_sanity_val_steps=0, callbacks=[_Inject(at=5, learner=2)])
+                         num_sanity_val_steps=0, callbacks=[_Inject(at=5, learner=2), *logging])
     trainer.fit(module, datamodule=TrialDataModule(8))
     return module, tmp_path / "nan" / "version_0"
 
