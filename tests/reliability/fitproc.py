@@ -3,6 +3,8 @@ conftest.py: tests/conftest.py is imported as `conftest` by tests/training)."""
 
 from __future__ import annotations
 
+import copy
+import json
 import os
 import subprocess
 import sys
@@ -10,6 +12,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = str(ROOT / "configs" / "tiny.yaml")
+
+
+def callbacks_arg(**init_args: dict) -> list[str]:
+    """``--trainer.callbacks JSON``: the default set with some callbacks' init_args replaced,
+    e.g. ``callbacks_arg(RunCheckpoint={"every_n_trials": 7})``."""
+    from cerebtorch.training.callbacks import DEFAULT_CALLBACKS
+
+    listed = copy.deepcopy(DEFAULT_CALLBACKS)
+    for c in listed:
+        c["init_args"].update(init_args.get(c["class_path"].rsplit(".", 1)[1], {}))
+    return ["--trainer.callbacks", json.dumps(listed)]
 
 
 def start_fit(*args: str, log: Path) -> subprocess.Popen:

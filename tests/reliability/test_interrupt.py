@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 import torch
 
-from fitproc import TINY, finish, start_fit
+from fitproc import TINY, callbacks_arg, finish, start_fit
 
 N_TRIALS = "40"
-EXTRA = ["--model.n_trials", N_TRIALS, "--model.checkpoint_every_n_trials", "7",
-         "--model.log_every_n_trials", "5", "--run.figures", "false"]
+EXTRA = ["--model.n_trials", N_TRIALS, *callbacks_arg(RunCheckpoint={"every_n_trials": 7},
+                                                      ThrowScalars={"every_n_trials": 5}), "--run.figures", "false"]
 
 
 def _rows(path: Path) -> int:

@@ -43,8 +43,9 @@ class PoisonLearner(pl.Callback):
             module.task.learner.w_inh[b, 0, 0] = float("inf")
 
 
-POISON = ("--trainer.callbacks", json.dumps([{"class_path": "test_ddp.PoisonLearner",
-                                              "init_args": {"learner": 2, "at": 5}}]))
+POISON = ("--trainer.callbacks+=" + json.dumps({"class_path": "test_ddp.PoisonLearner",
+                                                "init_args": {"learner": 2, "at": 5}}),)
+"""appended to the config's callbacks"""
 
 
 def fit(root: Path, name: str, *args: str, timeout: float = 240, expect: int = 0) -> subprocess.CompletedProcess:
