@@ -11,6 +11,7 @@ from pathlib import Path
 import torch
 
 from cerebtorch.runfiles.trials import COLUMNS, RunFileError
+from cerebtorch.runfiles.upgrades import upgrade_trials
 
 
 def load_trials(run_dir: str | Path):
@@ -24,9 +25,7 @@ def load_trials(run_dir: str | Path):
         df = pd.read_csv(path)
     except Exception as e:  # pandas raises several types for malformed files
         raise RunFileError(f"{path}: cannot be read as CSV ({e})") from e
-    if "target_height_m" not in df.columns and "release_pc_spikes" in df.columns:
-        # runs written before several target heights aimed at the one configured target
-        df["target_height_m"] = load_config(run_dir).target.height_m
+    df = upgrade_trials(df, lambda: load_config(run_dir))
     missing = [c for c in COLUMNS if c not in df.columns]
     if missing:
         raise RunFileError(f"{path}: not a cerebtorch trials.csv (missing columns {missing})")

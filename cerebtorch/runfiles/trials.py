@@ -12,6 +12,8 @@ import math
 import os
 from pathlib import Path
 
+import torch
+
 from cerebtorch.physics.target import outcome_names
 from cerebtorch.task.throwing import TrialResult
 
@@ -46,6 +48,16 @@ def result_rows(result: TrialResult, learner_offset: int = 0, index: list[int] |
                      f"{t:.6f}", f"{a:.5f}", f"{v:.4f}", f"{h:.6f}", names[o], int(hit), int(high), int(wh),
                      f"{hw:.6f}", int(n), f"{c:.6g}"])
     return rows
+
+
+def active_rows(result: TrialResult) -> list[list]:
+    """Rows of the learners still active after ``result`` (a dropped learner's rows stop)."""
+    if result.active is None:
+        return result_rows(result)
+    keep = result.active
+    kept = result._replace(**{name: value[keep] for name, value in result._asdict().items()
+                              if isinstance(value, torch.Tensor) and name != "active"})
+    return result_rows(kept, index=keep.nonzero().flatten().tolist())
 
 
 class TrialCsv:

@@ -144,10 +144,6 @@ class LearnerShard:
                 fields[name] = value
         return TrialResult(**fields)
 
-    def any(self, flag: bool) -> bool:
-        """True on every rank when ``flag`` is True on any."""
-        return bool(self.gather_values([float(flag)]).max() > 0)
-
     def gather_values(self, values: list[float]) -> torch.Tensor:
         """A few numbers per rank -> (W, n) float64 on the CPU."""
         local = torch.tensor(values, dtype=torch.float64, device=self.strategy.root_device)

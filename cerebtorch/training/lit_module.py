@@ -35,7 +35,7 @@ from typing import NamedTuple
 import pytorch_lightning as pl
 import torch
 
-from cerebtorch.runfiles.trials import TrialCsv, result_rows
+from cerebtorch.runfiles.trials import TrialCsv, active_rows
 from cerebtorch.task.throwing import (NonFiniteError, NonFiniteWarning, ThrowingConfig, ThrowingTask,
                                       TrialResult, UnreachableTargetWarning, reachability_warning)
 from cerebtorch.training.distributed import LearnerShard, LearnerShardStrategy, merge_events
@@ -185,7 +185,7 @@ class ThrowingModule(pl.LightningModule):
                   f"(NaN or inf) at trial {at}; dropped, {int(active.sum())} of "
                   f"{self.n_learners} learners go on", file=sys.stderr)
         if self.csv is not None:
-            self.csv.write(result_rows(_active_only(result), index=_active_index(result)))
+            self.csv.write(active_rows(result))
         self.last_result = result           # all B learners; the callbacks mask the dropped ones
         if result.trial + 1 >= self.n_trials:
             self.trainer.should_stop = True
@@ -252,20 +252,7 @@ class _Failure(NamedTuple):
     no_learner_left: bool
 
 
-def _active_index(result: TrialResult) -> list[int] | None:
-    """Learner numbers of the learners still active after ``result`` (None: all are active)."""
-    return None if result.active is None else result.active.nonzero().flatten().tolist()
-
-
 def _signal_number(reason: str | None) -> float:
     """A stop reason (a signal's name) as its number; 0 for none."""
     return 0.0 if reason is None else float(getattr(signal, reason, signal.SIGINT))
 
-
-def _active_only(result: TrialResult) -> TrialResult:
-    """``result`` restricted to the learners still active after it (dropped ones have no rows)."""
-    if result.active is None:
-        return result
-    keep = result.active
-    return result._replace(**{name: value[keep] for name, value in result._asdict().items()
-                              if isinstance(value, torch.Tensor) and name != "active"})
