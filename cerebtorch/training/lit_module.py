@@ -230,7 +230,11 @@ class ThrowingModule(pl.LightningModule):
             checkpoint["state_dict"] = self.shard.gather_state_dict(checkpoint["state_dict"], self.per_learner_keys)
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
-        """Under DDP, keep this rank's learners of the whole run's saved state."""
+        """The task's trial counter is the loop's state: Lightning's batch counters are not
+        restored (a checkpoint saved at a batch's end, or by a run with fewer trials, would make
+        Lightning skip batches or end the epoch); every step runs the task's next trial until
+        ``n_trials``. Under DDP, keep this rank's learners of the whole run's saved state."""
+        checkpoint.pop("loops", None)
         if self.shard is not None:
             checkpoint["state_dict"] = self.shard.slice_state_dict(checkpoint["state_dict"], self.per_learner_keys)
 
