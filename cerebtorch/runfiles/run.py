@@ -52,7 +52,7 @@ def load_config(run_dir: str | Path):
     """The run's :class:`ThrowingConfig`, rebuilt from its resolved ``config.yaml``."""
     import yaml
 
-    from cerebtorch.runfiles.configs import throwing_config_from_dict
+    from cerebtorch.runfiles.configs import model_config
 
     path = Path(run_dir) / "config.yaml"
     if not path.is_file():
@@ -62,8 +62,8 @@ def load_config(run_dir: str | Path):
     except yaml.YAMLError as e:
         raise RunFileError(f"{path}: not valid YAML ({e})") from e
     try:
-        return throwing_config_from_dict((raw.get("model") or {}).get("config") or {})
-    except (AttributeError, TypeError, ValueError) as e:
+        return model_config(raw, f"{path}: model.config")
+    except ValueError as e:
         raise RunFileError(f"{path}: not a cerebtorch run config ({e})") from e
 
 

@@ -21,17 +21,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import yaml
 
 from cerebtorch.task.arm_swings import joint_state
-from cerebtorch.task.config_io import config_from_dict
+from cerebtorch.runfiles.configs import read_config_file
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, release_window
 
 
 def load_config(path) -> ThrowingConfig:
     """``model.config`` of a ``cerebtorch fit`` YAML file."""
-    data = yaml.safe_load(Path(path).read_text())
-    return config_from_dict(((data or {}).get("model") or {}).get("config"), f"{path}: model.config")
+    return read_config_file(path)
 
 
 def with_lead(config: ThrowingConfig, lead_s: float) -> ThrowingConfig:

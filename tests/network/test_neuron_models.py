@@ -227,12 +227,12 @@ def test_a_config_names_the_model_by_class_path():
     class_path that is not a neuron model is refused naming the field."""
     from jsonargparse import ArgumentParser
 
-    from cerebtorch.runfiles.configs import from_dict
+    from cerebtorch.task.config_io import config_from_dict
 
     path = "fixed_threshold_lif.FixedThresholdLIFParams"
     data = {"granule_neuron": {"class_path": path, "init_args": {"threshold": 1.5}},
             "stellate_neuron": {"tau_membrane_s": 0.004, "tau_threshold_s": 0.02, "threshold_jump": 0.5}}
-    enc = from_dict(EncodingParams, data)
+    enc = config_from_dict({"encoding": data}).encoding
     assert enc.granule_neuron == lif.FixedThresholdLIFParams(threshold=1.5)
     assert type(enc.stellate_neuron).__name__ == "AdaptiveThresholdParams"
     # jsonargparse (4.x) carries init_args of the default class over to the new class_path where

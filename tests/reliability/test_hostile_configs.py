@@ -13,12 +13,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
-from cerebtorch.runfiles.configs import from_dict, to_dict
+from cerebtorch.task.config_io import config_from_dict, config_to_dict
 
 
 def small_base() -> dict:
     """The default config with shrunken encoder grids, so an accepted config runs in ~0.1 s."""
-    base = to_dict(ThrowingConfig())
+    base = config_to_dict(ThrowingConfig())
     for grid in base["encoding"]["granule_grids"]:
         grid["shape"] = [4, 5]
     for grid in base["encoding"]["stellate_grids"]:
@@ -114,7 +114,7 @@ def _names(path) -> set[str]:
 def test_hostile_config_is_accepted_and_runs_or_rejected_by_name(case):
     data, touched = case
     try:
-        config = from_dict(ThrowingConfig, data)
+        config = config_from_dict(data)
         task = ThrowingTask(config, n_learners=1, seed=0)
         result = task.trial()
     except ValueError as e:                     # ConfigError is a ValueError

@@ -7,7 +7,7 @@ import torch
 
 from cerebtorch.physics.target import TargetParams
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, reachability_warning
-from cerebtorch.runfiles.configs import from_dict
+from cerebtorch.task.config_io import config_from_dict
 from cerebtorch.validation import ConfigError
 
 
@@ -25,8 +25,8 @@ def test_dt_outside_its_range_is_named(dt_s):
 
 def test_missing_required_key_is_a_config_error_naming_it():
     data = {"encoding": {"variables": [{"low": 0.0, "high": 1.0}]}}
-    with pytest.raises(ConfigError, match=r"encoding\.variables\[0\]\.name: required"):
-        from_dict(ThrowingConfig, data)
+    with pytest.raises(ConfigError, match=r"encoding\.variables.*required: name"):
+        config_from_dict(data)
 
 
 class _OptimisingLearner(torch.nn.Module):
@@ -54,17 +54,17 @@ def test_a_learner_with_an_optimiser_must_checkpoint_it():
 
 
 def test_counts_beyond_the_layout_bounds_are_named():
-    from cerebtorch.runfiles.configs import to_dict
+    from cerebtorch.task.config_io import config_to_dict
 
-    data = to_dict(ThrowingConfig())
+    data = config_to_dict(ThrowingConfig())
     data["encoding"]["granule_grids"][0]["shape"] = [1000, 1000]
     with pytest.raises(ConfigError, match=r"encoding\.granule_grids.*at most 100000"):
-        from_dict(ThrowingConfig, data)
-    data = to_dict(ThrowingConfig())
+        config_from_dict(data)
+    data = config_to_dict(ThrowingConfig())
     data["dt_s"], data["encoding"]["granule_grids"][0]["shape"] = 1e-4, [100, 100]
     with pytest.raises(ConfigError, match=r"dt_s=0\.0001 .*trace values"):
-        from_dict(ThrowingConfig, data)
-    data = to_dict(ThrowingConfig())
-    data["purkinje"]["state_cells"] = [{"variable": "theta"}] * 65
+        config_from_dict(data)
+    data = config_to_dict(ThrowingConfig())
+    data["learner"]["init_args"]["purkinje"]["state_cells"] = [{"variable": "theta"}] * 65
     with pytest.raises(ConfigError, match=r"purkinje\.state_cells: 65"):
-        from_dict(ThrowingConfig, data)
+        config_from_dict(data)
