@@ -40,10 +40,11 @@ import torch
 from IPython.display import display
 
 from cerebtorch.analysis import figures
+from cerebtorch.analysis.good_region import plot_good_region
 from cerebtorch.physics import (ArmParams, Outcome, SerialArm, TargetParams, classify, flight_to_wall,
                                 good_window, max_height_at_wall, outcome_names, paper_torque,
-                                paper_trajectory, plot_good_region, release_state,
-                                state_space_good_region, swing_times, throw_from_release, window_sweep)
+                                paper_trajectory, release_state, state_space_good_region, swing_times,
+                                throw_from_release, window_sweep)
 
 DEG = 180 / math.pi
 ALPHA0 = 30.0                  # the initial torque gain (1/s)

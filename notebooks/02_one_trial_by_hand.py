@@ -47,7 +47,7 @@ config = ThrowingConfig()                          # the paper's model, default 
 task = ThrowingTask(config, n_learners=1, seed=SEED)
 learner = task.learner                             # CerebellarLearner: weights (B, n_pf, n_pc)
 print(f"{config.encoding.n_granule} granule + {config.encoding.n_stellate} stellate parallel fibres, "
-      f"{config.purkinje.n_purkinje} Purkinje cells; weights {tuple(learner.w_exc.shape)} (excitatory), "
+      f"{config.learner.purkinje.n_purkinje} Purkinje cells; weights {tuple(learner.w_exc.shape)} (excitatory), "
       f"{tuple(learner.w_inh.shape)} (inhibitory), all zero before training")
 print(f"gain α = {float(task.alpha_per_s[0]):g} 1/s, target window ±{float(task.half_width_m[0]):g} m "
       f"around {config.target.height_m:g} m")
@@ -109,13 +109,13 @@ fig.colorbar(im, ax=axes[2]); plt.show()
 # %%
 drive = learner.drive(ctx.groups)                      # (B, T, n_pc)
 pc_names = ["release"] + [c.variable + (f" +{c.lead_s * 1e3:g} ms" if c.lead_s else "")
-                          for c in config.purkinje.state_cells]
+                          for c in config.learner.purkinje.state_cells]
 fig, axes = plt.subplots(1, 2, figsize=(13, 3), layout="constrained")
 for j, name in enumerate(pc_names):
     axes[0].plot(t_ms, drive[0, :, j], label=name)
     st = torch.nonzero(ctx.spikes[0, :, j]).squeeze(1)
     axes[1].plot(t_ms[st], np.full(len(st), j), "|", ms=8, color="k")
-axes[0].axhline(config.purkinje.neuron.threshold_rest, color="k", ls=":", label="resting threshold")
+axes[0].axhline(config.learner.purkinje.neuron.threshold_rest, color="k", ls=":", label="resting threshold")
 axes[0].set_title("PC drive before learning"); axes[0].set_xlabel("t (ms)"); axes[0].legend(fontsize=7)
 axes[1].set_yticks(range(len(pc_names)), pc_names); axes[1].set_xlabel("t (ms)")
 axes[1].set_title(f"PC spikes (release PC: {int(ctx.spikes[0, :, 0].sum())} spikes)"); plt.show()
@@ -294,7 +294,7 @@ kept_ms = [float(r.release_time_s[0]) * 1e3 for r, _, _ in trials if bool(r.wind
 fig, axes = plt.subplots(1, 2, figsize=(13, 3), layout="constrained")
 axes[0].plot(t_ms, learner.drive(ctx1.groups)[0, :, 0], "k", label="drive now")
 axes[0].plot(t_ms, drive[0, :, 0], "0.6", label="drive before")
-axes[0].axhline(config.purkinje.neuron.threshold_rest, color="k", ls=":")
+axes[0].axhline(config.learner.purkinje.neuron.threshold_rest, color="k", ls=":")
 axes[0].set_title(f"release PC drive ({int(ctx1.spikes[0, :, 0].sum())} spikes now)")
 axes[1].plot(t_ms, p0[0], "0.6", label="before"); axes[1].plot(t_ms, p1[0], "k", label="now")
 for k, ms in enumerate(kept_ms):

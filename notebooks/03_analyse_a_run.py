@@ -36,6 +36,8 @@ RUN_ROOT = None         # where a run made here goes; None: a temporary folder, 
 
 # %%
 # %matplotlib inline
+import copy
+import json
 import os
 import subprocess
 import sys
@@ -50,8 +52,10 @@ import torch
 from IPython.display import display
 
 from cerebtorch.analysis import figures
-from cerebtorch.physics import good_window, plot_good_region
+from cerebtorch.analysis.good_region import plot_good_region
+from cerebtorch.physics import good_window
 from cerebtorch.runfiles.run import load_config, load_scalars, load_snapshots, load_trials
+from cerebtorch.training.callbacks import DEFAULT_CALLBACKS
 
 
 def find_repo_root() -> Path:
@@ -69,6 +73,15 @@ def find_repo_root() -> Path:
                             "start the notebook inside the checkout")
 
 
+def end_only(n_trials: int) -> list[dict]:
+    """The default logging callbacks, with images, histograms and the checkpoint at the last trial."""
+    listed = copy.deepcopy(DEFAULT_CALLBACKS)
+    for c in listed:
+        if c["class_path"].rsplit(".", 1)[1] in ("FigureImages", "WeightHistograms", "RunCheckpoint"):
+            c["init_args"]["every_n_trials"] = n_trials
+    return listed
+
+
 def start_fit(config: Path, run_root: Path, name: str, n_trials: int, n_learners: int, *extra: str) -> dict:
     """Start ``cerebtorch fit`` (the real CLI) in a subprocess; its output goes to <run_root>/<name>.log."""
     out = Path(run_root) / name
@@ -78,8 +91,7 @@ def start_fit(config: Path, run_root: Path, name: str, n_trials: int, n_learners
            "--run.root", str(run_root), "--run.name", name, "--run.figures", "false",
            # TensorBoard images, histograms and checkpoints only at the end: in a short run they
            # cost as much as the trials themselves (scalars keep the config's interval)
-           "--model.figure_every_n_trials", str(n_trials), "--model.histogram_every_n_trials", str(n_trials),
-           "--model.checkpoint_every_n_trials", str(n_trials), *extra]
+           "--trainer.callbacks", json.dumps(end_only(n_trials)), *extra]
     # one torch thread per run: these tensors are small, and a thread pool spinning on a busy
     # CPU costs more than it gains
     env = {"OMP_NUM_THREADS": "1", **os.environ, "PYTHONWARNINGS": "ignore"}
@@ -158,7 +170,7 @@ plt.show()
 #
 # The same panels `cerebtorch figures RUN_DIR` writes, drawn for the median learner (by hit rate
 # over the last 100 trials). Note that `tiny.yaml` logs only a few learners' snapshots
-# (`model.snapshot_learners`); panels that need the network use the first of those when the
+# (the `learners` of its `Snapshots` callback); panels that need the network use the first of those when the
 # median learner was not kept.
 
 # %%

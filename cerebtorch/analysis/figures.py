@@ -17,7 +17,8 @@ from matplotlib.figure import Figure
 
 from cerebtorch.physics.target import TargetParams
 from cerebtorch.physics.trajectory import paper_trajectory
-from cerebtorch.physics.window import good_window, plot_good_region, release_state
+from cerebtorch.analysis.good_region import plot_good_region
+from cerebtorch.physics.window import good_window, release_state
 from cerebtorch.runfiles.plots import (final_alpha, height_figure, new_figure, release_rate_figure, shade_window,
                                        smoothed_rate_hz)
 from cerebtorch.runfiles.run import load_config, load_snapshots, load_trials

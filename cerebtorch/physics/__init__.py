@@ -43,12 +43,3 @@ __all__ = [
     "GoodWindow", "good_window", "max_height_at_wall", "release_max_height", "release_state",
     "release_window", "state_space_good_region", "throw_from_release", "tip_release_state", "window_sweep",
 ]
-
-
-def __getattr__(name: str):
-    """``plot_good_region``, now in :mod:`cerebtorch.commands.window`: kept for callers not yet moved."""
-    if name == "plot_good_region":
-        from cerebtorch.commands.window import plot_good_region
-
-        return plot_good_region
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

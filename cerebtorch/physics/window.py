@@ -255,12 +255,3 @@ def state_space_good_region(theta_rad, theta_dot_rad_s, target: TargetParams = T
     flight = flight_to_wall(arm.forward_kinematics(q), arm.tip_velocity(q, qd), target.distance_m,
                             arm_params.gravity_m_s2)
     return classify(flight, target.height_m, target.radius_m) == int(Outcome.HIT)
-
-
-def __getattr__(name: str):
-    """``plot_good_region``, now in :mod:`cerebtorch.commands.window`: kept for callers not yet moved."""
-    if name == "plot_good_region":
-        from cerebtorch.commands.window import plot_good_region
-
-        return plot_good_region
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -36,20 +36,12 @@ def test_physics_imports_no_plotting_and_no_command_line():
         for name in _imports(path):
             root = name.split(".")[0]
             assert root not in ("matplotlib", "argparse"), (path.name, name)
-            if name.startswith("cerebtorch.") and not name.startswith(("cerebtorch.physics", "cerebtorch.validation",
-                                                                                   "cerebtorch.plugins")):
-                # the one exception: the lazy alias of the moved plot, for callers not yet moved
-                assert name == "cerebtorch.commands.window", (path.name, name)
+            assert not name.startswith("cerebtorch.") or name.startswith(
+                ("cerebtorch.physics", "cerebtorch.validation", "cerebtorch.plugins")), (path.name, name)
 
 
 def test_window_and_two_link_do_not_import_each_other():
     assert "cerebtorch.physics.two_link" not in _imports(PHYSICS / "window.py")
-
-
-def test_old_plot_name_still_resolves():
-    from cerebtorch.physics import plot_good_region as old
-
-    assert old is plot_good_region
 
 
 def test_plot_writes_png(tmp_path):

@@ -1,0 +1,96 @@
+"""The house is one-way: no module imports a layer above its own, training and analysis never
+import each other, and no two modules import each other (directly or round a longer cycle).
+
+Layers, low to high (docs/extending.md): the base (validation, plugins); physics and network;
+learners; task; runfiles; training, analysis, studies and bench; commands. Every import counts,
+also one inside a function, since a lazy import is still a dependency.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "cerebtorch"
+
+LAYERS = {
+    "validation": 0, "plugins": 0,
+    "physics": 1, "network": 1,
+    "learners": 2,
+    "task": 3,
+    "runfiles": 4,
+    "training": 5, "analysis": 5, "studies": 5, "bench": 5,
+    "commands": 6, "__main__": 6, "__init__": 6,
+}
+NEVER = {("training", "analysis"), ("analysis", "training")}
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = path
+    return out
+
+
+def imports(path: Path, name: str) -> set[str]:
+    """cerebtorch modules ``path`` imports (``from x import y`` counts y when it is a module)."""
+    known = modules()
+    out = set()
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.startswith("cerebtorch")}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
+            if not base.startswith("cerebtorch"):
+                continue
+            out.add(base)
+            out |= {f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in known}
+    return {m for m in out if m in known and m != name}
+
+
+def layer_of(module: str) -> tuple[str, int]:
+    parts = module.split(".")
+    top = parts[1] if len(parts) > 1 else "__init__"
+    return top, LAYERS[top]
+
+
+def test_every_package_has_a_layer():
+    assert {layer_of(m)[0] for m in modules()} <= set(LAYERS)
+
+
+def test_no_module_imports_a_higher_layer():
+    bad = []
+    for name, path in modules().items():
+        top, level = layer_of(name)
+        for target in imports(path, name):
+            t_top, t_level = layer_of(target)
+            if t_level > level or (top, t_top) in NEVER:
+                bad.append(f"{name} ({top}) imports {target} ({t_top})")
+    assert not bad, "\n".join(bad)
+
+
+def test_no_import_cycles():
+    graph = {name: imports(path, name) for name, path in modules().items()}
+    # a package's __init__ re-exporting its own modules is not a cycle of concepts
+    graph = {m: {t for t in ts if not (m.startswith(t + ".") or t.startswith(m + "."))} for m, ts in graph.items()}
+    state: dict[str, int] = {}
+    cycles = []
+
+    def visit(node, stack):
+        state[node] = 1
+        for nxt in graph[node]:
+            if state.get(nxt) == 1:
+                cycles.append(stack[stack.index(nxt):] + [nxt])
+            elif nxt not in state:
+                visit(nxt, stack + [nxt])
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    assert not cycles, "\n".join(" -> ".join(c) for c in cycles)
