@@ -22,19 +22,20 @@ Newton–Euler algorithm (RNEA) in that un-mirrored frame (link direction
 The mass matrix is the Lagrangian closed form :math:`M = \\sum_i m_i J_{c_i}^T J_{c_i} +
 I_i\\, j_{\\omega_i} j_{\\omega_i}^T`. Every method is batched over leading dims, works for any
 float dtype and device, and is differentiable (plain torch ops, no in-place writes).
+
+Time integration (RK4 and its compiled single-link twin) is :mod:`cerebtorch.physics.rollout`;
+:meth:`SerialArm.rollout` calls it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
 
 import torch
 
+from cerebtorch.physics.rollout import TorqueFn, rollout
 from cerebtorch.validation import ConfigError
-
-TorqueFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 def _check_finite_positive(name: str, value: float) -> None:
@@ -281,118 +282,6 @@ class SerialArm:
         t0_s: float = 0.0,
         n_steps: int | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Integrate the arm forward under a torque profile.
-
-        ``tau`` is either a tensor (..., T, n), held constant over each step
-        :math:`[t_0 + k\\,dt, t_0 + (k+1)dt)`, or a callable ``tau(t_s, q, qd) -> (..., n)``
-        evaluated wherever the integrator needs it (then ``n_steps`` is required and ``t0_s`` sets
-        the clock). The integrator is classical 4th-order Runge–Kutta.
-        Returns ``q, qd`` of shape (..., T+1, n), the initial state first.
-
-        Accuracy note (paper swing, α = 30 1/s, dt = 1 ms, RK4): a callable torque reproduces
-        θ(t) to ~1e-8 rad; a held torque sampled at step *midpoints* to ~5e-5 rad (2nd order);
-        one sampled at step starts only to ~2e-2 rad (1st order), so sample at midpoints.
-
-        A single link under a held (tensor) torque on the CPU, with no gradient to track, is
-        integrated by a compiled RK4 loop (:func:`_single_link_rk4_cpu`, the same stages with the
-        closed-form single-link dynamics): the same trajectory to float rounding, ~1000x faster
-        than 500 steps of batched torch ops (the cost of every motor-noise trial).
-        """
-        if not (math.isfinite(dt_s) and dt_s > 0):
-            raise ConfigError(f"dt_s must be finite and > 0, got {dt_s!r}")
-        if callable(tau):
-            if n_steps is None or n_steps < 0:
-                raise ConfigError("a callable tau needs n_steps >= 0")
-            steps = n_steps
-        else:
-            steps = tau.shape[-2]
-
-        def accel(t_s: float, q: torch.Tensor, qd: torch.Tensor, tau_k: torch.Tensor | None) -> torch.Tensor:
-            if tau_k is None:  # callable profile: evaluate the torque at the stage time
-                tau_k = tau(torch.as_tensor(t_s, dtype=q.dtype, device=q.device), q, qd)
-            return self.forward_dynamics(q, qd, tau_k)
-
-        if _compiled_rollout_applies(self, q0, qd0, tau):
-            return _single_link_rk4_cpu(self.params.links[0], self.params.gravity_m_s2, q0, qd0, tau, dt_s)
-        q, qd = torch.broadcast_tensors(q0, qd0)
-        qs, qds = [q], [qd]
-        for k in range(steps):
-            t = t0_s + k * dt_s
-            tau_k = None if callable(tau) else tau[..., k, :]
-            k1q, k1v = qd, accel(t, q, qd, tau_k)
-            k2q, k2v = qd + 0.5 * dt_s * k1v, accel(t + 0.5 * dt_s, q + 0.5 * dt_s * k1q, qd + 0.5 * dt_s * k1v, tau_k)
-            k3q, k3v = qd + 0.5 * dt_s * k2v, accel(t + 0.5 * dt_s, q + 0.5 * dt_s * k2q, qd + 0.5 * dt_s * k2v, tau_k)
-            k4q, k4v = qd + dt_s * k3v, accel(t + dt_s, q + dt_s * k3q, qd + dt_s * k3v, tau_k)
-            q = q + dt_s / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            qd = qd + dt_s / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            qs.append(q)
-            qds.append(qd)
-        return torch.stack(qs, dim=-2), torch.stack(qds, dim=-2)
-
-
-def _compiled_rollout_applies(arm: SerialArm, q0, qd0, tau) -> bool:
-    """Whether :meth:`SerialArm.rollout` may use :func:`_single_link_rk4_cpu`."""
-    if callable(tau) or arm.n_joints != 1:
-        return False
-    tensors = (q0, qd0, tau)
-    if any(t.device.type != "cpu" or t.dtype != torch.float64 for t in tensors):
-        return False
-    return not (torch.is_grad_enabled() and any(t.requires_grad for t in tensors))
-
-
-def _single_link_rk4_cpu(link: LinkParams, gravity_m_s2: float, q0: torch.Tensor, qd0: torch.Tensor,
-                         tau: torch.Tensor, dt_s: float) -> tuple[torch.Tensor, torch.Tensor]:
-    r"""Classical RK4 for one link under a held torque, float64 on the CPU: q0, qd0 (..., 1),
-    tau (..., T, 1) -> q, qd (..., T + 1, 1).
-
-    The single link's equation of motion, which :meth:`SerialArm.forward_dynamics` evaluates by
-    the RNEA and the mass matrix, in closed form:
-    :math:`\ddot q = (\tau - m g r \cos(q + \text{offset})) / (m r^2 + I)`.
-    """
-    lead = torch.broadcast_shapes(q0.shape[:-1], qd0.shape[:-1], tau.shape[:-2])
-    T = tau.shape[-2]
-    q_start = torch.broadcast_to(q0, lead + (1,)).reshape(-1).to(torch.float64).contiguous()
-    qd_start = torch.broadcast_to(qd0, lead + (1,)).reshape(-1).to(torch.float64).contiguous()
-    torque = torch.broadcast_to(tau, lead + (T, 1)).reshape(-1, T).to(torch.float64).contiguous()
-    q = torch.empty(q_start.shape[0], T + 1, dtype=torch.float64)
-    qd = torch.empty_like(q)
-    weight = link.mass_kg * gravity_m_s2 * link.com
-    inertia = link.mass_kg * link.com ** 2 + link.inertia
-    _rk4_kernel()(q_start.numpy(), qd_start.numpy(), torque.numpy(), float(dt_s), float(weight),
-                    float(inertia), float(link.theta_offset_rad), q.numpy(), qd.numpy())
-    shape = lead + (T + 1, 1)
-    return q.reshape(shape), qd.reshape(shape)
-
-
-_RK4_KERNEL = []
-
-
-def _rk4_kernel():
-    """:func:`_single_link_rk4_py` compiled by numba on first use (physics imports no numba
-    unless a motor-noise rollout asks for it)."""
-    if not _RK4_KERNEL:
-        import numba
-
-        _RK4_KERNEL.append(numba.njit(cache=True, fastmath=False)(_single_link_rk4_py))
-    return _RK4_KERNEL[0]
-
-
-def _single_link_rk4_py(q0, qd0, tau, dt, weight, inertia, offset, q, qd):
-    """q0, qd0 (N,), tau (N, T) -> q, qd (N, T + 1) written in place: the stages of
-    :meth:`SerialArm.rollout` with :math:`\\ddot q = (\\tau - w \\cos(q + offset)) / I`."""
-    N, T = tau.shape
-    for b in range(N):
-        x, v = q0[b], qd0[b]
-        q[b, 0], qd[b, 0] = x, v
-        for k in range(T):
-            t = tau[b, k]
-            k1q, k1v = v, (t - weight * math.cos(x + offset)) / inertia
-            k2q = v + 0.5 * dt * k1v
-            k2v = (t - weight * math.cos(x + 0.5 * dt * k1q + offset)) / inertia
-            k3q = v + 0.5 * dt * k2v
-            k3v = (t - weight * math.cos(x + 0.5 * dt * k2q + offset)) / inertia
-            k4q = v + dt * k3v
-            k4v = (t - weight * math.cos(x + dt * k3q + offset)) / inertia
-            x = x + dt / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            v = v + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            q[b, k + 1], qd[b, k + 1] = x, v
+        """Integrate this arm forward under a torque profile: :func:`cerebtorch.physics.rollout.rollout`
+        (classical RK4; ``q, qd`` of shape (..., T+1, n), the initial state first)."""
+        return rollout(self, q0, qd0, tau, dt_s, t0_s=t0_s, n_steps=n_steps)
