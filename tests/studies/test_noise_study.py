@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 import torch
 
-from cerebtorch.studies.noise import edge_distance_ms, main, uniform_edge_distance_ms
+from cerebtorch.studies.noise import main
+from cerebtorch.studies.noise_metrics import edge_distance_ms, uniform_edge_distance_ms
 from cerebtorch.task.throwing import N_UNIFORMS, NoiseParams, ThrowingConfig, ThrowingTask
 
 ROOT = Path(__file__).resolve().parents[2]
