@@ -16,7 +16,7 @@ import torch
 from matplotlib.figure import Figure
 
 from cerebtorch.physics.target import TargetParams
-from cerebtorch.physics.trajectory import paper_trajectory
+from cerebtorch.physics.swings import paper_trajectory
 from cerebtorch.analysis.good_region import plot_good_region
 from cerebtorch.physics.window import good_window, release_state
 from cerebtorch.runfiles.plots import (final_alpha, height_figure, new_figure, release_rate_figure, shade_window,

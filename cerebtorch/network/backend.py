@@ -63,9 +63,3 @@ def check_compiled_device(backend: Backend, tensor: torch.Tensor) -> None:
     if backend is Backend.COMPILED and tensor.device.type != "cpu":
         raise ConfigError(f"backend 'compiled' runs on the CPU only, got tensors on {tensor.device}; "
                           "use choose_backend(device, ...) to pick the backend for a device")
-
-
-def legacy_backend(fast: bool, device: str | torch.device) -> Backend:
-    """What the ``fast=`` flag of the per-call network functions meant: the compiled kernel for
-    CPU tensors, the reference loop otherwise (and for ``fast=False``)."""
-    return Backend.COMPILED if fast and torch.device(device).type == "cpu" else Backend.REFERENCE

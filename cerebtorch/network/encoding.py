@@ -34,7 +34,7 @@ from typing import NamedTuple
 
 import torch
 
-from cerebtorch.network.backend import Backend, check_compiled_device, legacy_backend
+from cerebtorch.network.backend import Backend, check_compiled_device, choose_backend
 from cerebtorch.network.encoding_params import (PAIRS, EncodingParams, FieldGrid, MossyVariable,
                                                 default_variables)
 from cerebtorch.network.events import SpikeEvents, spike_events
@@ -219,43 +219,29 @@ class MossyFibreEncoder(torch.nn.Module):
 
     # ---------------------------------------------------------------- the earlier per-call forms
     @torch.no_grad()
-    def spikes(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:
+    def spikes(self, mossy: torch.Tensor, backend: Backend | None = None) -> torch.Tensor:
         """Granule then stellate spikes, (B, T, n_pf) in {0, 1} (``spiking`` mode only)."""
-        return torch.cat(self.population_spikes(mossy, fast), dim=-1)
+        return torch.cat(self.population_spikes(mossy, backend), dim=-1)
 
     @torch.no_grad()
-    def population_spikes(self, mossy: torch.Tensor, fast: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+    def population_spikes(self, mossy: torch.Tensor, backend: Backend | None = None
+                          ) -> tuple[torch.Tensor, torch.Tensor]:
         """Granule spikes (B, T, n_gc) and stellate spikes (B, T, n_sc), each contiguous.
 
-        ``fast``: :meth:`drive_by_pair` and the neuron models on the compiled backend on the CPU;
-        otherwise :meth:`drive` and their reference loops.
+        ``backend`` (default: the fastest for ``mossy``'s device): on ``compiled``,
+        :meth:`drive_by_pair` and the neuron models' compiled kernels; otherwise :meth:`drive` and
+        their reference loops.
         """
-        if fast:
+        backend = choose_backend(mossy.device, fast=True) if backend is None else backend
+        if backend is Backend.COMPILED:
+            check_compiled_device(backend, mossy)
             drives = [self.drive_by_pair(mossy, name) for name, _ in self._populations()]
         else:
             u = self.drive(mossy)
             drives = [u[..., : self.n_granule].contiguous(), u[..., self.n_granule:].contiguous()]
-        backend = legacy_backend(fast, mossy.device)
         g, s = (neuron.model.run(u, neuron, self.dt_s, None, backend, record_margin=False)[0]
                 for u, (_, neuron) in zip(drives, self._populations()))
         return g, s
-
-    @torch.no_grad()
-    def population_traces_cpu(self, mossy: torch.Tensor):
-        """((granule traces (B, T, n_gc), [SpikeEvents] * B), (stellate ...)) on the CPU: the
-        earlier form of :meth:`population_traces` with the ``compiled`` backend."""
-        out = self.population_traces(mossy, Backend.COMPILED)
-        return (out.granule, out.events[0]), (out.stellate, out.events[1])
-
-    @torch.no_grad()
-    def traces(self, mossy: torch.Tensor, fast: bool = True) -> torch.Tensor:
-        """Parallel-fibre traces (B, T, n_pf): filtered spikes, or field activity in rate mode."""
-        if self.params.mode == "rate":
-            return self.receptive_fields(mossy)
-        spikes = self.spikes(mossy, fast)
-        if fast and spikes.device.type == "cpu":   # the recursion, O(T n)
-            return exponential_filter_cpu(spikes, self.params.trace_tau_s, self.dt_s)
-        return exponential_filter(spikes, self.params.trace_tau_s, self.dt_s)
 
 
 class PFTraces(NamedTuple):

@@ -5,8 +5,7 @@ trial for small batches. These kernels run the reference arithmetic in the tenso
 (see :mod:`cerebtorch.network.compiled`): the receptive-field drive, the event-driven PC drive,
 the fused AB-PF LTP + commit and the finiteness check. The neuron kernels sit beside their
 reference in the neuron model's module (:mod:`cerebtorch.network.neurons`), the trace filter's in
-:mod:`cerebtorch.network.traces`; they are re-exported here for the callers that import them
-from this module.
+:mod:`cerebtorch.network.traces`.
 """
 
 from __future__ import annotations
@@ -16,13 +15,9 @@ import numpy as np
 import torch
 
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, torch_thread_budget
-from cerebtorch.network.events import SpikeEvents, spike_events
-from cerebtorch.network.neurons import adaptive_threshold_run_cpu, neuron_step, swing_traces_cpu
-from cerebtorch.network.traces import exponential_filter_cpu
+from cerebtorch.network.events import SpikeEvents
 
-__all__ = ["SpikeEvents", "adaptive_threshold_run_cpu", "all_finite_cpu", "event_drive_cpu",
-           "exponential_filter_cpu", "ltp_commit_cpu", "neuron_step", "pair_drive_cpu", "spike_events",
-           "swing_traces_cpu"]
+__all__ = ["all_finite_cpu", "event_drive_cpu", "ltp_commit_cpu", "pair_drive_cpu"]
 
 
 # ---------------------------------------------------------------------------- receptive-field drive

@@ -51,7 +51,7 @@ import numba
 import numpy as np
 import torch
 
-from cerebtorch.network.backend import Backend, legacy_backend
+from cerebtorch.network.backend import Backend
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, torch_thread_budget
 from cerebtorch.network.events import SpikeEvents
 from cerebtorch.network.neuron_model import NeuronModel, NeuronParams, NeuronPopulation
@@ -279,18 +279,15 @@ AdaptiveThresholdParams.model = AdaptiveThresholdModel()
 
 
 def adaptive_threshold_run(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
-                           state: AdaptiveThresholdState | None = None, fast: bool = False,
+                           state: AdaptiveThresholdState | None = None, backend: Backend = Backend.REFERENCE,
                            record_margin: bool = False):
     """Run over time: ``drive`` (B, T, N) -> spikes (B, T, N), final state (B, N) (, margin).
 
-    The earlier form of ``params.model.run(drive, params, dt_s, state, backend, record_margin)``:
-    ``fast=True`` means the compiled backend for CPU tensors and the reference loop elsewhere
-    (:func:`cerebtorch.network.backend.legacy_backend`), and the margin is returned only with
-    ``record_margin`` (``spikes, state, margin``). Raises naming ``dt_s`` unless
+    ``params.model.run(drive, params, dt_s, state, backend, record_margin)`` with the margin
+    returned only when ``record_margin`` (``spikes, state, margin``). Raises naming ``dt_s`` unless
     ``dt_s <= min(tau) / 2``.
     """
-    spikes, state, margin = params.model.run(drive, params, dt_s, state,
-                                             legacy_backend(fast, drive.device), record_margin)
+    spikes, state, margin = params.model.run(drive, params, dt_s, state, backend, record_margin)
     return (spikes, state, margin) if record_margin else (spikes, state)
 
 
@@ -303,7 +300,6 @@ class AdaptiveThresholdNeurons(NeuronPopulation):
         super().__init__(n, params, dt_s, batch, dtype)
 
     @torch.no_grad()
-    def run(self, drive: torch.Tensor, fast: bool | Backend = False) -> torch.Tensor:  # (B, T, n) -> (B, T, n)
-        """:meth:`run_steps` with the backend given, or ``fast`` as in :func:`adaptive_threshold_run`."""
-        backend = fast if isinstance(fast, Backend) else legacy_backend(fast, drive.device)
+    def run(self, drive: torch.Tensor, backend: Backend = Backend.REFERENCE) -> torch.Tensor:  # (B, T, n) -> (B, T, n)
+        """:meth:`run_steps` on ``backend``."""
         return self.run_steps(drive, backend)

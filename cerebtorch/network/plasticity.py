@@ -34,42 +34,8 @@ discard it: :func:`commit` with ``keep=False`` leaves the weights bit-for-bit as
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
-from cerebtorch.validation import ConfigError, check_choice, check_positive
-
-
-@dataclass(frozen=True)
-class PlasticityParams:
-    """Learning rates of the AB–PF rule (per second of full-rate PF activity)."""
-
-    release_rate_per_s: float = 400.0
-    """eta for the release PC, excitatory synapses"""
-    state_rate_per_s: float = 100.0
-    """eta for the state PCs, excitatory synapses"""
-    inhibitory_rate_scale: float = 1.0
-    """eta of inhibitory synapses relative to excitatory ones"""
-    rule: str = "ab_ltp"
-    """release PC's rule: 'ab_ltp' (the paper: AB-PF LTP, CF discards a miss's learning) or
-    'cf_ltd' (ablation, classic Marr-Albus: no AB LTP; a miss depresses the PF synapses active
-    at the release, see :func:`cf_ltd`)"""
-    cf_forgets: bool = True
-    """the CF error discards the release PC's pending change (False: ablation, learning from
-    every throw)"""
-    ltd_rate_per_s: float = 400.0
-    """eta of the CF-LTD ablation (per second of PF activity around the release)"""
-
-    def __post_init__(self) -> None:
-        check_choice("plasticity.rule", self.rule, ("ab_ltp", "cf_ltd"))
-        if not isinstance(self.cf_forgets, bool):
-            raise ConfigError(f"plasticity.cf_forgets must be true or false, got {self.cf_forgets!r}")
-        check_positive("plasticity.ltd_rate_per_s", self.ltd_rate_per_s, upper=1e6, allow_zero=True)
-        check_positive("plasticity.release_rate_per_s", self.release_rate_per_s, upper=1e6, allow_zero=True)
-        check_positive("plasticity.state_rate_per_s", self.state_rate_per_s, upper=1e6, allow_zero=True)
-        check_positive("plasticity.inhibitory_rate_scale", self.inhibitory_rate_scale, upper=1e3,
-                       allow_zero=True)
 
 
 def ab_pf_ltp(pf_trace: torch.Tensor, ab: torch.Tensor, w: torch.Tensor, rate_per_s: torch.Tensor,

@@ -10,7 +10,7 @@ from scipy import stats
 from cerebtorch.network.cerebellum import (PurkinjeParams, StateCell, purkinje_drive, release_ab,
                                            release_distribution, sample_release_step)
 from cerebtorch.network.neurons import adaptive_threshold_run
-from cerebtorch.physics.trajectory import SWING_START_S, swing_times
+from cerebtorch.physics.swings import SWING_START_S, swing_times
 
 DT = 1e-3
 T = 500

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import torch
 
+from cerebtorch.network.backend import Backend
 from cerebtorch.network.encoding import (EncodingParams, FieldGrid, MossyFibreEncoder, MossyVariable,
                                          exponential_filter)
-from cerebtorch.physics.trajectory import paper_torque, paper_trajectory, swing_times
+from cerebtorch.physics.swings import paper_torque, paper_trajectory, swing_times
 
 DT = 1e-3
 ALPHAS = [30.0 * 0.95**k for k in range(13)]  # the initial gain and twelve 5% reductions
@@ -127,14 +128,18 @@ def test_field_peaks_at_centre_and_falls_off_as_gaussian(encoder, cell):
 def test_rate_mode_traces_are_the_receptive_fields():
     enc = MossyFibreEncoder(EncodingParams(mode="rate"), DT)
     mossy = _swing_mossy([30.0, 20.0], torch.float32)
-    assert torch.equal(enc.traces(mossy), enc.receptive_fields(mossy))
+    fields = enc.receptive_fields(mossy)
+    for backend in Backend:
+        traces = enc.population_traces(mossy, backend)
+        assert torch.equal(torch.cat([traces.granule, traces.stellate], -1), fields)
 
 
 def test_spiking_traces_are_filtered_spikes_in_unit_range(encoder):
     mossy = _swing_mossy([30.0], torch.float32)
     spikes = encoder.spikes(mossy)
     assert ((spikes == 0) | (spikes == 1)).all() and spikes.sum() > 1000
-    traces = encoder.traces(mossy)
+    out = encoder.population_traces(mossy, Backend.REFERENCE)
+    traces = torch.cat([out.granule, out.stellate], -1)
     assert traces.shape == (1, 500, 4280)
     assert traces.min() >= 0 and traces.max() <= 1
     torch.testing.assert_close(traces, exponential_filter(spikes, EncodingParams().trace_tau_s, DT))

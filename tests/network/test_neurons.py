@@ -12,6 +12,7 @@ import pytest
 import torch
 from scipy.optimize import brentq
 
+from cerebtorch.network.backend import Backend
 from cerebtorch.network.neurons import (AdaptiveThresholdNeurons, AdaptiveThresholdParams,
                                         AdaptiveThresholdState, adaptive_threshold_run,
                                         adaptive_threshold_step, initial_state)
@@ -56,7 +57,7 @@ def test_isi_without_reset_matches_discrete_map_and_continuous_formula(dtype):
     c = DT / tau_th
     d = math.exp(-c)
     drives = torch.linspace(1.05, 6.0, 120, dtype=torch.float64).to(dtype)
-    spikes, _ = adaptive_threshold_run(_constant(drives, 5000), p, DT, fast=True)
+    spikes, _ = adaptive_threshold_run(_constant(drives, 5000), p, DT, backend=Backend.COMPILED)
     n_period_one = 0
     for u, isi in zip(drives.tolist(), _steady_isis(spikes)):
         D = u - theta0
@@ -116,7 +117,7 @@ def test_isi_with_reset_matches_root_solves(dtype):
     way), and the mean interval within one dt of the continuous-time root for every drive."""
     p = AdaptiveThresholdParams(reset=True, v_reset=0.0)
     drives = torch.linspace(1.1, 8.0, 100, dtype=torch.float64).to(dtype)
-    spikes, _ = adaptive_threshold_run(_constant(drives, 5000), p, DT, fast=True)
+    spikes, _ = adaptive_threshold_run(_constant(drives, 5000), p, DT, backend=Backend.COMPILED)
     n_exact = 0
     for u, isi in zip(drives.tolist(), _steady_isis(spikes)):
         T_cont, K, t_star = _reset_roots(u, p)
@@ -179,7 +180,7 @@ def test_rate_monotone_in_drive_and_zero_at_or_below_rheobase(reset, dtype):
     above = torch.linspace(p.threshold_rest, 40.0, 1500, dtype=torch.float64)[1:]
     drives = torch.cat([below, above]).to(dtype)
     assert drives[59].item() == p.threshold_rest
-    spikes, _ = adaptive_threshold_run(_constant(drives, 2000), p, DT, fast=True)
+    spikes, _ = adaptive_threshold_run(_constant(drives, 2000), p, DT, backend=Backend.COMPILED)
     counts = spikes[0].sum(0)
     assert (counts[:60] == 0).all()
     assert (counts[1:] >= counts[:-1]).all()
@@ -200,12 +201,12 @@ def test_batch_equals_one_at_a_time(reset, dtype):
     """(B, T, N) at once equals each neuron run alone as (1, T, 1), bit for bit, both paths."""
     p = AdaptiveThresholdParams(reset=reset, v_reset=0.2)
     drive = _random_drive((3, 200, 7), dtype, seed=1)
-    for fast in (False, True):
-        spikes, state = adaptive_threshold_run(drive, p, DT, fast=fast)
+    for backend in (Backend.REFERENCE, Backend.COMPILED):
+        spikes, state = adaptive_threshold_run(drive, p, DT, backend=backend)
         assert spikes.sum() > 0
         for b in range(3):
             for n in range(7):
-                s1, st1 = adaptive_threshold_run(drive[b:b + 1, :, n:n + 1].contiguous(), p, DT, fast=fast)
+                s1, st1 = adaptive_threshold_run(drive[b:b + 1, :, n:n + 1].contiguous(), p, DT, backend=backend)
                 assert torch.equal(s1[0, :, 0], spikes[b, :, n])
                 assert torch.equal(st1.v[0, 0], state.v[b, n])
                 assert torch.equal(st1.threshold[0, 0], state.threshold[b, n])
@@ -223,8 +224,8 @@ def test_fast_kernel_equals_torch_reference(reset, dtype):
     start = AdaptiveThresholdState(v=torch.rand(4, 33, generator=g, dtype=torch.float64).to(dtype),
                                    threshold=(1 + torch.rand(4, 33, generator=g, dtype=torch.float64)).to(dtype))
     before = (start.v.clone(), start.threshold.clone())
-    s_ref, st_ref = adaptive_threshold_run(drive, p, DT, state=start, fast=False)
-    s_fast, st_fast = adaptive_threshold_run(drive, p, DT, state=start, fast=True)
+    s_ref, st_ref = adaptive_threshold_run(drive, p, DT, state=start, backend=Backend.REFERENCE)
+    s_fast, st_fast = adaptive_threshold_run(drive, p, DT, state=start, backend=Backend.COMPILED)
     assert 0.02 < s_ref.mean() < 0.5
     assert s_fast.dtype == s_ref.dtype == dtype and st_fast.v.dtype == dtype
     assert torch.equal(s_fast, s_ref)
@@ -239,7 +240,7 @@ def test_fast_kernel_leaves_torch_thread_count_alone():
     try:
         torch.set_num_threads(1)
         adaptive_threshold_run(_random_drive((4, 50, 8), torch.float32, seed=9),
-                               AdaptiveThresholdParams(), DT, fast=True)
+                               AdaptiveThresholdParams(), DT, backend=Backend.COMPILED)
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(n_before)
@@ -253,10 +254,10 @@ def test_module_steps_equal_run():
     stepper = AdaptiveThresholdNeurons(5, p, DT, batch=2)
     stepped = torch.stack([stepper(drive[:, t]) for t in range(100)], dim=1)
     assert torch.equal(stepped, expected)
-    for fast in (False, True):
+    for backend in (Backend.REFERENCE, Backend.COMPILED):
         runner = AdaptiveThresholdNeurons(5, p, DT, batch=2)
-        assert torch.equal(runner.run(drive[:, :40], fast=fast), expected[:, :40])
-        assert torch.equal(runner.run(drive[:, 40:], fast=fast), expected[:, 40:])  # state carried
+        assert torch.equal(runner.run(drive[:, :40], backend=backend), expected[:, :40])
+        assert torch.equal(runner.run(drive[:, 40:], backend=backend), expected[:, 40:])  # state carried
         assert torch.equal(runner.v, stepper.v) and torch.equal(runner.threshold, stepper.threshold)
     stepper.reset_state()
     assert (stepper.v == 0).all() and (stepper.threshold == p.threshold_rest).all()
@@ -264,14 +265,14 @@ def test_module_steps_equal_run():
 
 @pytest.mark.parametrize("reset", [False, True])
 @pytest.mark.parametrize("dtype", DTYPES)
-@pytest.mark.parametrize("fast", [False, True])
-def test_no_nan_or_overflow_up_to_1e6_times_rheobase(reset, dtype, fast):
+@pytest.mark.parametrize("backend", [Backend.REFERENCE, Backend.COMPILED])
+def test_no_nan_or_overflow_up_to_1e6_times_rheobase(reset, dtype, backend):
     """Drives from 0 to 1e6 x rheobase for 2 s: finite state, binary spikes, at most one spike a
     step, and the threshold bounded by its all-spiking fixed point rest + J / (1 - d)."""
     p = AdaptiveThresholdParams(reset=reset)
     drives = torch.cat([torch.zeros(1, dtype=torch.float64),
                         torch.logspace(-3, 6, 60, dtype=torch.float64) * p.threshold_rest]).to(dtype)
-    spikes, state = adaptive_threshold_run(_constant(drives, 2000), p, DT, fast=fast)
+    spikes, state = adaptive_threshold_run(_constant(drives, 2000), p, DT, backend=backend)
     assert torch.isfinite(spikes).all() and ((spikes == 0) | (spikes == 1)).all()
     assert torch.isfinite(state.v).all() and torch.isfinite(state.threshold).all()
     bound = p.threshold_rest + p.threshold_jump / -math.expm1(-DT / p.tau_threshold_s)
@@ -315,8 +316,8 @@ def test_dt_longer_than_half_the_shortest_time_constant_raises():
 def test_cuda_equals_cpu(dtype):
     p = AdaptiveThresholdParams(reset=True)
     drive = _random_drive((4, 300, 64), dtype, seed=5)
-    s_cpu, st_cpu = adaptive_threshold_run(drive, p, DT, fast=True)
-    s_gpu, st_gpu = adaptive_threshold_run(drive.cuda(), p, DT, fast=True)  # torch loop on CUDA
+    s_cpu, st_cpu = adaptive_threshold_run(drive, p, DT, backend=Backend.COMPILED)
+    s_gpu, st_gpu = adaptive_threshold_run(drive.cuda(), p, DT)  # the torch loop on CUDA
     assert s_gpu.device.type == "cuda"
     assert torch.equal(s_gpu.cpu(), s_cpu)
     assert torch.equal(st_gpu.threshold.cpu(), st_cpu.threshold)

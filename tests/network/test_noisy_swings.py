@@ -9,10 +9,11 @@ import pytest
 import torch
 
 from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.fast import (adaptive_threshold_run_cpu, exponential_filter_cpu, spike_events,
-                                     swing_traces_cpu)
-from cerebtorch.network.neurons import initial_state
+from cerebtorch.network.events import spike_events
+from cerebtorch.network.neurons import adaptive_threshold_run_cpu, initial_state, swing_traces_cpu
+from cerebtorch.network.traces import exponential_filter_cpu
 from cerebtorch.physics.arm import ArmParams, LinkParams, SerialArm
+from cerebtorch.network.backend import Backend
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -53,7 +54,7 @@ def test_drive_by_pair_rejects_an_unknown_population():
 def test_noisy_spikes_fast_equal_the_torch_neuron_loop(dtype):
     enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
     mossy = noisy_mossy(2, seed=4).to(dtype)
-    assert torch.equal(enc.spikes(mossy, fast=True), enc.spikes(mossy, fast=False))
+    assert torch.equal(enc.spikes(mossy, Backend.COMPILED), enc.spikes(mossy, Backend.REFERENCE))
 
 
 def test_fused_swing_kernel_equals_neurons_then_filter_then_spike_lists():

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from cerebtorch.network.cerebellum import PurkinjeParams, purkinje_drive
-from cerebtorch.network.plasticity import PlasticityParams, ab_pf_ltp, commit, instar_update
+from cerebtorch.network.plasticity import ab_pf_ltp, commit, instar_update
 
 DT = 1e-3
 
@@ -211,7 +211,7 @@ def test_committed_ltp_raises_drive_to_paired_pattern_only():
         return purkinje_drive(gx, sx, w_exc, w_inh, params)[0, 0, 0].item()
 
     before = {name: drive(pat) for name, pat in (("P", P), ("Q", Q), ("R", R))}
-    rate = torch.tensor([PlasticityParams().release_rate_per_s] * n_pc, dtype=torch.float64)
+    rate = torch.tensor([400.0] * n_pc, dtype=torch.float64)     # the release PC's default rate (1/s)
     keep = torch.ones(1, n_pc, dtype=torch.bool)
     dw_exc = ab_pf_ltp(gran, ab, w_exc, rate, DT)
     dw_inh = ab_pf_ltp(stel, ab, w_inh, rate, DT, complement=True)

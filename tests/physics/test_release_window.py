@@ -12,7 +12,7 @@ from cerebtorch.physics.arm import ArmParams, LinkParams, SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
 from cerebtorch.physics.swings import SWING_END_S, SWING_START_S, PaperSwing, TwoLinkSwing
 from cerebtorch.physics.target import TargetParams
-from cerebtorch.physics.two_link import two_link_arm, two_link_window_at
+from cerebtorch.physics.two_link import two_link_arm
 from cerebtorch.physics.window import (
     good_window,
     max_height_at_wall,
@@ -87,7 +87,6 @@ def test_two_link_window_equals_the_hand_written_release(alpha, swing):
     assert expect
     new = release_window(swing, two_link_arm(), alpha, target)
     _assert_same_intervals(new.intervals_s, expect)
-    assert two_link_window_at(alpha, target, swing).intervals_s == new.intervals_s
 
 
 def test_window_on_another_arm_uses_that_arm():
@@ -125,4 +124,4 @@ def test_sweep_on_the_two_link_swing():
     windows = window_sweep(30.0, 0.9, 2, swing=TwoLinkSwing(), arm=two_link_arm())
     assert [w.alpha_per_s for w in windows] == [30.0, 30.0 * 0.9, 30.0 * 0.9**2]
     for w in windows:
-        assert w.intervals_s == two_link_window_at(w.alpha_per_s).intervals_s
+        assert w.intervals_s == release_window(TwoLinkSwing(), two_link_arm(), w.alpha_per_s).intervals_s

@@ -23,7 +23,7 @@ from cerebtorch.physics.swings import (
     swing_steps,
     swing_times,
 )
-from cerebtorch.physics.two_link import ElbowParams, two_link_arm, two_link_joints
+from cerebtorch.physics.two_link import two_link_arm
 from cerebtorch.validation import ConfigError
 
 SWINGS = [cls for _, cls in inspect.getmembers(swings_module, inspect.isclass)
@@ -141,13 +141,6 @@ def test_two_link_swing_is_validated():
     for field, value in (("start_rad", 4.0), ("end_rad", -4.0), ("gain_ratio", 0.0), ("lag_s", 0.3)):
         with pytest.raises(ConfigError, match=f"elbow.{field}"):
             TwoLinkSwing(**{field: value})
-
-
-def test_old_two_link_names_are_the_one_swing():
-    assert ElbowParams is TwoLinkSwing
-    swing, t, alpha = TwoLinkSwing(), swing_times(1e-3), torch.tensor([[30.0], [20.0]], dtype=torch.float64)
-    for old, new in zip(two_link_joints(t, alpha, swing), swing.joints(t, alpha)):
-        assert torch.equal(old, new)
 
 
 @pytest.mark.parametrize("dt_s, steps", [(1e-3, 500), (0.05, 10), (2e-4, 2500), (3e-4, 1667)])

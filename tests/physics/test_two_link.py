@@ -8,13 +8,13 @@ from cerebtorch.physics.arm import SerialArm
 from cerebtorch.physics.ballistics import flight_to_wall
 from cerebtorch.physics.swings import TwoLinkSwing
 from cerebtorch.physics.target import Outcome, TargetParams, classify
-from cerebtorch.physics.two_link import two_link_arm, two_link_window_at
+from cerebtorch.physics.two_link import two_link_arm
 from cerebtorch.physics.window import good_window, release_window, tip_release_state
 
 
 def test_straight_elbow_throws_like_the_paper_link():
     """Elbow locked straight: the tip moves as the single 0.5 m link's, so the windows agree."""
-    two = two_link_window_at(30.0, elbow=TwoLinkSwing(start_rad=0.0, end_rad=0.0))
+    two = release_window(TwoLinkSwing(start_rad=0.0, end_rad=0.0), two_link_arm(), 30.0)
     one = good_window(30.0)
     assert len(two.intervals_s) == len(one.intervals_s) > 0
     for (a0, a1), (b0, b1) in zip(two.intervals_s, one.intervals_s):
@@ -35,5 +35,6 @@ def test_two_link_window_matches_a_brute_force_grid():
 
 
 def test_window_depends_on_the_target_height():
-    assert two_link_window_at(30.0, TargetParams(height_m=3.0)).intervals_s != \
-        two_link_window_at(30.0, TargetParams(height_m=2.0)).intervals_s
+    swing, arm = TwoLinkSwing(), two_link_arm()
+    assert release_window(swing, arm, 30.0, TargetParams(height_m=3.0)).intervals_s != \
+        release_window(swing, arm, 30.0, TargetParams(height_m=2.0)).intervals_s

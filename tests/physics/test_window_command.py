@@ -13,7 +13,9 @@ import pytest
 import cerebtorch.physics
 from cerebtorch.commands.window import plot_good_region, plot_two_link_window, window_command
 from cerebtorch.physics.swings import TwoLinkSwing
-from cerebtorch.physics.two_link import two_link_window_at
+from cerebtorch.physics.swings import TwoLinkSwing
+from cerebtorch.physics.two_link import two_link_arm
+from cerebtorch.physics.window import release_window
 from cerebtorch.physics.window import good_window, release_max_height, window_sweep
 from cerebtorch.physics.two_link import two_link_arm
 
@@ -71,7 +73,7 @@ def test_cli_json_matches_good_window(capsys):
 def test_cli_two_link_json_matches_the_two_link_window(capsys):
     assert window_command(["--two-link", "--alpha-per-s", "25", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    w = two_link_window_at(25.0)
+    w = release_window(TwoLinkSwing(), two_link_arm(), 25.0)
     assert out["window_ms"] == pytest.approx(w.width_ms, abs=1e-6) and len(out["intervals_ms"]) == len(w.intervals_s)
 
 

@@ -137,7 +137,7 @@ def test_learning_raises_hit_rate_far_above_random_release():
 
 def test_noisy_swing_without_noise_follows_the_ideal_swing():
     """Forward dynamics of the paper's torque (midpoint-held, RK4) reproduces θ(t) within 1e-4 rad."""
-    from cerebtorch.physics.trajectory import swing_times
+    from cerebtorch.physics.swings import swing_times
 
     task = ThrowingTask(ThrowingConfig(dtype="float64"), n_learners=2, seed=0)
     t = swing_times(0.001)

@@ -126,11 +126,15 @@ def test_a_two_link_fit_writes_its_run_and_only_the_arm_agnostic_figures(tmp_pat
     panels that do not assume the paper's single link (3D, 3E, 3F)."""
     import pandas as pd
 
-    from conftest import run_cli
+    import json
 
+    from conftest import run_cli
+    from cerebtorch.training.callbacks import DEFAULT_CALLBACKS
+
+    every3 = [{**c, "init_args": {**c["init_args"], "every_n_trials": 3}} if "every_n_trials" in c["init_args"] else c
+              for c in DEFAULT_CALLBACKS]
     proc = run_cli("fit", "--config", str(ROOT / "configs" / "two_link.yaml"), "--model.n_learners", "2",
-                   "--model.n_trials", "6", "--model.log_every_n_trials", "3", "--model.histogram_every_n_trials", "3",
-                   "--model.figure_every_n_trials", "3", "--model.checkpoint_every_n_trials", "3",
+                   "--model.n_trials", "6", "--trainer.callbacks", json.dumps(every3),
                    "--run.root", str(tmp_path), "--run.figures", "true", cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     run = tmp_path / "two_link" / "version_0"
