@@ -55,6 +55,11 @@ class TrialResult(NamedTuple):
     target_height_m: torch.Tensor | None = None  # float64: the target centre this trial aimed at
 
 
+NONFINITE_CHECKS = ("release probability", "state")
+"""what the task checks for NaN/inf after each trial, in the order it checks them (an event's
+``what``): the learner's release distribution, then its state and the throw"""
+
+
 class NonFiniteError(RuntimeError):
     """A learner's state became NaN or infinite.
 

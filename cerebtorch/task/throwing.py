@@ -32,8 +32,8 @@ from cerebtorch.learners.base import Learner, check_checkpointable
 from cerebtorch.network.cerebellum import sample_release_step
 from cerebtorch.physics.target import Outcome, classify
 from cerebtorch.task.arm_swings import ArmSwings
-from cerebtorch.task.batch import (Feedback, NonFiniteError, NonFiniteWarning, SwingBatch, TrialResult,
-                                   UnreachableTargetWarning)
+from cerebtorch.task.batch import (NONFINITE_CHECKS, Feedback, NonFiniteError, NonFiniteWarning, SwingBatch,
+                                   TrialResult, UnreachableTargetWarning)
 from cerebtorch.task.checkpoint_upgrades import upgrade_task_state_dict
 from cerebtorch.physics.swings import swing_steps
 from cerebtorch.task.config import NoiseParams, ThrowingConfig
@@ -225,7 +225,7 @@ class ThrowingTask(torch.nn.Module):
         batch = self.swing_batch(normals)
         probs, context = self.learner.release_probability(batch)                 # (B, T)
         trial = int(self.trial_count)
-        self._guard(torch.isfinite(probs).all(-1), trial, "release probability")
+        self._guard(torch.isfinite(probs).all(-1), trial, NONFINITE_CHECKS[0])
         if not bool(self.active.all()):     # dropped learners draw as before, from a harmless uniform
             probs = torch.where(self.active[:, None], probs, torch.ones_like(probs))
         step = sample_release_step(probs, uniforms[:, 0])                          # (B,)
@@ -252,7 +252,7 @@ class ThrowingTask(torch.nn.Module):
         self.half_widths_m = self.half_widths_m.scatter(1, slot, new_window[:, None])
         self.gain_levels = self.gain_levels.scatter(1, slot, new_level[:, None])
         self._guard(self.learner_finite() & torch.isfinite(release_time) & torch.isfinite(state).all(-1)
-                    & torch.isfinite(flight.height_at_wall_m), trial, "state")
+                    & torch.isfinite(flight.height_at_wall_m), trial, NONFINITE_CHECKS[1])
         self.trial_count += 1
         return TrialResult(
             trial=trial, alpha_per_s=alpha, gain_level=level, release_step=step,

@@ -27,7 +27,7 @@ from lightning_fabric.strategies import _StrategyRegistry
 from pytorch_lightning.strategies import DDPStrategy, StrategyRegistry
 from pytorch_lightning.trainer.states import TrainerFn
 
-from cerebtorch.task.throwing import TrialResult
+from cerebtorch.task.batch import NONFINITE_CHECKS, TrialResult
 from cerebtorch.validation import ConfigError
 
 log = logging.getLogger(__name__)
@@ -217,10 +217,10 @@ def merge_task_extra_state(parts: list[dict], slices: list[tuple[int, int]]) -> 
 
 def merge_events(parts: list[list], slices: list[tuple[int, int]]) -> list[tuple[int, int, str]]:
     """Ranks' ``(learner, trial, what)`` non-finite events -> global learner numbers, in the order
-    one process records them: by trial, the task's release-probability check before its state
-    check, then by learner."""
+    one process records them: by trial, then in the task's order of checks
+    (:data:`~cerebtorch.task.batch.NONFINITE_CHECKS`), then by learner."""
     events = [(b + lo, trial, what) for part, (lo, _) in zip(parts, slices) for b, trial, what in part]
-    events.sort(key=lambda e: (e[1], e[2] != "release probability", e[0]))
+    events.sort(key=lambda e: (e[1], NONFINITE_CHECKS.index(e[2]), e[0]))
     return events
 
 
