@@ -53,6 +53,7 @@ class TrialResult(NamedTuple):
     spikes: torch.Tensor | None   # (B, T, n_cells) the learner's spikes this trial (spiking learners)
     active: torch.Tensor | None = None  # bool: learners still running after this trial (None: all)
     target_height_m: torch.Tensor | None = None  # float64: the target centre this trial aimed at
+    release_probability: torch.Tensor | None = None  # (B, T) float64: the distribution the release was drawn from
 
 
 NONFINITE_CHECKS = ("release probability", "state")

@@ -261,7 +261,8 @@ class ThrowingTask(torch.nn.Module):
             height_at_wall_m=flight.height_at_wall_m, outcome=outcome,
             hit=outcome == int(Outcome.HIT), too_high=too_high, window_hit=window_hit,
             window_half_width_m=window, spikes=self.learner.trial_spikes(context),
-            active=None if bool(self.active.all()) else self.active.clone(), target_height_m=centre)
+            active=None if bool(self.active.all()) else self.active.clone(), target_height_m=centre,
+            release_probability=probs)
 
 
 @torch.no_grad()
