@@ -136,6 +136,8 @@ def _variants(entry: dict, base: dict, overrides: dict, stem: str, index: int):
     data = copy.deepcopy(base)
     for key, value in overrides.items():
         set_key(data, key, value)
+    # a plug-in the mechanism names gets all its fields, so a condition can read or scale them
+    data = _full(config_from_dict(data, f"grid mechanism overrides on condition {index}"))
     fixed, varied = {}, []
     for key, value in (entry.get("set") or {}).items():
         if isinstance(value, list) and not key.endswith(("heights_m", "range_m", "links", "variables", "grids")):
