@@ -16,7 +16,7 @@ commands:
   figures   the paper's figures from a run directory: cerebtorch figures RUN_DIR
   bench     trial-rate benchmark: cerebtorch bench [--json] [--peers]
 
-'cerebtorch <command> --help' describes each command.
+'cerebtorch <command> --help' describes each command; 'cerebtorch --version' the code's version.
 """
 
 
@@ -24,6 +24,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(USAGE)
+        return 0
+    if argv[0] == "--version":
+        from cerebtorch.runfiles.run_info import version_line
+
+        print(version_line())
         return 0
     command, rest = argv[0], argv[1:]
     if command == "window":
