@@ -42,8 +42,9 @@ model:
           release_ab_lead_s: 0.002
 trainer:
   accelerator: cpu
-  enable_progress_bar: false
   callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.TrialProgress}     # the console bar in trials
+    - {class_path: cerebtorch.training.callbacks.RunInfo}           # run_info.json: version, commit
     - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
     - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
     - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 100}}

@@ -96,19 +96,16 @@ class CerebCLI(LightningCLI):
 
     def after_fit(self, write_figures: Callable[[Path], object] | None = None) -> None:
         """Rank 0: ``write_figures(run_dir)`` when ``run.figures`` is set and the run finished; then
-        where the run's files are."""
+        the closing note (:func:`cerebtorch.training.summary.print_summary`)."""
         if not self.trainer.is_global_zero:
             return
+        from cerebtorch.training.summary import print_summary
+
         run_dir = self.model.run_dir
         if write_figures is not None and self.config.run.figures and \
                 int(self.model.task.trial_count) >= self.model.n_trials:
             write_figures(run_dir)
-        print(f"\nrun directory: {run_dir}")
-        print(f"  trials:      {run_dir / 'trials.csv'}")
-        print(f"  checkpoint:  {run_dir / 'checkpoints' / 'last.ckpt'}")
-        if (run_dir / "figures").is_dir():
-            print(f"  figures:     {run_dir / 'figures'}")
-        print(f"TensorBoard:   tensorboard --logdir {run_dir.parent.parent}")
+        print_summary(self.trainer, self.model, run_dir / "figures")
 
 
 def processes_per_node(accelerator, devices) -> int | None:

@@ -52,20 +52,20 @@ def steps(events: EventAccumulator, kind: str, tag: str) -> list[int]:
 
 
 @pytest.mark.parametrize("kind, tags, interval", [
-    ("Scalars", ("throw/hit_rate", "throw/window_hit_rate", "throw/too_high_rate", "throw/height_at_wall_m",
-                 "throw/height_at_wall_sd_m", "window/half_width_m", "arm/gain_alpha_per_s", "arm/gain_level",
+    ("Scalars", ("accuracy/hit_rate", "accuracy/window_hit_rate", "accuracy/too_high_rate", "accuracy/too_low_rate",
+                 "accuracy/short_rate", "accuracy/away_rate", "window/half_width_m", "arm/gain_alpha_per_s", "arm/gain_level",
                  "release/time_mean_ms", "release/time_sd_ms", "pc/rate_hz/0_release"), 3),     # ThrowScalars
     ("Scalars", ("health/active_learners", "health/weight_min", "health/weight_max", "health/rss_mb",
                  "health/peak_rss_mb"), 4),                                                     # Health
     ("Histograms", ("weights/release_excitatory", "weights/release_inhibitory"), 5),            # WeightHistograms
     ("Images", ("figures/release_pc_rate", "figures/height_at_wall"), 8),                       # FigureImages
-    # HParams: 0 as the table's placeholder at the start, the value after the last trial
+    # HParams: once, after the last trial (no placeholder at the start)
     ("Scalars", ("final/hit_rate_last100", "final/gain_alpha_per_s", "final/window_half_width_m"), None),
     ("Scalars", ("release/time_median_ms",), 4),                                                # the fixture's
 ])
 def test_each_callback_logs_its_tags_at_its_own_interval(events, kind, tags, interval):
     for tag in tags:
-        assert steps(events, kind, tag) == (every(interval) if interval else [0, N_TRIALS]), tag
+        assert steps(events, kind, tag) == (every(interval) if interval else [N_TRIALS]), tag
 
 
 def test_the_hyper_parameter_table_is_written(events):
@@ -75,7 +75,7 @@ def test_the_hyper_parameter_table_is_written(events):
 def test_scalars_agree_with_trials_csv(run: Path, events):
     """Independent expectation: the same aggregate computed from the rows the module wrote."""
     df = pd.read_csv(run / "trials.csv")
-    for tag, column, how in (("throw/hit_rate", "hit", np.mean), ("release/time_mean_ms", "release_time_ms", np.mean),
+    for tag, column, how in (("accuracy/hit_rate", "hit", np.mean), ("release/time_mean_ms", "release_time_ms", np.mean),
                              ("release/time_median_ms", "release_time_ms", np.median)):
         last = 0
         for e in events.Scalars(tag):

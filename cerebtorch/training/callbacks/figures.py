@@ -1,4 +1,4 @@
-"""The paper's figures as TensorBoard images while a run trains: ``figures/release_pc_rate``
+"""The paper's figures as TensorBoard images while a run trains (TensorBoard loggers only): ``figures/release_pc_rate``
 (Fig. 3E, release-PC rate over the swing; ``figures/release_probability`` for a learner without
 spikes) and ``figures/height_at_wall`` (Fig. 4C over the last ``history_trials`` trials).
 
@@ -13,7 +13,8 @@ import torch
 from cerebtorch.runfiles.plots import height_figure, release_rate_figure
 from cerebtorch.runfiles.run import load_snapshots
 from cerebtorch.task.throwing import snapshot
-from cerebtorch.training.callbacks.base import EveryNTrials, tensorboard
+from cerebtorch.training.callbacks.base import EveryNTrials
+from cerebtorch.training.callbacks.loggers import tensorboard_writers
 from cerebtorch.validation import check_int
 
 
@@ -48,17 +49,18 @@ class FigureImages(EveryNTrials):
             return
         self._heights = [*self._heights[-(self.history_trials - 1):], result.height_at_wall_m.detach().cpu()]
         step = self.due(module)
-        tb = tensorboard(trainer)
-        if step is None or tb is None:
+        writers = tensorboard_writers(trainer)      # the same on every rank (the loggers are configured alike)
+        if step is None or not writers:
             return
         active = module.whole(module.task.active).cpu()      # a collective: on every rank
-        if not trainer.is_global_zero or not hasattr(tb, "add_figure"):
+        if not trainer.is_global_zero:
             return
         now = snapshot(module.task, self.learners)
         snaps = {"during" if step < module.n_trials else "after": now,
                  **({"before": self._before} if self._before is not None else {})}
-        tb.add_figure("figures/release_pc_rate" if "spikes" in now else "figures/release_probability",
-                      release_rate_figure(snaps, module.config), global_step=step, close=True)
         heights = torch.stack(self._heights)[:, active]      # (n, B')
-        tb.add_figure("figures/height_at_wall", height_figure(
-            heights, module.config.target, first_trial=step - heights.shape[0]), global_step=step, close=True)
+        for tb in writers:
+            tb.add_figure("figures/release_pc_rate" if "spikes" in now else "figures/release_probability",
+                          release_rate_figure(snaps, module.config), global_step=step, close=True)
+            tb.add_figure("figures/height_at_wall", height_figure(
+                heights, module.config.target, first_trial=step - heights.shape[0]), global_step=step, close=True)

@@ -1,4 +1,4 @@
-"""Health of a run in TensorBoard: ``health/active_learners``, ``health/weight_min`` and
+"""Health of a run, to every logger: ``health/active_learners``, ``health/weight_min`` and
 ``health/weight_max`` (over the active learners' synaptic weights, 0 and 0 for a learner without
 any), ``health/rss_mb`` and ``health/peak_rss_mb`` (this process, rank 0 under DDP)."""
 
@@ -8,7 +8,8 @@ import math
 import os
 import resource
 
-from cerebtorch.training.callbacks.base import EveryNTrials, tensorboard
+from cerebtorch.training.callbacks.base import EveryNTrials
+from cerebtorch.training.callbacks.loggers import log_metrics
 
 
 class Health(EveryNTrials):
@@ -23,17 +24,14 @@ class Health(EveryNTrials):
 
     def on_train_batch_end(self, trainer, module, outputs, batch, batch_idx) -> None:
         step = self.due(module)
-        tb = tensorboard(trainer)
-        if step is None or tb is None:
+        if step is None or not trainer.loggers:
             return
         state = module.learner_state()          # collectives first, on every rank
         weight_min, weight_max = weight_range(module)
-        if not trainer.is_global_zero:
-            return
-        for tag, value in (("health/active_learners", float(state.active.sum())),
-                           ("health/weight_min", weight_min), ("health/weight_max", weight_max),
-                           ("health/rss_mb", rss_mb()), ("health/peak_rss_mb", peak_rss_mb())):
-            tb.add_scalar(tag, float(value), global_step=step)
+        if trainer.is_global_zero:
+            log_metrics(trainer, {"health/active_learners": float(state.active.sum()),
+                                  "health/weight_min": weight_min, "health/weight_max": weight_max,
+                                  "health/rss_mb": rss_mb(), "health/peak_rss_mb": peak_rss_mb()}, step)
 
 
 def weight_range(module) -> tuple[float, float]:

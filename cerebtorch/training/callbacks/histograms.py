@@ -1,10 +1,11 @@
-"""Weight histograms in TensorBoard: ``weights/<name>`` for every tensor the learner's
+"""Weight histograms in TensorBoard (its loggers only: Lightning has no logger-neutral histogram): ``weights/<name>`` for every tensor the learner's
 ``weight_histograms()`` names (the cerebellar learner: ``release_excitatory`` and
 ``release_inhibitory``; a comparator: its parameters), over the run's active learners."""
 
 from __future__ import annotations
 
-from cerebtorch.training.callbacks.base import EveryNTrials, tensorboard
+from cerebtorch.training.callbacks.base import EveryNTrials
+from cerebtorch.training.callbacks.loggers import tensorboard_writers
 
 
 class WeightHistograms(EveryNTrials):
@@ -19,12 +20,13 @@ class WeightHistograms(EveryNTrials):
 
     def on_train_batch_end(self, trainer, module, outputs, batch, batch_idx) -> None:
         step = self.due(module)
-        tb = tensorboard(trainer)
-        if step is None or tb is None:
+        writers = tensorboard_writers(trainer)      # the same on every rank (the loggers are configured alike)
+        if step is None or not writers:
             return
         active = module.whole(module.task.active)          # collectives: on every rank
         hists = {name: module.whole(w.detach())[active] for name, w in module.task.learner.weight_histograms().items()}
-        if not trainer.is_global_zero or not hasattr(tb, "add_histogram"):
+        if not trainer.is_global_zero:
             return
-        for name, values in hists.items():
-            tb.add_histogram(f"weights/{name}", values.float().cpu(), step)
+        for tb in writers:
+            for name, values in hists.items():
+                tb.add_histogram(f"weights/{name}", values.float().cpu(), step)
