@@ -26,6 +26,8 @@
 # cores) in a temporary folder. For the paper run, point `RUN_DIR` at the directory
 # `bash scripts/main.sh` wrote (e.g. `"runs/paper/version_0"`, 32 learners × 1000 trials), or set
 # `CONFIG = "configs/paper.yaml"`, `N_TRIALS = 1000`, `N_LEARNERS = 32` to make it here (minutes).
+# A `CEREBTORCH_RUN_DIR` environment variable (the command `cerebtorch fit` prints at the end)
+# stands for `RUN_DIR` when that is None.
 
 # %% tags=["parameters"]
 RUN_DIR = None          # a run directory (holding trials.csv); None: make a run here
@@ -52,6 +54,8 @@ from IPython.display import display
 from cerebtorch.analysis import figures
 from cerebtorch.physics import good_window, plot_good_region
 from cerebtorch.runfiles.run import load_config, load_scalars, load_snapshots, load_trials
+
+RUN_DIR = RUN_DIR or os.environ.get("CEREBTORCH_RUN_DIR")
 
 
 def find_repo_root() -> Path:
@@ -144,7 +148,7 @@ display(pd.crosstab(df.learner, df.outcome, normalize="index").round(2))
 # %%
 scalars = load_scalars(run_dir)
 print(sorted(scalars))
-tags = ["throw/hit_rate", "throw/window_hit_rate", "throw/too_high_rate", "window/half_width_m",
+tags = ["accuracy/hit_rate", "accuracy/window_hit_rate", "accuracy/too_high_rate", "window/half_width_m",
         "arm/gain_alpha_per_s", "release/time_sd_ms"]
 fig, axes = plt.subplots(1, len(tags), figsize=(16, 2.6), layout="constrained")
 for ax, tag in zip(axes, tags):
@@ -255,7 +259,8 @@ smooth = max(n_trials // 10, 5)
 fig, axes = plt.subplots(1, 4, figsize=(17, 3.2), layout="constrained")
 for b, part in df.groupby("learner"):
     part = part.sort_values("trial")
-    axes[0].plot(part.trial, part.hit.rolling(smooth, min_periods=1).mean(), lw=1, label=f"learner {b}")
+    axes[0].plot(part.trial, part.hit.rolling(smooth, min_periods=1).mean(), lw=0.8, alpha=0.5,
+                 label=f"each of {df.learner.nunique()} learners" if b == df.learner.min() else None)
     axes[1].plot(part.trial, part.alpha_per_s, lw=1)
     axes[2].plot(part.trial, part.window_half_width_m, lw=1)
     axes[3].plot(part.trial, part.release_time_ms, ".", ms=3)
@@ -266,4 +271,4 @@ axes[1].set_title("torque gain α (1/s)"); axes[2].set_title("target window half
 axes[2].axhline(target.radius_m, color="k", ls=":", lw=1); axes[2].set_yscale("log")
 axes[3].set_title("release time (ms)"); axes[3].set_ylim(-250, 250)
 for ax in axes: ax.set_xlabel("trial")
-axes[0].legend(fontsize=7, ncol=2); plt.show()
+axes[0].legend(fontsize=7, loc="lower right"); plt.show()

@@ -22,8 +22,9 @@ from cerebtorch.runfiles.plots import (final_alpha, height_figure, new_figure, r
                                        smoothed_rate_hz)
 from cerebtorch.runfiles.run import load_config, load_snapshots, load_trials
 from cerebtorch.runfiles.trials import RunFileError
+from cerebtorch.validation import check_choice
 
-__all__ = ["height_figure", "paper_figures", "release_rate_figure", "representative_learner", "r_squared",
+__all__ = ["FORMATS", "height_figure", "paper_figures", "release_rate_figure", "representative_learner", "r_squared",
            "smoothed_rate_hz", "write_paper_figures"]
 
 DEG = 180.0 / math.pi
@@ -37,11 +38,12 @@ def fig_3a(alphas: tuple[float, float]) -> Figure:
     for alpha, ls in zip(alphas, ("-", "--")):
         th, thd, thdd = paper_trajectory(t, alpha)
         ms = t.numpy() * 1e3
-        ax.plot(ms, th.numpy() * DEG, ls, color="k", label=f"angle (deg), α = {alpha:.1f}")
+        ax.plot(ms, th.numpy() * DEG, ls, color="k", label=f"angle (deg), α = {alpha:.1f} 1/s")
         ax.plot(ms, thd.numpy() * DEG / 10, ls, color="0.4", label="angular velocity / 10 (deg/s)")
         ax.plot(ms, thdd.numpy() * DEG / 100, ls, color="0.7", label="acceleration / 100 (deg/s²)")
     ax.set_xlabel("time (ms)")
-    ax.set_title("3A: arm trajectory variables (solid: initial gain, dashed: final)")
+    ax.set_title("3A: arm trajectory (solid: initial gain, dashed: final)")
+    ax.set_ylabel("value (units in legend)")
     ax.legend(fontsize=7, ncol=2)
     return fig
 
@@ -59,7 +61,7 @@ def fig_3c(after: dict, learner: int, target: TargetParams) -> Figure:
     shade_window(ax, float(after["alpha_per_s"][learner]), target)
     ax.set_xlabel("time in swing (ms)")
     ax.set_ylabel("synaptic drive (threshold units)")
-    ax.set_title(f"3C: net synaptic currents into the release PC after training (learner {learner})")
+    ax.set_title(f"3C: synaptic drive of the release PC after training (learner {learner})", fontsize=10)
     ax.legend(fontsize=7)
     return fig
 
@@ -95,8 +97,11 @@ def fig_3f(after: dict, learner: int) -> Figure:
                 label=f"{variable}{' +%g ms' % (lead * 1e3) if lead else ''} (AB, scaled)")
         ax.plot(ms, (r - r.min()) / max(np.ptp(r), 1e-9), color="k", lw=1, label=f"PC rate, R² = {r2:.2f}")
         ax.legend(fontsize=7, loc="upper left")
-        ax.set_yticks([])
+        ax.set_yticks([0, 1])
+        ax.set_ylim(-0.05, 1.35)                # room for the legend above the traces
+        ax.set_ylabel("scaled", fontsize=8)
     axes[-1, 0].set_xlabel("time in swing (ms)")
+    fig.supylabel("each trace scaled to 0–1", fontsize=9)
     axes[0, 0].set_title("3F: state PCs estimate and predict the arm's variables")
     return fig
 
@@ -139,7 +144,7 @@ def fig_4ab(alpha: float, target: TargetParams, probability: np.ndarray | None, 
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(title + f" (α = {alpha:.1f} 1/s, good window {good_window(alpha, target).width_ms:.1f} ms)")
+    ax.set_title(f"{title}\nα = {alpha:.1f} 1/s, good window {good_window(alpha, target).width_ms:.1f} ms", fontsize=10)
     return fig
 
 
@@ -150,20 +155,30 @@ def _first_last(df, n: int = 100) -> tuple[int, int, int]:
     return k, k - 1, total - k
 
 
+REACHED_WALL = ("hit", "too_high", "too_low")
+"""outcomes of throws that cross the wall plane (a short or away throw has no height there)"""
+
+
 def fig_4d(df, target: TargetParams) -> Figure:
+    """Heights at the wall of the throws that reached it, first and last trials; the legend gives
+    each part's share of short and away throws (which have no height and are not drawn)."""
     fig, ax = new_figure(6.5, 3.5)
     ax = ax[0, 0]
     k, first_end, last_start = _first_last(df)
     total = int(df.trial.max()) + 1
-    for part, color, label in ((df[df.trial <= first_end], "0.6", f"trials 1–{k}"),
-                               (df[df.trial >= last_start], "k", f"trials {last_start + 1}–{total}")):
-        h = part.height_at_wall_m.clip(0, 2 * target.height_m + 1)
-        ax.hist(h, bins=60, range=(0, 2 * target.height_m + 1), histtype="step", lw=2, color=color,
-                label=label, weights=np.full(len(h), 1.0 / max(len(h), 1)))
+    top = 2 * target.height_m + 1
+    for part, color, trials in ((df[df.trial <= first_end], "0.6", f"trials 1–{k}"),
+                                (df[df.trial >= last_start], "k", f"trials {last_start + 1}–{total}")):
+        reached = part[part.outcome.isin(REACHED_WALL)]
+        h = reached.height_at_wall_m.clip(0, top)
+        missed = 1.0 - len(reached) / max(len(part), 1)
+        ax.hist(h, bins=60, range=(0, top), histtype="step", lw=2, color=color,
+                label=f"{trials} ({missed:.0%} short or away, not drawn)",
+                weights=np.full(len(h), 1.0 / max(len(part), 1)))
     ax.axvspan(target.bottom_m, target.top_m, color="tab:green", alpha=0.3, label="target")
     ax.set_xlabel("height at wall (m)")
-    ax.set_ylabel("fraction of throws")
-    ax.set_title("4D: histogram of heights at the wall")
+    ax.set_ylabel("fraction of all throws")
+    ax.set_title("4D: heights at the wall, first and last trials")
     ax.legend(fontsize=8)
     return fig
 
@@ -176,14 +191,22 @@ def representative_learner(df) -> int:
     return int(last.index[len(last) // 2])
 
 
-def write_paper_figures(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
-    """Write fig_3a.png … fig_4d.png for a finished run; returns the paths."""
+FORMATS = ("png", "svg", "pdf")
+"""what :func:`write_paper_figures` writes: PNG at :data:`PNG_DPI`, or vector SVG / PDF"""
+PNG_DPI = 200
+
+
+def write_paper_figures(run_dir: str | Path, out_dir: str | Path | None = None, format: str = "png") -> list[Path]:
+    """Write fig_3a … fig_4d for a finished run as ``format`` (one of :data:`FORMATS`: PNG at
+    200 dpi, 1300 px wide; SVG or PDF, vector); returns the paths."""
+    check_choice("format", format, FORMATS)
     out = Path(out_dir) if out_dir is not None else Path(run_dir) / "figures"
+    figures = paper_figures(run_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, fig in paper_figures(run_dir).items():
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
+    for name, fig in figures.items():
+        path = out / f"{name}.{format}"
+        fig.savefig(path, dpi=PNG_DPI if format == "png" else "figure", format=format)
         paths.append(path)
     return paths
 

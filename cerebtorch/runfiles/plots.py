@@ -47,7 +47,7 @@ def shade_window(ax, alpha_per_s: float, target: TargetParams, label: bool = Tru
         w = good_window(alpha_per_s, target)
     for n, (t0, t1) in enumerate(w.intervals_s):
         ax.axvspan(t0 * 1e3, t1 * 1e3, color="tab:green", alpha=0.25, lw=0,
-                   label=f"good window (α = {alpha_per_s:.1f})" if label and n == 0 else None)
+                   label=f"good window (α = {alpha_per_s:.1f} 1/s)" if label and n == 0 else None)
 
 
 def final_alpha(snap: dict) -> float:
@@ -76,6 +76,7 @@ def release_rate_figure(snaps: dict, config) -> Figure:
         shade_window(ax, final_alpha(last), config.target, config=config)
     ax.set_xlabel("time in swing (ms)")
     ax.set_ylabel("release PC rate (Hz)")
+    ax.set_title("3E: release-PC firing rate over the swing (mean over learners)", fontsize=10)
     ax.legend(fontsize=8)
     return fig
 
@@ -87,11 +88,12 @@ def height_figure(heights: torch.Tensor, target: TargetParams, first_trial: int 
     ax = ax[0, 0]
     n, B = heights.shape
     trials = np.arange(first_trial, first_trial + n)
-    ax.plot(np.repeat(trials, B), heights.reshape(-1).numpy(), ".", ms=1.5, color="0.7", label="all learners")
+    ax.plot(np.repeat(trials, B), heights.reshape(-1).numpy(), ".", ms=1.5, color="0.7", label=f"all {B} learners")
     ax.plot(trials, heights[:, learner].numpy(), ".", ms=3, color="k", label=f"learner {learner}")
     ax.axhspan(target.bottom_m, target.top_m, color="tab:green", alpha=0.3, label="target")
     ax.set_ylim(0, 2 * target.height_m + 1)
     ax.set_xlabel("trial")
     ax.set_ylabel("height at wall (m)")
+    ax.set_title("4C: height at the wall over training (0 m: short or away)", fontsize=10)
     ax.legend(fontsize=8, loc="upper right")
     return fig
