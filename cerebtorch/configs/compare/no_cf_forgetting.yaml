@@ -1,5 +1,5 @@
-# Comparison run 'cf_ltd' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
-# Ablation, classic Marr-Albus: no AB LTP on the release PC; a miss depresses the PF synapses active at the release.
+# Comparison run 'no_cf_forgetting' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
+# Ablation: AB-PF LTP from every throw; the CF error no longer discards a miss's learning.
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
 model:
   n_learners: 32
@@ -9,11 +9,14 @@ model:
     learner:
       class_path: cerebtorch.learners.cerebellar.CerebellarParams
       init_args:
-        rule: {class_path: cerebtorch.learners.rules.CfLtdParams}
+        rule:
+          class_path: cerebtorch.learners.rules.AbPfLtpParams
+          init_args: {cf_forgets: false}
 trainer:
   accelerator: cpu
-  enable_progress_bar: false
   callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.TrialProgress}     # the console bar in trials
+    - {class_path: cerebtorch.training.callbacks.RunInfo}           # run_info.json: version, commit
     - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
     - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
     - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 100}}
@@ -23,5 +26,5 @@ trainer:
     - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 100}}
 run:
   root: runs/compare
-  name: cf_ltd
+  name: no_cf_forgetting
   figures: false

@@ -1,5 +1,5 @@
-# Comparison run 'reinforce' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
-# Comparator: the same MLP, REINFORCE with a running-mean baseline, told only the CF error and too-high.
+# Comparison run 'cf_ltd' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
+# Ablation, classic Marr-Albus: no AB LTP on the release PC; a miss depresses the PF synapses active at the release.
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
 model:
   n_learners: 32
@@ -7,11 +7,14 @@ model:
   n_trials: 1000
   config:
     learner:
-      class_path: cerebtorch.learners.reinforce.ReinforceParams
+      class_path: cerebtorch.learners.cerebellar.CerebellarParams
+      init_args:
+        rule: {class_path: cerebtorch.learners.rules.CfLtdParams}
 trainer:
   accelerator: cpu
-  enable_progress_bar: false
   callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.TrialProgress}     # the console bar in trials
+    - {class_path: cerebtorch.training.callbacks.RunInfo}           # run_info.json: version, commit
     - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
     - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
     - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 100}}
@@ -21,5 +24,5 @@ trainer:
     - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 100}}
 run:
   root: runs/compare
-  name: reinforce
+  name: cf_ltd
   figures: false
