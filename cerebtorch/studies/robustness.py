@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cerebtorch.runfiles.named_configs import named_config_path
 from cerebtorch.studies.robustness_grid import Run, expand, sizes
 from cerebtorch.studies.robustness_metrics import condition_metrics
 from cerebtorch.studies.robustness_report import figure, markdown, write_csv
@@ -106,7 +107,8 @@ def _progress(row: dict, k: int, n: int, log) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m cerebtorch.studies.robustness", description=__doc__.split("\n")[0],
                                 allow_abbrev=False)
-    p.add_argument("--grid", default="configs/robustness/default.yaml", help="the grid YAML")
+    p.add_argument("--grid", default="robustness/default", help="the grid YAML: a file, or a packaged name "
+                   "(default: robustness/default, the grid of docs/robustness.md)")
     p.add_argument("--config", default=None, help="base fit config of the conditions that name none")
     p.add_argument("--out", required=True, help="folder for robustness.json/.csv/.md/.png")
     p.add_argument("--jobs", type=int, default=1, help="processes running conditions at once (1..64)")
@@ -118,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         import yaml
 
         check_int("--jobs", args.jobs, 1, 64)
-        grid_path = Path(args.grid)
+        grid_path = Path(named_config_path(args.grid))
         try:
             grid = yaml.safe_load(grid_path.read_text())
         except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:

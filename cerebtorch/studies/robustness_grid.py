@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cerebtorch.runfiles.configs import read_config_file
+from cerebtorch.runfiles.named_configs import named_config_path
 from cerebtorch.task.config_io import config_from_dict, config_to_dict
 from cerebtorch.task.config import ThrowingConfig
 from cerebtorch.validation import ConfigError, check_int
@@ -82,11 +83,13 @@ def _full(config: ThrowingConfig) -> dict:
 
 
 def _base(entry: dict, root: Path) -> tuple[dict, str]:
+    """The condition's base config: the named fit config (a file, or a packaged name such as
+    ``heights``), else the defaults."""
     if "config" not in entry:
         return _full(ThrowingConfig()), ""
-    path = Path(entry["config"])
-    path = path if path.is_absolute() else root / path
-    return _full(read_config_file(path)), Path(entry["config"]).stem
+    name = str(entry["config"])
+    path = Path(name) if Path(name).is_absolute() or not (root / name).is_file() else root / name
+    return _full(read_config_file(named_config_path(str(path)))), Path(name).stem
 
 
 def _label(key: str, value) -> str:

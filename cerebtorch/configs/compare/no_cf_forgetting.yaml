@@ -18,6 +18,7 @@ trainer:
     - {class_path: cerebtorch.training.callbacks.TrialProgress}     # the console bar in trials
     - {class_path: cerebtorch.training.callbacks.RunInfo}           # run_info.json: version, commit
     - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.ReleaseDrift, init_args: {every_n_trials: 10}}
     - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
     - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 100}}
     - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 250, learners: 64}}

@@ -26,7 +26,7 @@ conditions:
   - set: {learner.purkinje.release_ab_lead_s: [-0.001, 0.001]}
   - set: {dt_s: [0.00025, 0.0005, 0.002]}
   - set: {target.height_m: [2.0, 2.5, 3.5, 4.0]}
-  - config: configs/heights.yaml
+  - config: heights
     set: {learner.purkinje.release_ab_lead_s: 0.0}
-  - config: configs/two_link.yaml
+  - config: two_link
     set: {learner.purkinje.release_ab_lead_s: 0.0}

@@ -10,6 +10,7 @@ under DDP (call them on every rank; write only where ``trainer.is_global_zero``)
 """
 
 from cerebtorch.training.callbacks.checkpoint import RunCheckpoint
+from cerebtorch.training.callbacks.drift import ReleaseDrift
 from cerebtorch.training.callbacks.figures import FigureImages
 from cerebtorch.training.callbacks.health import Health
 from cerebtorch.training.callbacks.histograms import WeightHistograms
@@ -19,12 +20,13 @@ from cerebtorch.training.callbacks.run_info import RunInfo
 from cerebtorch.training.callbacks.scalars import ThrowScalars
 from cerebtorch.training.callbacks.snapshots import Snapshots
 
-__all__ = ["DEFAULT_CALLBACKS", "FigureImages", "HParams", "Health", "RunCheckpoint", "RunInfo", "Snapshots",
-           "ThrowScalars", "TrialProgress", "WeightHistograms"]
+__all__ = ["DEFAULT_CALLBACKS", "FigureImages", "HParams", "Health", "ReleaseDrift", "RunCheckpoint", "RunInfo",
+           "Snapshots", "ThrowScalars", "TrialProgress", "WeightHistograms"]
 
 DEFAULT_CALLBACKS = [
     {"class_path": f"cerebtorch.training.callbacks.{name}", "init_args": init_args}
-    for name, init_args in (("TrialProgress", {}), ("RunInfo", {}), ("ThrowScalars", {"every_n_trials": 10}), ("Health", {"every_n_trials": 10}),
+    for name, init_args in (("TrialProgress", {}), ("RunInfo", {}), ("ThrowScalars", {"every_n_trials": 10}),
+                            ("ReleaseDrift", {"every_n_trials": 10}), ("Health", {"every_n_trials": 10}),
                             ("WeightHistograms", {"every_n_trials": 100}),
                             ("FigureImages", {"every_n_trials": 250, "learners": 64}), ("HParams", {}),
                             ("Snapshots", {"learners": 64}), ("RunCheckpoint", {"every_n_trials": 100}))

@@ -3,12 +3,12 @@ the median over the learners and kept trials since the last point, every ``every
 
 from __future__ import annotations
 
-import math
-
 import torch
 
+from cerebtorch.physics.swings import swing_times
 from cerebtorch.task.drift import release_drift_s
-from cerebtorch.training.callbacks.base import EveryNTrials, tensorboard
+from cerebtorch.training.callbacks.base import EveryNTrials
+from cerebtorch.training.callbacks.loggers import log_metrics
 
 
 class ReleaseDrift(EveryNTrials):
@@ -25,14 +25,14 @@ class ReleaseDrift(EveryNTrials):
             return
         if self._prev is not None and self._prev.trial == result.trial - 1 \
                 and self._prev.release_time_s.shape == result.release_time_s.shape:
-            drift = release_drift_s(self._prev, result, module.task.swing_batch().t_s, module.config.dt_s)
+            dt = module.config.dt_s
+            drift = release_drift_s(self._prev, result, swing_times(dt), dt)
             self._drift_ms.append(drift.cpu() * 1e3)
         self._prev = result
         step = self.due(module)
-        tb = tensorboard(trainer)
-        if step is None or tb is None or not self._drift_ms:
+        if step is None or not self._drift_ms:
             return
         values, self._drift_ms = torch.cat(self._drift_ms), []
         values = values[torch.isfinite(values)]
-        if trainer.is_global_zero and values.numel() and not math.isnan(float(values.median())):
-            tb.add_scalar("release/drift_ms", float(values.median()), global_step=step)
+        if trainer.is_global_zero and values.numel():
+            log_metrics(trainer, {"release/drift_ms": float(values.median())}, step)

@@ -8,6 +8,7 @@ trainer:
   enable_progress_bar: false
   callbacks:
     - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 3}}
+    - {class_path: cerebtorch.training.callbacks.ReleaseDrift, init_args: {every_n_trials: 3}}
     - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 4}}
     - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 5}}
     - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 8, learners: 2}}
