@@ -20,7 +20,8 @@ LAYERS = {
     "task": 3,
     "runfiles": 4,
     "training": 5, "analysis": 5, "studies": 5, "bench": 5,
-    "commands": 6, "__main__": 6, "__init__": 6,
+    "commands": 6, "__main__": 6,
+    "__init__": 0,       # the package itself: its version, nothing else
 }
 NEVER = {("training", "analysis"), ("analysis", "training")}
 
