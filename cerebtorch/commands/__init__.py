@@ -1,12 +1,18 @@
 """The ``cerebtorch`` console command: one entry point, one sub-command per job.
 
 ``fit`` is Lightning's CLI (configs in ``configs/``); the others are small argparse commands
-owned by the module that does the work.
+owned by the module that does the work. Every command runs under
+:func:`cerebtorch.commands.errors.guarded`: one line per error, exit 2; Ctrl-C exits 130;
+``--debug`` or ``CEREBTORCH_DEBUG=1`` shows tracebacks.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+
+STUDIES = ("heights", "noise", "two_link")
+"""``cerebtorch study NAME``: the scripted studies in :mod:`cerebtorch.studies`"""
 
 USAGE = """usage: cerebtorch <command> [options]
 
@@ -15,17 +21,15 @@ commands:
   window    exact good release window for a torque gain: cerebtorch window --alpha-per-s 30
   figures   the paper's figures from a run directory: cerebtorch figures RUN_DIR
   bench     trial-rate benchmark: cerebtorch bench [--json] [--peers]
+  compare   the learners compared on one task: cerebtorch compare --help
+  study     a scripted study, NAME one of heights, noise, two_link: cerebtorch study NAME --help
 
-'cerebtorch <command> --help' describes each command.
+'cerebtorch <command> --help' describes each command; --debug (or CEREBTORCH_DEBUG=1) shows
+the traceback of an error.
 """
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help", "help"):
-        print(USAGE)
-        return 0
-    command, rest = argv[0], argv[1:]
+def _dispatch(command: str, rest: list[str]) -> int:
     if command == "window":
         from cerebtorch.commands.window import window_command
 
@@ -43,5 +47,38 @@ def main(argv: list[str] | None = None) -> int:
         from cerebtorch.bench.bench import bench_command
 
         return bench_command(rest)
-    print(f"cerebtorch: unknown command {command!r}\n\n{USAGE}", file=sys.stderr)
+    if command == "compare":
+        from cerebtorch.runfiles import strict_yaml
+        from cerebtorch.studies.compare import main as compare_main
+
+        strict_yaml.install()
+        return int(compare_main(rest) or 0)
+    if command == "study":
+        import importlib
+
+        if not rest or rest[0] not in STUDIES:
+            got = repr(rest[0]) if rest else "nothing"
+            print(f"cerebtorch study: NAME must be one of {', '.join(STUDIES)}, got {got}", file=sys.stderr)
+            return 2
+        from cerebtorch.runfiles import strict_yaml
+
+        strict_yaml.install()
+        return int(importlib.import_module(f"cerebtorch.studies.{rest[0]}").main(rest[1:]) or 0)
+    print(f"cerebtorch: unknown command {command!r} (commands: fit, window, figures, bench, compare, study; "
+          "cerebtorch --help)", file=sys.stderr)
     return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    from cerebtorch.commands.errors import guarded, take_debug_flag
+
+    argv, debug = take_debug_flag(list(sys.argv[1:] if argv is None else argv))
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(USAGE)
+        return 0
+    command, rest = argv[0], argv[1:]
+    try:
+        return guarded(command, lambda: _dispatch(command, rest), debug=debug)
+    except KeyboardInterrupt:           # a Ctrl-C while the guard itself reports
+        print(f"cerebtorch {command}: interrupted (Ctrl-C)", file=sys.stderr)
+        return 128 + int(signal.SIGINT)

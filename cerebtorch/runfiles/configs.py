@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.task.config import ThrowingConfig
 from cerebtorch.task.config_io import config_from_dict
 from cerebtorch.validation import ConfigError
@@ -28,13 +27,7 @@ def model_config(data, where: str = "model.config") -> ThrowingConfig:
 def read_config_file(path: str | Path) -> ThrowingConfig:
     """The :class:`ThrowingConfig` of a fit YAML file; :class:`RunFileError` names the file when it
     cannot be read or parsed, :class:`ConfigError` when a key or value is wrong."""
-    import yaml
+    from cerebtorch.runfiles.strict_yaml import load_yaml_file
 
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, UnicodeDecodeError) as e:
-        raise RunFileError(f"{path}: cannot be read ({e})") from e
-    except yaml.YAMLError as e:
-        raise RunFileError(f"{path}: not valid YAML ({' '.join(str(e).split())})") from e
-    return model_config(data, f"{path}: model.config")
+    data = load_yaml_file(path, "config")
+    return model_config(data, f"{Path(path)}: model.config")

@@ -74,13 +74,23 @@ class TrialCsv:
         ``expected_rows``: how many such rows the checkpoint implies; a file holding another number
         (a foreign or heavily truncated trials.csv) raises :class:`RunFileError` and is left as it is.
         """
+        try:
+            self._open(resume_from_trial, expected_rows)
+        except UnicodeDecodeError as e:
+            raise RunFileError(f"{self.path}: not a cerebtorch trials.csv (not UTF-8 text, byte {e.start})") from None
+        except OSError as e:
+            raise RunFileError(f"{self.path}: cannot be read or written ({e.strerror or e})") from None
+
+    def _open(self, resume_from_trial: int, expected_rows: int | None) -> None:
+        if self.path.is_dir():
+            raise RunFileError(f"{self.path}: is a directory, not a trials.csv")
         if self.path.exists() and resume_from_trial > 0:
             kept = self._rows_before(resume_from_trial)
             if expected_rows is not None and len(kept) != expected_rows:
                 raise RunFileError(f"{self.path}: holds {len(kept)} rows before trial {resume_from_trial}, "
                                    f"the checkpoint expects {expected_rows} (this trials.csv does not belong "
                                    "to that checkpoint)")
-            tmp = self.path.with_suffix(".csv.tmp")
+            tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")   # unique per process
             with open(tmp, "w", newline="") as f:
                 w = csv.writer(f)
                 w.writerow(COLUMNS)

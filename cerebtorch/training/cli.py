@@ -16,33 +16,47 @@ Several processes (``--trainer.devices N``, ``--trainer.num_nodes M``) shard the
 the ``ddp_learners`` strategy (:mod:`cerebtorch.training.distributed`, ``docs/distributed.md``);
 the run directory is the one a single process writes.
 
-Exit status: 0 done; 2 a bad configuration, or a corrupt, truncated or foreign run file (one
-line naming the field or the file; nothing is created for a rejected configuration); 3 the run
+Exit status: 0 done; 2 a bad configuration, a corrupt, truncated, foreign or code-carrying run
+file, or a file-system failure (one line naming the field, the file or the path; nothing is created
+for a rejected configuration; ``--debug`` or ``CEREBTORCH_DEBUG=1`` shows the traceback); 3 the run
 stopped because a learner became non-finite (``--model.on_nonfinite stop``); 130 / 143 stopped
 by SIGINT / SIGTERM after saving ``checkpoints/last.ckpt`` at the trial boundary (resume with
 ``--ckpt_path``). A second Ctrl-C stops at once; the last periodic checkpoint is still whole.
+
+Safety (docs/reliability.md): checkpoints are read as data (:mod:`cerebtorch.training.resume`,
+:mod:`cerebtorch.training.checkpoint_io`); the run directory is always ``<run.root>/<run.name>/
+version_<N>``, made exclusively and locked (:mod:`cerebtorch.runfiles.rundir`), whatever the
+logger; Trainer options that break one trial per step are refused (:mod:`cerebtorch.training.cli_checks`).
 """
 
 from __future__ import annotations
 
-import re
+import argparse
 import signal
 import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-import torch
 from pytorch_lightning.accelerators import CPUAccelerator, CUDAAccelerator
 from pytorch_lightning.cli import LightningCLI
+from pytorch_lightning.utilities.exceptions import MisconfigurationException
 
+from cerebtorch.runfiles import strict_yaml
+from cerebtorch.runfiles.rundir import RunLock, check_run_name, check_run_root
 from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.callbacks import DEFAULT_CALLBACKS, RunCheckpoint
+from cerebtorch.training.checkpoint_io import SafeCheckpointIO
+from cerebtorch.training.cli_checks import check_memory, check_trainer_options, parse_error_line
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
+from cerebtorch.training.placement import check_config_files, place_run, resume_run_dir
+from cerebtorch.training.resume import check_checkpoint, model_fingerprint
 from cerebtorch.validation import ConfigError
+
+__all__ = ["CerebCLI", "check_checkpoint", "choose_strategy", "fit_command", "processes_per_node"]
 
 TRAINER_DEFAULTS = {
     "max_epochs": 1,
@@ -56,43 +70,59 @@ TRAINER_DEFAULTS = {
                "init_args": {"save_dir": "runs", "name": "default", "default_hp_metric": False}},
 }
 
-_VERSION_DIR = re.compile(r"^version_(\d+)$")
 
 
 class CerebCLI(LightningCLI):
-    def add_arguments_to_parser(self, parser) -> None:
+    def add_core_arguments_to_parser(self, parser) -> None:
+        """The model, data and run options first (``--help`` leads with them), the Trainer's last."""
+        parser.add_lightning_class_args(self._model_class, "model", subclass_mode=self.subclass_mode_model)
+        parser.add_lightning_class_args(self._datamodule_class, "data", subclass_mode=self.subclass_mode_data)
         parser.add_argument("--run.root", type=str, default="runs",
                             help="folder holding run directories")
         parser.add_argument("--run.name", type=str, default="default",
-                            help="run name: the run directory is <root>/<name>/version_<N>")
+                            help="run name, one folder name (letters, digits, '.', '_', '+', '-'): the run "
+                                 "directory is <root>/<name>/version_<N>")
         parser.add_argument("--run.figures", type=bool, default=True,
                             help="write the paper's figures into <run dir>/figures at the end")
+        parser.add_argument("--run.allow_config_change", type=bool, default=False,
+                            help="with --ckpt_path: resume even though the model config differs from the "
+                                 "checkpoint's (the differing keys are printed)")
         parser.add_argument("--ckpt_path", type=str | None, default=None,
                             help="resume from this checkpoint (a run's checkpoints/last.ckpt)")
+        parser.add_lightning_class_args(self.trainer_class, "trainer")
+        parser.set_defaults({"trainer." + k: v for k, v in self.trainer_defaults.items() if k != "callbacks"})
+
+    def add_arguments_to_parser(self, parser) -> None:
+        _PARSERS[:] = [parser]
         parser.link_arguments("model.n_trials", "data.n_trials")
         parser.set_defaults({"trainer.callbacks": DEFAULT_CALLBACKS})
 
     def before_instantiate_classes(self) -> None:
+        """Everything checked before any class is built or any file written: the run's place, the
+        Trainer options, the strategy, the memory the learners need, the checkpoint's path."""
         cfg = self.config
+        run = cfg.run
+        check_run_name(run.name)
+        check_run_root(run.root)
+        check_trainer_options(cfg.trainer)
         processes = choose_strategy(cfg.trainer)
         if processes > 1:
             learner_slices(cfg.model.n_learners, processes)    # every process needs a learner
-        run = cfg.run
+        _check_memory_of(cfg.model)
+        root, name = run.root, run.name
+        ckpt = cfg.get("ckpt_path")
+        self.resume_version: int | None = None
+        if ckpt:
+            ckpt_root, ckpt_name, self.resume_version = resume_run_dir(ckpt)
+            if self.resume_version is not None:        # resume in the checkpoint's own run directory
+                root, name = ckpt_root, ckpt_name
         logger = cfg.trainer.logger
         init = logger.init_args if hasattr(logger, "init_args") else None
-        if init is None:
-            return
-        init.save_dir, init.name = run.root, run.name
-        ckpt = cfg.get("ckpt_path")
-        if ckpt:
-            path = Path(ckpt)
-            if not path.is_file():
-                raise SystemExit(f"cerebtorch fit: --ckpt_path {ckpt}: no such file")
-            version_dir = path.resolve().parent.parent
-            match = _VERSION_DIR.match(version_dir.name)
-            if path.parent.name == "checkpoints" and match:
-                init.save_dir, init.name = str(version_dir.parent.parent), version_dir.parent.name
-                init.version = int(match.group(1))
+        if init is not None:
+            if hasattr(init, "save_dir"):
+                init.save_dir = str(root)
+            if hasattr(init, "name"):
+                init.name = name
 
     def after_fit(self, write_figures: Callable[[Path], object] | None = None) -> None:
         """Rank 0: ``write_figures(run_dir)`` when ``run.figures`` is set and the run finished; then
@@ -154,36 +184,16 @@ def choose_strategy(trainer_cfg) -> int:
     return (per_node or 1) * nodes
 
 
-def check_checkpoint(path: str | Path, model: ThrowingModule) -> int:
-    """Read ``path`` as a checkpoint of ``model``'s shape; return its trial counter.
+def _check_memory_of(model_cfg) -> None:
+    """:func:`check_memory` of the parsed ``model`` section (before the learners are built)."""
+    from cerebtorch.task.config_io import config_from_dict
 
-    Raises :class:`RunFileError` naming the file for an unreadable, truncated or foreign file,
-    before Lightning tries to restore it.
-    """
-    path = Path(path)
+    node = model_cfg.get("config")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # torch raises several types for truncated or foreign files
-        raise RunFileError(f"{path}: corrupt or truncated checkpoint ({type(e).__name__}: "
-                           f"{str(e).splitlines()[0] if str(e) else ''})") from e
-    if not isinstance(ckpt, dict) or not isinstance(ckpt.get("state_dict"), dict):
-        raise RunFileError(f"{path}: not a Lightning checkpoint (no state_dict)")
-    state, expected = ckpt["state_dict"], model.state_dict()
-    missing = sorted(set(expected) - set(state))
-    unexpected = sorted(set(state) - set(expected))
-    if missing or unexpected:
-        raise RunFileError(f"{path}: not a checkpoint of this model (missing {missing[:4]}, unexpected "
-                           f"{unexpected[:4]}); learner {model.config.learner!r}")
-    for key, value in expected.items():
-        if isinstance(value, torch.Tensor) and (not isinstance(state[key], torch.Tensor)
-                                                or state[key].shape != value.shape):
-            got = getattr(state[key], "shape", type(state[key]).__name__)
-            raise RunFileError(f"{path}: {key} has shape {tuple(got) if isinstance(got, torch.Size) else got}, "
-                               f"this run expects {tuple(value.shape)} (n_learners={model.task.n_learners})")
-    extra = state.get("task._extra_state")
-    if not isinstance(extra, dict) or len(extra.get("generators", ())) != model.task.n_learners:
-        raise RunFileError(f"{path}: holds no random streams for n_learners={model.task.n_learners}")
-    return int(state["task.trial_count"])
+        config = config_from_dict(node.as_dict() if hasattr(node, "as_dict") else node)
+    except ConfigError:
+        return                      # the real build names the bad value
+    check_memory(config, int(model_cfg.n_learners))
 
 
 def _report_warnings(caught) -> None:
@@ -198,35 +208,89 @@ def _report_warnings(caught) -> None:
 def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None = None) -> int:
     """Entry for ``cerebtorch fit ...``: parse and validate everything, then train.
 
-    The classes are built first (``run=False``), so a bad value (:class:`ConfigError`) is reported
-    as one line naming the field, before a run directory exists; a ``--ckpt_path`` is read and
-    checked against the model; only then does ``Trainer.fit`` start, with SIGINT and SIGTERM
-    turned into a save at the next trial boundary and a clean stop. ``write_figures(run_dir)``
+    The config files are read by the strict YAML reader and the classes are built first
+    (``run=False``), so a bad key or value (:class:`ConfigError`, a parse error with a "did you
+    mean") is reported as one line naming it, before a run directory exists; a ``--ckpt_path`` is
+    read as data and checked against the model; the run directory is made and locked; only then
+    does ``Trainer.fit`` start (checkpoints through :class:`SafeCheckpointIO`), with SIGINT and
+    SIGTERM turned into a save at the next trial boundary and a clean stop. ``write_figures(run_dir)``
     (given by the console command, which may import analysis) draws the figures of a finished run
-    when ``run.figures`` is true. Any other exception is a bug and keeps its traceback.
+    when ``run.figures`` is true. OS-level errors are reported by the console command's guard.
     """
+    strict_yaml.install()
+    _parse_field_docstrings()
+    try:
+        check_config_files(argv)
+    except RunFileError as e:
+        print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)
+        return 2
     saved_argv = sys.argv
     sys.argv = [saved_argv[0]]              # Lightning warns when args and sys.argv both carry options
+    cli = None
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", UnreachableTargetWarning)
             cli = CerebCLI(ThrowingModule, TrialDataModule, args=argv, run=False,
                            trainer_defaults=TRAINER_DEFAULTS, seed_everything_default=False,
-                           save_config_kwargs={"overwrite": True}, auto_configure_optimizers=False)
+                           save_config_kwargs={"overwrite": True}, auto_configure_optimizers=False,
+                           parser_kwargs={"exit_on_error": False, "allow_abbrev": False, "prog": "cerebtorch fit"})
     except (ConfigError, RunFileError) as e:
         print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)
+        return 2
+    except argparse.ArgumentError as e:
+        parser = getattr(cli, "parser", None) or _last_parser()
+        print(f"cerebtorch fit: invalid configuration: {parse_error_line(e, parser)} "
+              "(cerebtorch fit --help lists the options)", file=sys.stderr)
+        return 2
+    except MisconfigurationException as e:     # Lightning's own check of a trainer.* value
+        print(f"cerebtorch fit: invalid configuration: trainer: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("cerebtorch fit: invalid configuration: the learners do not fit in memory (lower model.n_learners)",
+              file=sys.stderr)
+        return 2
+    except RuntimeError as e:
+        if "allocate" not in str(e):
+            raise
+        print(f"cerebtorch fit: invalid configuration: the learners do not fit in memory (lower "
+              f"model.n_learners): {' '.join(str(e).split())[:200]}", file=sys.stderr)
         return 2
     finally:
         sys.argv = saved_argv
     _report_warnings(caught)
     model, ckpt = cli.model, cli.config.ckpt_path
-    if ckpt:
-        try:
-            check_checkpoint(ckpt, model)
-        except RunFileError as e:
-            print(f"cerebtorch fit: --ckpt_path: {e}", file=sys.stderr)
-            return 2
+    try:
+        if ckpt:
+            check_checkpoint(ckpt, model, allow_config_change=bool(cli.config.run.allow_config_change))
+        lock = place_run(cli)
+    except RunFileError as e:
+        print(f"cerebtorch fit: {'--ckpt_path: ' if ckpt else ''}{e}", file=sys.stderr)
+        return 2
+    cli.trainer.strategy.checkpoint_io = SafeCheckpointIO(model_fingerprint(model))
+    try:
+        return _fit(cli, model, ckpt, write_figures)
+    finally:
+        if lock is not None:
+            lock.release()
 
+
+def _parse_field_docstrings() -> None:
+    """Help text for every ``model.config`` field from the dataclass field docstrings."""
+    from jsonargparse import set_parsing_settings
+
+    set_parsing_settings(docstring_parse_attribute_docstrings=True)
+
+
+def _last_parser():
+    """The parser of a CerebCLI whose construction failed (for the "did you mean" options)."""
+    return _PARSERS[-1] if _PARSERS else None
+
+
+_PARSERS: list = []
+
+
+def _fit(cli, model, ckpt, write_figures) -> int:
+    """``Trainer.fit`` with the stop-at-a-trial-boundary signal handlers; the exit status."""
     def on_signal(signum, frame):
         model.request_stop(signal.Signals(signum).name)
         signal.signal(signum, previous[signum])         # a second one acts at once
@@ -235,7 +299,7 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
     for s in previous:
         signal.signal(s, on_signal)
     try:
-        cli.trainer.fit(model, datamodule=cli.datamodule, ckpt_path=ckpt)
+        cli.trainer.fit(model, datamodule=cli.datamodule, ckpt_path=ckpt, weights_only=True)
     except SystemExit:                      # Lightning's SIGTERMException / second Ctrl-C after our stop
         if model.stop_requested is None:
             raise

@@ -74,6 +74,7 @@ class ThrowingModule(pl.LightningModule):
         self.shard: LearnerShard | None = None      # this rank's learners, set by setup() under DDP
         self.per_learner_keys: set[str] = set()     # state_dict keys whose first dimension is B
         self._run_dir: Path | None = None
+        self._assigned_run_dir: Path | None = None
         message = reachability_warning(config)
         if message is not None:
             warnings.warn(message, UnreachableTargetWarning, stacklevel=2)
@@ -84,10 +85,17 @@ class ThrowingModule(pl.LightningModule):
     # --------------------------------------------------------------- run directory and learners
     @property
     def run_dir(self) -> Path:
-        """``trainer.log_dir``, read once in :meth:`setup` (under DDP reading it is a collective)."""
+        """The run directory the CLI made (:meth:`assign_run_dir`); without one (a notebook
+        driving the Trainer by hand), ``trainer.log_dir``, read once in :meth:`setup`."""
         if self._run_dir is None:
             self._run_dir = Path(self.trainer.log_dir or ".")
         return self._run_dir
+
+    def assign_run_dir(self, path: str | Path) -> None:
+        """Write the run into ``path`` whatever the logger says (``cerebtorch fit`` made it, under
+        ``run.root``); under DDP, set on rank 0 and sent to the others in :meth:`setup`."""
+        self._assigned_run_dir = Path(path)
+        self._run_dir = self._assigned_run_dir
 
     @property
     def learner_offset(self) -> int:
@@ -107,6 +115,9 @@ class ThrowingModule(pl.LightningModule):
                 raise ConfigError(f"trainer.strategy: {type(strategy).__name__} would average gradients or "
                                   "broadcast buffers across processes, mixing different learners; use "
                                   "'ddp_learners' (the default when trainer.devices > 1)")
+            assigned = strategy.broadcast(None if self._assigned_run_dir is None else str(self._assigned_run_dir))
+            if assigned is not None:
+                self._assigned_run_dir = Path(assigned)
             for logger in self.trainer.loggers:         # a child's logger would count versions itself
                 if hasattr(logger, "_version"):
                     logger._version = strategy.broadcast(logger.version)
@@ -117,7 +128,7 @@ class ThrowingModule(pl.LightningModule):
             local = {k: v.shape for k, v in self.state_dict().items() if isinstance(v, torch.Tensor)}
             self.per_learner_keys = {k for k in full if local.get(k) != full[k]}
             self.shard = shard
-        self._run_dir = Path(self.trainer.log_dir or ".")
+        self._run_dir = self._assigned_run_dir or Path(self.trainer.log_dir or ".")
 
     def whole(self, local: torch.Tensor) -> torch.Tensor:
         """A per-learner (B_r, ...) tensor -> the whole run's (B, ...) (a collective under DDP)."""

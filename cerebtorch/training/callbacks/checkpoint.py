@@ -16,6 +16,7 @@ from pathlib import Path
 
 from pytorch_lightning.utilities.exceptions import SIGTERMException
 
+from cerebtorch.runfiles.rundir import temp_name
 from cerebtorch.training.callbacks.base import EveryNTrials
 
 
@@ -54,9 +55,10 @@ class RunCheckpoint(EveryNTrials):
             self.saved_at_stop = trial
 
     def save(self, trainer, module) -> None:
-        """Atomic ``last.ckpt`` (a collective under DDP: the module gathers the whole run's state)."""
+        """Atomic ``last.ckpt`` (a collective under DDP: the module gathers the whole run's state),
+        through a temporary name unique to this process (a second process never shares it)."""
         ckpt = self.path(module)
-        tmp = ckpt.with_name("last.ckpt.tmp")
+        tmp = temp_name(ckpt)
         if trainer.is_global_zero:
             ckpt.parent.mkdir(parents=True, exist_ok=True)
         trainer.save_checkpoint(tmp)

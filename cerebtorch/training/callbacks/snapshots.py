@@ -2,18 +2,17 @@
 
 ``{"before" | "during" | "after": snapshot}`` (:func:`cerebtorch.task.throwing.snapshot` of the
 first ``learners`` learners; rank 0's first ones under DDP). Written with every checkpoint (so a
-resumed run keeps its 'before') and at the end; a resumed run reads the file back.
+resumed run keeps its 'before') and at the end, to a temporary name unique to this process and
+renamed (:func:`~cerebtorch.runfiles.rundir.atomic_torch_save`); a resumed run reads the file back
+as data (``weights_only``, :func:`~cerebtorch.runfiles.run.load_snapshots`).
 """
 
 from __future__ import annotations
 
-import os
 import sys
-from pathlib import Path
 
 import pytorch_lightning as pl
-import torch
-
+from cerebtorch.runfiles.rundir import atomic_torch_save
 from cerebtorch.runfiles.run import load_snapshots
 from cerebtorch.task.throwing import snapshot
 from cerebtorch.validation import check_int
@@ -65,11 +64,3 @@ class Snapshots(pl.Callback):
             self.snapshots["after"] = snapshot(module.task, self.learners)
             atomic_torch_save(self.snapshots, module.run_dir / "snapshots.pt")
 
-
-def atomic_torch_save(obj, path: str | os.PathLike) -> None:
-    """``torch.save`` to a temporary file, then rename: the file is whole or absent."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)

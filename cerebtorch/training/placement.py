@@ -1,0 +1,93 @@
+"""Where ``cerebtorch fit`` writes, decided by the CLI and never by the logger.
+
+A new run gets ``<run.root>/<run.name>/version_<N>`` (made exclusively, see
+:func:`~cerebtorch.runfiles.rundir.create_version_dir`); a resume from
+``<dir>/checkpoints/last.ckpt`` writes into ``<dir>``. Either way the directory is locked for this
+process (:class:`~cerebtorch.runfiles.rundir.RunLock`), told to the module
+(:meth:`~cerebtorch.training.lit_module.ThrowingModule.assign_run_dir`) and to every logger that
+keeps a version (TensorBoard, CSV), so ``--trainer.logger false`` or another logger cannot move
+trials.csv, checkpoints or snapshots elsewhere. Under several processes only the launching
+process (rank 0) makes and locks it; the others learn it from rank 0 in the module's ``setup``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+from cerebtorch.runfiles.rundir import RunLock, check_free_space, create_version_dir
+from cerebtorch.runfiles.strict_yaml import load_yaml_file
+from cerebtorch.runfiles.trials import RunFileError
+
+_VERSION_DIR = re.compile(r"^version_(\d+)$")
+
+
+def is_launching_process() -> bool:
+    """True in the process that will be global rank 0 (Lightning's children carry LOCAL_RANK)."""
+    return os.environ.get("LOCAL_RANK", "0") == "0" and os.environ.get("NODE_RANK", "0") == "0" \
+        and os.environ.get("GROUP_RANK", "0") == "0"
+
+
+def check_config_files(argv: list[str]) -> None:
+    """Every ``--config FILE`` read through the strict YAML reader first, and refused by name when
+    it is missing, too big, not UTF-8, has a duplicate key, or is empty or not a mapping."""
+    for k, arg in enumerate(argv):
+        if arg == "--config" and k + 1 < len(argv):
+            value = argv[k + 1]
+        elif arg.startswith("--config="):
+            value = arg.split("=", 1)[1]
+        else:
+            continue
+        if value.lstrip().startswith(("{", "[")) or "\n" in value:
+            continue                # an inline config: the parser reads it (strict loader installed)
+        data = load_yaml_file(value, "config")
+        if data is None or data == {}:
+            raise RunFileError(f"{value}: an empty config file (it must hold a mapping with model:, trainer:, "
+                               "run: sections)")
+        if not isinstance(data, dict):
+            raise RunFileError(f"{value}: a config file must hold a mapping with model:, trainer:, run: "
+                               f"sections, not a {type(data).__name__}")
+
+
+def resume_run_dir(ckpt: str) -> tuple[str, str, int | None]:
+    """``(root, name, version)`` of the run a checkpoint belongs to; version None: a checkpoint
+    outside a run directory (the resumed run gets a new one). RunFileError for a missing path or
+    a directory."""
+    path = Path(ckpt)
+    if path.is_dir():
+        raise RunFileError(f"--ckpt_path {ckpt}: is a directory, not a checkpoint file (give "
+                           "<run dir>/checkpoints/last.ckpt)")
+    if not path.is_file():
+        raise RunFileError(f"--ckpt_path {ckpt}: no such file")
+    version_dir = path.resolve().parent.parent
+    match = _VERSION_DIR.match(version_dir.name)
+    if path.resolve().parent.name == "checkpoints" and match:
+        return str(version_dir.parent.parent), version_dir.parent.name, int(match.group(1))
+    return "", "", None
+
+
+def place_run(cli) -> RunLock | None:
+    """Make (or, resuming, reuse) and lock the run directory; tell the module and the loggers.
+    Returns the lock to release when the run ends (None in a non-launching process)."""
+    if not is_launching_process():
+        return None
+    cfg = cli.config
+    version = getattr(cli, "resume_version", None)
+    if version is not None:
+        root, name, _ = resume_run_dir(cfg.ckpt_path)
+        run_dir = Path(root) / name / f"version_{version}"
+    else:
+        parent = Path(cfg.run.root) / cfg.run.name
+        check_free_space(parent)
+        run_dir = create_version_dir(parent)
+    lock = RunLock(run_dir).acquire()
+    n = int(run_dir.name.split("_", 1)[1])
+    for logger in cli.trainer.loggers:
+        if hasattr(logger, "_version"):
+            logger._version = n
+        if hasattr(logger, "_root_dir") and hasattr(logger, "_name"):
+            logger._root_dir, logger._name = str(run_dir.parent.parent), run_dir.parent.name
+    cli.model.assign_run_dir(run_dir)
+    return lock
+
