@@ -28,6 +28,8 @@ import time
 
 import torch
 
+from cerebtorch.validation import ConfigError, check_int, check_memory, check_range
+
 DEFAULT_BATCH_SIZES = (1, 32, 256, 1024, 4096)
 PEER_BATCH_SIZES = (1, 32, 256)
 
@@ -113,14 +115,42 @@ def _batch_sizes(text: str) -> list[int]:
     try:
         sizes = [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--batch-sizes must be integers separated by commas, got {text!r}")
+        raise argparse.ArgumentTypeError(f"--batch-sizes must be integers separated by commas, got {text!r}") from None
     if not sizes or any(b < 1 or b > 1 << 20 for b in sizes):
         raise argparse.ArgumentTypeError(f"--batch-sizes must be in [1, 1048576], got {text!r}")
     return sizes
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse whose errors are one :class:`ConfigError` line (no usage block)."""
+
+    def error(self, message: str):
+        raise ConfigError(f"{message} (cerebtorch bench --help lists the options)")
+
+
+def check_args(args) -> None:
+    """Refuse, naming the option, a value the benchmark cannot run with (ConfigError)."""
+    from cerebtorch.task.config import ThrowingConfig
+
+    check_int("--trials", args.trials, 1, 100_000)
+    check_int("--warmup", args.warmup, 0, 10_000)
+    check_int("--threads", args.threads, 0, 4096)
+    check_int("--peer-trials", args.peer_trials, 1, 100_000)
+    check_range("--max-seconds", args.max_seconds, 0.0, 7 * 86400.0, lower_open=True)
+    try:
+        device = torch.device(args.device)
+    except (RuntimeError, ValueError):
+        raise ConfigError(f"--device must be a torch device such as cpu or cuda:0, got {args.device!r}") from None
+    if device.type not in ("cpu", "cuda"):
+        raise ConfigError(f"--device must be cpu or cuda[:N], got {args.device!r}")
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"--device {args.device} but CUDA is not available")
+    for n in args.batch_sizes:
+        check_memory(ThrowingConfig(), n, field="--batch-sizes B")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="cerebtorch bench", description=__doc__.split("\n\n")[0])
+    p = _OneLineParser(prog="cerebtorch bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--batch-sizes", type=_batch_sizes, default=list(DEFAULT_BATCH_SIZES),
                    help="learners per run, comma-separated (default 1,32,256,1024,4096)")
     p.add_argument("--trials", type=int, default=10, help="timed trials per B (default 10)")
@@ -142,12 +172,7 @@ def bench_command(argv: list[str]) -> int:
     if argv[:1] == ["--worker"]:
         return _worker(argv[1:])
     args = _parser().parse_args(argv)
-    if args.trials < 1 or args.warmup < 0:
-        print("cerebtorch bench: --trials must be >= 1 and --warmup >= 0", file=sys.stderr)
-        return 2
-    if args.device.startswith("cuda") and not torch.cuda.is_available():
-        print(f"cerebtorch bench: --device {args.device} but CUDA is not available", file=sys.stderr)
-        return 2
+    check_args(args)                # ConfigError: one line, exit 2 (cerebtorch.commands.errors)
     if args.threads > 0:
         torch.set_num_threads(args.threads)
     device_name = (torch.cuda.get_device_name(args.device) if args.device.startswith("cuda")

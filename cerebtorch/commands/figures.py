@@ -1,34 +1,67 @@
 """``cerebtorch figures RUN_DIR [--out DIR]``: the paper's figures from a run directory, and the
-same figures written at the end of ``cerebtorch fit`` when ``run.figures`` is true."""
+same figures written at the end of ``cerebtorch fit`` when ``run.figures`` is true.
+
+The figures are drawn into a temporary folder beside ``--out`` (unique to this process) and each
+file is then renamed into place, so an interrupted or failed save leaves no partial figure.
+"""
 
 from __future__ import annotations
 
 import argparse
-import sys
+import os
+import shutil
 from pathlib import Path
 
 from cerebtorch.analysis.figures import write_paper_figures
+from cerebtorch.runfiles.rundir import check_free_space, os_error_line
 from cerebtorch.runfiles.trials import RunFileError
+from cerebtorch.validation import ConfigError
+
+
+def write_figures_atomically(run_dir: str | Path, out: str | Path) -> list[Path]:
+    """:func:`write_paper_figures` of ``run_dir`` into ``out``, each file whole or absent."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise RunFileError(f"{out}: exists and is not a folder (choose another --out)")
+    check_free_space(out)
+    staging = out.parent / f".{out.name}.{os.getpid()}.tmp"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        staging.mkdir(exist_ok=True)
+        paths = []
+        for p in write_paper_figures(run_dir, staging):
+            target = out / Path(p).name
+            os.replace(p, target)
+            paths.append(target)
+        return paths
+    except OSError as e:
+        raise RunFileError(os_error_line(e.filename or out, e)) from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def figures_after_fit(run_dir: Path) -> Path:
     """Write the paper's figures of a finished run into ``run_dir/figures``; that folder."""
     out = Path(run_dir) / "figures"
-    write_paper_figures(run_dir, out)
+    write_figures_atomically(run_dir, out)
     return out
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise ConfigError(f"{message} (cerebtorch figures --help)")
+
+
 def figures_command(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="cerebtorch figures",
-                                     description="Write the paper's figures 3A-3F and 4A-4D from a run.")
+    """Errors (a missing or damaged run, an unwritable --out) reach the console guard as one line."""
+    parser = _OneLineParser(prog="cerebtorch figures",
+                            description="Write the paper's figures 3A-3F and 4A-4D from a run.")
     parser.add_argument("run_dir", help="a run directory (holding trials.csv, snapshots.pt, config.yaml)")
     parser.add_argument("--out", default=None, help="output folder (default: RUN_DIR/figures)")
     args = parser.parse_args(argv)
-    try:
-        paths = write_paper_figures(args.run_dir, args.out)
-    except RunFileError as e:
-        print(f"cerebtorch figures: {e}", file=sys.stderr)
-        return 2
-    for p in paths:
+    run_dir = Path(args.run_dir)
+    if not run_dir.is_dir():
+        raise RunFileError(f"{run_dir}: not a run directory ({'a file' if run_dir.exists() else 'no such folder'})")
+    for p in write_figures_atomically(run_dir, args.out or run_dir / "figures"):
         print(p)
     return 0

@@ -10,6 +10,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -139,6 +140,12 @@ def window_command(argv: list[str] | None = None) -> int:
             raise _UsageError(f"--save must name a .csv or .json file, got {args.save!r}")
         if args.save and not args.sweep:
             raise _UsageError("--save needs --sweep")
+        if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
+            raise _UsageError(f"--plot must name a .png, .svg or .pdf file, got {args.plot!r}")
+        for option, path in (("--save", args.save), ("--plot", args.plot)):
+            folder = os.path.dirname(path or "") or "."
+            if path and not os.path.isdir(folder):
+                raise _UsageError(f"{option} {path!r}: the folder {folder!r} does not exist")
     except _UsageError as err:
         print(f"cerebtorch window: error: {err}", file=sys.stderr)
         return 2

@@ -48,13 +48,13 @@ from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.callbacks import DEFAULT_CALLBACKS, RunCheckpoint
 from cerebtorch.training.checkpoint_io import SafeCheckpointIO
-from cerebtorch.training.cli_checks import check_memory, check_trainer_options, parse_error_line
+from cerebtorch.training.cli_checks import check_trainer_options, parse_error_line
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.training.placement import check_config_files, place_run, resume_run_dir
 from cerebtorch.training.resume import check_checkpoint, model_fingerprint
-from cerebtorch.validation import ConfigError
+from cerebtorch.validation import ConfigError, check_memory
 
 __all__ = ["CerebCLI", "check_checkpoint", "choose_strategy", "fit_command", "processes_per_node"]
 
@@ -242,7 +242,7 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
         print(f"cerebtorch fit: invalid configuration: {parse_error_line(e, parser)} "
               "(cerebtorch fit --help lists the options)", file=sys.stderr)
         return 2
-    except MisconfigurationException as e:     # Lightning's own check of a trainer.* value
+    except (MisconfigurationException, ImportError) as e:   # Lightning's own check of a trainer.* value
         print(f"cerebtorch fit: invalid configuration: trainer: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
     except MemoryError:

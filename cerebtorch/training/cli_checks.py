@@ -5,13 +5,11 @@
 - :func:`check_trainer_options`: Lightning Trainer options that break the contract of a run
   (one training step is one trial, ``model.n_trials`` of them, checkpoints by ``RunCheckpoint``)
   are refused by name instead of running something other than asked.
-- :func:`check_memory`: the bytes a config needs at the least, against the memory available.
 """
 
 from __future__ import annotations
 
 import difflib
-import os
 import re
 
 from cerebtorch.validation import ConfigError
@@ -78,40 +76,3 @@ def check_trainer_options(trainer_cfg) -> None:
         if name == "limit_train_batches" and isinstance(value, float) and value == 1.0:
             continue
         raise ConfigError(f"trainer.{name}={value!r} is not supported: {why}")
-
-
-def available_memory_bytes() -> int | None:
-    """``MemAvailable`` from /proc/meminfo (None where the system does not say)."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
-
-
-def minimum_bytes(config, n_learners: int) -> int:
-    """Bytes a run needs at the least: the swing cache all learners share (one gain level's
-    float32 parallel-fibre traces, steps x fibres) and, per learner, its weights (excitatory and
-    inhibitory float32 rows for about six Purkinje cells) twice over (the weights and the trial's
-    change) plus a few float32 values per step. On the paper's config this gives 0.4 MiB per
-    learner, what a trial measured (peak resident set at 1 and 64 learners, docs/reliability.md)."""
-    n_pf = config.encoding.n_granule + config.encoding.n_stellate
-    steps = round(0.5 / config.dt_s)
-    per_learner = 2 * (2 * 4 * n_pf * 6) + steps * 16 * 4
-    return steps * n_pf * 4 + n_learners * per_learner
-
-
-def check_memory(config, n_learners: int, available: int | None = None) -> None:
-    """Refuse (ConfigError naming ``model.n_learners``) a run that cannot fit in memory."""
-    available = available_memory_bytes() if available is None else available
-    if available is None or os.environ.get("CEREBTORCH_SKIP_MEMORY_CHECK") == "1":
-        return
-    need = minimum_bytes(config, n_learners)
-    if need > available:
-        per = need / n_learners
-        raise ConfigError(f"model.n_learners={n_learners} needs at least {need / 2**30:.1f} GiB "
-                          f"({per / 2**20:.1f} MiB per learner), this machine has {available / 2**30:.1f} GiB "
-                          f"available: at most about {int(available // per)} learners fit")
