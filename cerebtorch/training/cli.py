@@ -52,7 +52,7 @@ from cerebtorch.training.cli_checks import check_trainer_options, parse_error_li
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
-from cerebtorch.training.placement import check_config_files, place_run, resume_run_dir
+from cerebtorch.training.placement import RunConfigSaver, check_config_files, place_run, resume_run_dir
 from cerebtorch.training.resume import check_checkpoint, model_fingerprint
 from cerebtorch.validation import ConfigError, check_memory
 
@@ -232,7 +232,8 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
             warnings.simplefilter("always", UnreachableTargetWarning)
             cli = CerebCLI(ThrowingModule, TrialDataModule, args=argv, run=False,
                            trainer_defaults=TRAINER_DEFAULTS, seed_everything_default=False,
-                           save_config_kwargs={"overwrite": True}, auto_configure_optimizers=False,
+                           save_config_callback=RunConfigSaver, auto_configure_optimizers=False,
+                           save_config_kwargs={"overwrite": True, "save_to_log_dir": False},
                            parser_kwargs={"exit_on_error": False, "allow_abbrev": False, "prog": "cerebtorch fit"})
     except (ConfigError, RunFileError) as e:
         print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)

@@ -16,7 +16,9 @@ import os
 import re
 from pathlib import Path
 
-from cerebtorch.runfiles.rundir import RunLock, check_free_space, create_version_dir
+from pytorch_lightning.cli import SaveConfigCallback
+
+from cerebtorch.runfiles.rundir import RunLock, atomic_write, check_free_space, create_version_dir
 from cerebtorch.runfiles.strict_yaml import load_yaml_file
 from cerebtorch.runfiles.trials import RunFileError
 
@@ -91,3 +93,14 @@ def place_run(cli) -> RunLock | None:
     cli.model.assign_run_dir(run_dir)
     return lock
 
+
+
+class RunConfigSaver(SaveConfigCallback):
+    """Lightning's config saver writing ``config.yaml`` into the run directory (not
+    ``trainer.log_dir``, which is the working directory under ``--trainer.logger false``),
+    through a temporary name and a rename."""
+
+    def save_config(self, trainer, pl_module, stage: str) -> None:
+        path = Path(pl_module.run_dir) / self.config_filename
+        atomic_write(path, lambda tmp: self.parser.save(self.config, str(tmp), skip_none=False, overwrite=True,
+                                                        multifile=False, format="yaml"))

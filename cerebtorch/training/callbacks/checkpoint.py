@@ -61,6 +61,6 @@ class RunCheckpoint(EveryNTrials):
         tmp = temp_name(ckpt)
         if trainer.is_global_zero:
             ckpt.parent.mkdir(parents=True, exist_ok=True)
-        trainer.save_checkpoint(tmp)
+        trainer.save_checkpoint(tmp, weights_only=False)     # the whole run state, loops included
         if trainer.is_global_zero:
             os.replace(tmp, ckpt)
