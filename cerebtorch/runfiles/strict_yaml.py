@@ -22,8 +22,8 @@ from cerebtorch.runfiles.trials import RunFileError
 
 MAX_YAML_BYTES = 1_000_000
 """largest config text read (bytes)"""
-MAX_LIST_ITEMS = 1_000
-"""longest list in a config"""
+MAX_LIST_ITEMS = 256
+"""longest list in a config (the longest documented one, targets.heights_m, holds at most 64)"""
 
 _original_loader = None
 
