@@ -144,3 +144,30 @@ def test_figures_command_names_a_corrupt_file(tiny_run: Path, tmp_path: Path):
     proc = run_cli("figures", str(bad), cwd=ROOT)
     assert proc.returncode == 2
     assert "snapshots.pt" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_misspelt_key_is_one_line_with_did_you_mean_not_an_abbreviation(tmp_path: Path):
+    proc = run_cli("fit", "--config", TINY, "--run.root", str(tmp_path / "runs"), "--model.n_learner", "4", cwd=ROOT)
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(lines) == 1 and "--model.n_learner" in lines[0] and "did you mean --model.n_learners?" in lines[0]
+    assert not (tmp_path / "runs").exists()
+
+
+def test_fit_help_leads_with_the_model_and_documents_every_config_field():
+    proc = run_cli("fit", "--help", cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    text = proc.stdout
+    assert text.startswith("usage: cerebtorch fit")
+    assert text.index("--model.n_learners") < text.index("--trainer.accelerator")
+    assert text.index("--run.name") < text.index("--trainer.accelerator")
+    # the dataclass field docstrings are the help text
+    block = text[text.index("  --model.config.noise.release_jitter_s"):]
+    assert "sd of Gaussian jitter added to the chosen release time" in " ".join(block[:400].split())
+
+
+@pytest.mark.parametrize("argv", [["compare", "--help"], ["study", "heights", "--help"], ["study", "two_link", "--help"]])
+def test_studies_and_compare_are_subcommands(argv):
+    proc = run_cli(*argv, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "usage:" in proc.stdout
