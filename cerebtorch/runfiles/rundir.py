@@ -174,7 +174,9 @@ def atomic_torch_save(obj, path: str | Path) -> Path:
         try:
             torch.save(obj, tmp)
         except RuntimeError as e:
-            if "writ" not in str(e).lower():
+            text = str(e)
+            if not any(mark in text for mark in ("inline_container", "PytorchStreamWriter", "unexpected pos")) \
+                    and "writ" not in text.lower():
                 raise
             raise RunFileError(f"{path}: cannot be written (is the disk full, or a file-size limit such as "
                                f"ulimit -f reached?): {' '.join(str(e).split())[:160]}") from None

@@ -102,5 +102,6 @@ class RunConfigSaver(SaveConfigCallback):
 
     def save_config(self, trainer, pl_module, stage: str) -> None:
         path = Path(pl_module.run_dir) / self.config_filename
+        # the call Lightning's own saver makes, into a temporary name
         atomic_write(path, lambda tmp: self.parser.save(self.config, str(tmp), skip_none=False, overwrite=True,
-                                                        multifile=False, format="yaml"))
+                                                        multifile=self.multifile))
