@@ -15,6 +15,7 @@ import re
 from cerebtorch.validation import ConfigError
 
 _UNKNOWN = re.compile(r"unrecognized arguments: (--[^\s=]+)")
+_GOT_VALUE = re.compile(r"Got value: (\S+)")
 _KEY = re.compile(r'(?:Key|key) "([^"]+)"|Parser key "([^"]+)"')
 
 REFUSED_TRAINER_OPTIONS = {
@@ -57,6 +58,8 @@ def did_you_mean(key: str, options: list[str]) -> str:
 def parse_error_line(error: BaseException, parser) -> str:
     """One line for a jsonargparse/argparse parse error, a misspelt key's closest match added."""
     text = " ".join(line.strip() for line in str(error).splitlines() if line.strip())
+    text = _GOT_VALUE.sub(lambda m: f"Got value: {m.group(1)[:60]}... ({len(m.group(1))} characters)"
+                          if len(m.group(1)) > 80 else m.group(0), text)
     m = _UNKNOWN.search(text)
     if m:
         return f"unknown option {m.group(1)}{did_you_mean(m.group(1), known_options(parser))}"

@@ -194,3 +194,14 @@ def test_figures_out_that_is_a_file(tiny_run: Path, tmp_path: Path, capfd):
 def test_debug_shows_the_traceback(tmp_path: Path, capfd):
     rc, _, err = cli(capfd, "--debug", "figures", str(tmp_path / "nope"))
     assert rc == 2 and "Traceback" in err and "not a run directory" in err
+
+
+def test_an_overlong_list_on_the_command_line_is_refused_before_parsing(tmp_path: Path, capfd):
+    import time
+
+    heights = "[" + ",".join(["3.0"] * 10_000) + "]"
+    start = time.perf_counter()
+    rc, _, err = cli(capfd, *tiny_args(tmp_path / "root", "--model.config.targets.heights_m", heights))
+    line = assert_one_line(rc, err, 2, "heights_m", "(40001 characters)")
+    assert len(line) < 400                             # the value is not echoed whole
+    assert time.perf_counter() - start < 60           # 10,000 items once took 31 s to parse
