@@ -48,13 +48,13 @@ from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.callbacks import DEFAULT_CALLBACKS, RunCheckpoint
 from cerebtorch.training.checkpoint_io import SafeCheckpointIO
-from cerebtorch.training.cli_checks import check_trainer_options, parse_error_line
+from cerebtorch.training.cli_checks import check_model_memory, check_trainer_options, parse_error_line
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.training.placement import RunConfigSaver, check_config_files, place_run, resume_run_dir
 from cerebtorch.training.resume import check_checkpoint, model_fingerprint
-from cerebtorch.validation import ConfigError, check_memory
+from cerebtorch.validation import ConfigError
 
 __all__ = ["CerebCLI", "check_checkpoint", "choose_strategy", "fit_command", "processes_per_node"]
 
@@ -108,7 +108,7 @@ class CerebCLI(LightningCLI):
         processes = choose_strategy(cfg.trainer)
         if processes > 1:
             learner_slices(cfg.model.n_learners, processes)    # every process needs a learner
-        _check_memory_of(cfg.model)
+        check_model_memory(cfg.model)
         root, name = run.root, run.name
         ckpt = cfg.get("ckpt_path")
         self.resume_version: int | None = None
@@ -182,18 +182,6 @@ def choose_strategy(trainer_cfg) -> int:
                           f"{STRATEGY_NAME!r} (or leave it 'auto')")
     trainer_cfg.use_distributed_sampler = False
     return (per_node or 1) * nodes
-
-
-def _check_memory_of(model_cfg) -> None:
-    """:func:`check_memory` of the parsed ``model`` section (before the learners are built)."""
-    from cerebtorch.task.config_io import config_from_dict
-
-    node = model_cfg.get("config")
-    try:
-        config = config_from_dict(node.as_dict() if hasattr(node, "as_dict") else node)
-    except ConfigError:
-        return                      # the real build names the bad value
-    check_memory(config, int(model_cfg.n_learners))
 
 
 def _report_warnings(caught) -> None:

@@ -15,7 +15,7 @@ from hostile import assert_one_line, cli, listing, tiny_args
 
 # ----------------------------------------------------------------------------- paths
 NAME_CASES = {"parent": "../escape", "deep_parent": "../../../x", "dotdot": "..", "dot": ".",
-              "absolute": "/tmp/cerebtorch-escape", "slash": "a/b", "hidden": ".hidden", "dash": "-x",
+              "absolute": "/cerebtorch-escape", "slash": "a/b", "hidden": ".hidden", "dash": "-x",
               "too_long": "n" * 300, "space": "my run", "empty": ""}
 
 
@@ -24,7 +24,7 @@ def test_run_name_that_is_not_one_safe_folder_name_is_refused(tmp_path: Path, ca
     before = listing(tmp_path)
     rc, _, err = cli(capfd, *tiny_args(tmp_path / "root", "--run.name", NAME_CASES[case]))
     assert_one_line(rc, err, 2, "run.name")
-    assert listing(tmp_path) == before and not Path("/tmp/cerebtorch-escape").exists()
+    assert listing(tmp_path) == before and not Path("/cerebtorch-escape").exists()
 
 
 def test_run_root_or_run_name_that_is_a_file(tmp_path: Path, capfd):
