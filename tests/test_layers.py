@@ -14,7 +14,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "cerebtorch"
 
 LAYERS = {
-    "validation": 0, "plugins": 0,
+    "validation": 0, "plugins": 0, "cli_args": 0,
     "physics": 1, "network": 1,
     "learners": 2,
     "task": 3,

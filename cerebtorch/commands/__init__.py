@@ -11,7 +11,7 @@ from __future__ import annotations
 import signal
 import sys
 
-STUDIES = ("heights", "noise", "two_link")
+STUDIES = ("heights", "noise", "robustness", "two_link")
 """``cerebtorch study NAME``: the scripted studies in :mod:`cerebtorch.studies`"""
 
 USAGE = """usage: cerebtorch <command> [options]
@@ -22,7 +22,7 @@ commands:
   figures   the paper's figures from a run directory: cerebtorch figures RUN_DIR
   bench     trial-rate benchmark: cerebtorch bench [--json] [--peers]
   compare   the learners compared on one task: cerebtorch compare --help
-  study     a scripted study, NAME one of heights, noise, two_link: cerebtorch study NAME --help
+  study     a scripted study, NAME one of heights, noise, robustness, two_link: cerebtorch study NAME --help
 
 'cerebtorch <command> --help' describes each command; 'cerebtorch --version' the code's version;
 --debug (or CEREBTORCH_DEBUG=1) shows the traceback of an error.

@@ -7,15 +7,14 @@ file is then renamed into place, so an interrupted or failed save leaves no part
 
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 from pathlib import Path
 
+from cerebtorch.cli_args import OneLineParser
 from cerebtorch.analysis.figures import write_paper_figures
 from cerebtorch.runfiles.rundir import check_free_space, os_error_line
 from cerebtorch.runfiles.trials import RunFileError
-from cerebtorch.validation import ConfigError
 
 
 def write_figures_atomically(run_dir: str | Path, out: str | Path) -> list[Path]:
@@ -47,14 +46,9 @@ def figures_after_fit(run_dir: Path) -> Path:
     return out
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str):
-        raise ConfigError(f"{message} (cerebtorch figures --help)")
-
-
 def figures_command(argv: list[str] | None = None) -> int:
     """Errors (a missing or damaged run, an unwritable --out) reach the console guard as one line."""
-    parser = _OneLineParser(prog="cerebtorch figures",
+    parser = OneLineParser(prog="cerebtorch figures",
                             description="Write the paper's figures 3A-3F and 4A-4D from a run.")
     parser.add_argument("run_dir", help="a run directory (holding trials.csv, snapshots.pt, config.yaml)")
     parser.add_argument("--out", default=None, help="output folder (default: RUN_DIR/figures)")

@@ -4,6 +4,8 @@ The encoder itself is :mod:`cerebtorch.network.encoding` (its docstring gives th
 
 from __future__ import annotations
 
+from typing import Literal
+
 from dataclasses import dataclass, field
 
 from cerebtorch.network.neuron_model import NeuronParams, as_neuron_params
@@ -87,7 +89,7 @@ class EncodingParams:
     """stellate-cell neuron model and its parameters (as ``granule_neuron``)"""
     trace_tau_s: float = 0.005
     """time constant of the parallel-fibre trace (synaptic current and plasticity term), s"""
-    mode: str = "spiking"
+    mode: Literal["spiking", "rate"] = "spiking"
     """'spiking' (adaptive-threshold units, the paper) or 'rate' (Gaussian activity, no spikes)"""
 
     def __post_init__(self) -> None:

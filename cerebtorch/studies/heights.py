@@ -17,7 +17,6 @@ and the final gain. Writes ``heights.json`` and ``heights.png`` to DIR.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
@@ -27,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cerebtorch.cli_args import OneLineParser
 from cerebtorch.network.cerebellum import PurkinjeParams
 from cerebtorch.network.encoding import PAIRS, EncodingParams, FieldGrid, MossyVariable, default_variables
 from cerebtorch.task.targets import TargetHeights
@@ -155,7 +155,7 @@ def plot(summary: dict, path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m cerebtorch.studies.heights", description=__doc__.split("\n")[0])
+    p = OneLineParser(prog="cerebtorch study heights", description=__doc__.split("\n")[0])
     p.add_argument("--out", required=True, help="directory for heights.json and heights.png")
     p.add_argument("--learners", type=int, default=16, help="learners per condition (1..1024), default 16")
     p.add_argument("--trials-per-height", type=int, default=500, help="trial budget per height (>= 10), default 500")

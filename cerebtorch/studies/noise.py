@@ -32,7 +32,6 @@ numbers), :mod:`~cerebtorch.studies.noise_report` (figures, table, files, ``--co
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -43,6 +42,7 @@ from pathlib import Path
 
 import torch
 
+from cerebtorch.cli_args import OneLineParser
 from cerebtorch.studies.noise_bench import BENCH_NOISE, bench, profile
 from cerebtorch.studies.noise_conditions import DEFAULT_LEVELS, KINDS, QUICK, run_study
 from cerebtorch.studies.noise_report import combine, portable, write_study
@@ -61,7 +61,7 @@ def _levels(text: str, option: str, upper: float) -> tuple[float, ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m cerebtorch.studies.noise", description=__doc__.split("\n")[0])
+    parser = OneLineParser(prog="cerebtorch study noise", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="runs/noise", help="output folder (created)")
     parser.add_argument("--learners", type=int, default=16, help="learners per level (seeds seed..seed+B-1)")
     parser.add_argument("--trials", type=int, default=800, help="trials per learner")

@@ -19,7 +19,6 @@ The last line printed is the study's wall time (a benchmark line, not a test).
 
 from __future__ import annotations
 
-import argparse
 import json
 import multiprocessing
 import os
@@ -30,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cerebtorch.cli_args import OneLineParser
 from cerebtorch.runfiles.named_configs import named_config_path
 from cerebtorch.studies.robustness_grid import Run, expand, sizes
 from cerebtorch.studies.robustness_metrics import condition_metrics
@@ -105,8 +105,8 @@ def _progress(row: dict, k: int, n: int, log) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m cerebtorch.studies.robustness", description=__doc__.split("\n")[0],
-                                allow_abbrev=False)
+    p = OneLineParser(prog="cerebtorch study robustness", description=__doc__.split("\n")[0],
+)
     p.add_argument("--grid", default="robustness/default", help="the grid YAML: a file, or a packaged name "
                    "(default: robustness/default, the grid of docs/robustness.md)")
     p.add_argument("--config", default=None, help="base fit config of the conditions that name none")

@@ -12,7 +12,6 @@ last releases) to DIR.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cerebtorch.cli_args import OneLineParser
 from cerebtorch.task.arm_swings import joint_state
 from cerebtorch.runfiles.configs import read_config_file
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, release_window
@@ -112,7 +112,7 @@ def plot(summary: dict, config: ThrowingConfig, path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m cerebtorch.studies.two_link", description=__doc__.split("\n")[0])
+    p = OneLineParser(prog="cerebtorch study two_link", description=__doc__.split("\n")[0])
     p.add_argument("--config", default="configs/two_link.yaml", help="a two-link fit config (YAML)")
     p.add_argument("--out", required=True, help="directory for two_link.json and two_link.png")
     p.add_argument("--learners", type=int, default=16, help="learners (1..1024), default 16")

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from typing import Literal
+
 import torch
 
 from cerebtorch.learners.base import LearnerParams, TaskSpec
@@ -79,7 +81,7 @@ class ThrowingConfig:
     """the learner that chooses the release, by its params class: the paper's cerebellar model
     (``CerebellarParams``, default; its ``rule`` selects the ablations) or a comparator
     (``GradientParams``, ``ReinforceParams``), or any LearnerParams subclass"""
-    dtype: str = "float32"
+    dtype: Literal["float32", "float64"] = "float32"
     """dtype of the network tensors ('float32' or 'float64'); physics is always float64"""
     fast: bool = True
     """cached swings, grouped products and compiled kernels (False: the straightforward path)"""

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from typing import Literal
+
 import torch
 
 from cerebtorch.validation import ConfigError, check_choice, check_int, check_range
@@ -40,7 +42,7 @@ class TargetHeights:
     range_slots: int = 3
     """with ``range_m``: how many equal bins the range is split into, each with its own window and
     gain (1..64)"""
-    per: str = "learner"
+    per: Literal["learner", "trial"] = "learner"
     """'learner': each learner draws its height once; 'trial': every trial draws anew"""
 
     def __post_init__(self) -> None:

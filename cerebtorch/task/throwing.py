@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import warnings
 
+from typing import Literal
+
 import torch
 
 from cerebtorch.learners.base import Learner, check_checkpointable
@@ -57,7 +59,7 @@ class ThrowingTask(torch.nn.Module):
 
     def __init__(self, config: ThrowingConfig = ThrowingConfig(), n_learners: int = 1,
                  seed: int = 0, device: str | torch.device = "cpu", learner: Learner | None = None,
-                 on_nonfinite: str = "drop_learner"):
+                 on_nonfinite: Literal["drop_learner", "stop"] = "drop_learner"):
         super().__init__()
         check_choice("on_nonfinite", on_nonfinite, NONFINITE_POLICIES)
         if not isinstance(n_learners, int) or isinstance(n_learners, bool) or not 1 <= n_learners <= 1 << 20:

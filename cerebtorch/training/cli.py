@@ -43,6 +43,7 @@ from pytorch_lightning.cli import LightningCLI
 from pytorch_lightning.utilities.exceptions import MisconfigurationException
 
 from cerebtorch.runfiles import strict_yaml
+from cerebtorch.runfiles.named_configs import resolve_config_args
 from cerebtorch.runfiles.rundir import RunLock, check_run_name, check_run_root
 from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
@@ -205,8 +206,9 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
     strict_yaml.install()
     _parse_field_docstrings()
     try:
+        argv = resolve_config_args(argv)            # --config paper: the packaged config of that name
         check_config_files(argv)
-    except RunFileError as e:
+    except (ConfigError, RunFileError) as e:
         print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)
         return 2
     saved_argv = sys.argv

@@ -35,6 +35,10 @@ class TrialDataModule(pl.LightningDataModule):
     """One epoch of ``n_trials`` trial indices (linked to ``model.n_trials`` by the CLI)."""
 
     def __init__(self, n_trials: int = 1000):
+        """
+        Args:
+            n_trials: trials per learner in this run (set from ``model.n_trials``).
+        """
         super().__init__()
         check_int("n_trials", n_trials, 1, MAX_TRIALS)
         self.n_trials = n_trials

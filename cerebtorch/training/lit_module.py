@@ -30,7 +30,7 @@ import signal
 import sys
 import warnings
 from pathlib import Path
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import pytorch_lightning as pl
 import torch
@@ -55,7 +55,7 @@ class ThrowingModule(pl.LightningModule):
     """B learners learning to throw, one trial per training step."""
 
     def __init__(self, config: ThrowingConfig = ThrowingConfig(), n_learners: int = 32, seed: int = 0,
-                 n_trials: int = 1000, on_nonfinite: str = "drop_learner"):
+                 n_trials: int = 1000, on_nonfinite: Literal["drop_learner", "stop"] = "drop_learner"):
         """
         Args:
             config: the model and the task.
@@ -254,7 +254,7 @@ class ThrowingModule(pl.LightningModule):
             self.csv.close()
 
     def configure_optimizers(self):
-        return None
+        return []                           # learning is local, inside the task: no optimiser
 
 
 class _Failure(NamedTuple):
