@@ -12,10 +12,11 @@ Forward, a spike is the Heaviside step of the margin :math:`m = v - \vartheta` (
   :math:`\sigma'(m) = (k/2) / (1 + (\pi k m / 2)^2)`, the derivative of
   :math:`\arctan(\pi k m / 2) / \pi + 1/2`.
 
-:func:`surrogate_spike` with ``smooth=True`` replaces the forward by that antiderivative, so
-that its exact derivative *is* the surrogate: the check mode in which ``torch.autograd.gradcheck``
-compares the backward of :func:`release_pc_run` (BPTT through every step) with finite
-differences. Training always runs the Heaviside forward.
+:func:`surrogate_spike` with ``smooth=True`` replaces the forward by that antiderivative and
+keeps the same hand-written backward, so that the backward is then the exact derivative of the
+forward: the check mode in which ``torch.autograd.gradcheck`` holds the backward formula and
+:func:`release_pc_run`'s BPTT through every step to finite differences. Training always runs the
+Heaviside forward.
 
 :func:`release_pc_run` is :meth:`AdaptiveThresholdModel.run` from the settled state written
 with differentiable torch ops: the same per-step arithmetic in the same order, so its spikes and
@@ -56,27 +57,29 @@ def surrogate_antiderivative(margin: torch.Tensor, surrogate: str, steepness: fl
 
 
 class _SurrogateSpike(torch.autograd.Function):
-    """Heaviside forward, surrogate backward."""
+    """Heaviside forward (or, in check mode, the surrogate's antiderivative), surrogate backward."""
 
     @staticmethod
-    def forward(ctx, margin: torch.Tensor, surrogate: str, steepness: float) -> torch.Tensor:
+    def forward(ctx, margin: torch.Tensor, surrogate: str, steepness: float, smooth: bool) -> torch.Tensor:
         ctx.save_for_backward(margin)
         ctx.surrogate, ctx.steepness = surrogate, steepness
+        if smooth:
+            return surrogate_antiderivative(margin, surrogate, steepness)
         return (margin >= 0).to(margin.dtype)
 
     @staticmethod
     def backward(ctx, grad_spikes: torch.Tensor):
         (margin,) = ctx.saved_tensors
-        return grad_spikes * surrogate_derivative(margin, ctx.surrogate, ctx.steepness), None, None
+        return grad_spikes * surrogate_derivative(margin, ctx.surrogate, ctx.steepness), None, None, None
 
 
 def surrogate_spike(margin: torch.Tensor, surrogate: str = "fast_sigmoid", steepness: float = 10.0,
                     smooth: bool = False) -> torch.Tensor:
     """Spikes (..., N) in {0, 1} from margins (..., N), with the surrogate derivative; ``smooth``:
-    the antiderivative instead of the step (check mode, module docstring)."""
-    if smooth:
-        return surrogate_antiderivative(margin, surrogate, steepness)
-    return _SurrogateSpike.apply(margin, surrogate, steepness)
+    the antiderivative instead of the step, the backward unchanged (check mode, module docstring)."""
+    if surrogate not in SURROGATES:
+        raise ValueError(f"surrogate must be one of {SURROGATES}, got {surrogate!r}")
+    return _SurrogateSpike.apply(margin, surrogate, steepness, smooth)
 
 
 def release_pc_run(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: float,
