@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import torch
 
@@ -103,6 +104,14 @@ def swing_states(batch, task: TaskSpec) -> tuple[torch.Tensor, torch.Tensor]:
         return mid[..., 0], mid[..., 1]
     q, qd, _ = task.swing.joints(batch.t_s + 0.5 * task.dt_s, batch.alpha_per_s[:, None])  # (B, T, 1)
     return q[..., 0], qd[..., 0]
+
+
+class SurrogateContext(NamedTuple):
+    """What :meth:`SurrogateLearner.release_probability` hands on to :meth:`SurrogateLearner.learn`."""
+
+    groups: list                  # [(Swing, learner indices)]
+    spikes: torch.Tensor          # (B, T, 1) release-PC spikes, detached
+    probs: torch.Tensor           # (B, T) float64 release distribution, in its autograd graph
 
 
 class SurrogateLearner(Learner):
@@ -176,10 +185,13 @@ class SurrogateLearner(Learner):
                                      self.purkinje.release_floor)
         return probs, spikes, drive
 
-    @torch.no_grad()
-    def release_probability(self, batch):
-        probs, spikes, _ = self.forward_release(self.groups(batch))
-        return probs, spikes[..., None]                                           # context: (B, T, 1) spikes
+    def release_probability(self, batch) -> tuple[torch.Tensor, SurrogateContext]:
+        """The release distribution (B, T), detached; the context keeps its autograd graph, so the
+        first update of :meth:`learn` (the parameters unchanged since) needs no second forward pass."""
+        groups = self.groups(batch)
+        with torch.enable_grad():
+            probs, spikes, _ = self.forward_release(groups)
+        return probs.detach(), SurrogateContext(groups, spikes.detach()[..., None], probs)
 
     # ------------------------------------------------------------------ learning
     def loss(self, batch, probs: torch.Tensor, release_time_s: torch.Tensor, feedback) -> torch.Tensor:
@@ -190,13 +202,12 @@ class SurrogateLearner(Learner):
         cost = soft_squared_miss(h, feedback.window_centre_m[:, None], self.params.miss_scale_m)  # (B, T)
         return expected_squared_miss(probs.log(), cost)
 
-    def learn(self, batch, context, release_time_s: torch.Tensor, feedback) -> None:
+    def learn(self, batch, context: SurrogateContext, release_time_s: torch.Tensor, feedback) -> None:
         """Adam step(s) on the summed loss, BPTT through the swing (under ``torch.enable_grad``)."""
-        groups = self.groups(batch)
         with torch.enable_grad():
-            for _ in range(self.params.updates_per_trial):
+            for update in range(self.params.updates_per_trial):
                 self.optimizer.zero_grad(set_to_none=True)
-                probs, _, _ = self.forward_release(groups)
+                probs = context.probs if update == 0 else self.forward_release(context.groups)[0]
                 self.loss(batch, probs, release_time_s, feedback).sum().backward()  # a sum: each its own
                 self.optimizer.step()
                 if self.params.clamp_weights:
@@ -216,8 +227,8 @@ class SurrogateLearner(Learner):
         self.optimizer.load_state_dict(copy.deepcopy(state["optimizer"]))
 
     # ------------------------------------------------------------------ what the loggers read
-    def trial_spikes(self, context) -> torch.Tensor:
-        return context
+    def trial_spikes(self, context: SurrogateContext) -> torch.Tensor:
+        return context.spikes
 
     def cell_names(self) -> list[str]:
         return ["release"]

@@ -98,8 +98,9 @@ def release_pc_run(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: f
     v = drive[:, 0]                                                   # (B,) settled state
     threshold = torch.full_like(v, rest)
     spikes, margins = [], []
-    for t in range(drive.shape[1]):
-        v = v * d_m + drive[:, t] * (1.0 - d_m)
+    # elementwise, so scaling the whole drive at once is bit for bit the per-step product
+    for scaled in (drive * (1.0 - d_m)).unbind(1):                    # (B,) per step
+        v = v * d_m + scaled
         threshold = rest + (threshold - rest) * d_th
         margin = v - threshold
         spike = surrogate_spike(margin, surrogate, steepness, smooth)
