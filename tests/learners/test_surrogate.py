@@ -67,9 +67,9 @@ def test_release_distribution_is_the_cerebellar_learners_for_the_same_weights():
         surr.learner.w_inh.copy_(cereb.w_inh[:, :, 0])
     batch = surr.swing_batch()
     p_cereb, ctx = cereb.release_probability(batch)
-    p_surr, spikes = surr.learner.release_probability(batch)
+    p_surr, surr_ctx = surr.learner.release_probability(batch)
     assert ctx.spikes[..., 0].sum() > 0
-    assert torch.equal(spikes[..., 0], ctx.spikes[..., 0])
+    assert torch.equal(surr_ctx.spikes[..., 0], ctx.spikes[..., 0])
     torch.testing.assert_close(p_surr, p_cereb, rtol=1e-12, atol=1e-15)
 
 
@@ -147,8 +147,10 @@ def config(params_class=SurrogateParams, **kw) -> ThrowingConfig:
 def test_builds_from_defaults_and_starts_uniform(params_class):
     task = ThrowingTask(ThrowingConfig(learner=params_class()), n_learners=2, seed=0)
     assert isinstance(task.learner, (SurrogateLearner, SurrogateCfLearner))
-    p, spikes = task.learner.release_probability(task.swing_batch())
+    p, context = task.learner.release_probability(task.swing_batch())
     torch.testing.assert_close(p, torch.full_like(p, 1.0 / p.shape[-1]), rtol=1e-6, atol=0)
+    assert not p.requires_grad and context.probs.requires_grad
+    spikes = task.learner.trial_spikes(context)
     assert spikes.shape == (2, p.shape[1], 1) and task.learner.cell_names() == ["release"]
 
 
