@@ -34,8 +34,9 @@ from cerebtorch.validation import check_positive, check_range
 class SurrogateCfParams(SurrogateParams):
     """The surrogate-gradient comparator told only the CF error and too-high (module docstring)."""
 
-    learning_rate: float = 0.01
-    """Adam learning rate on the weights (in [0, 1])"""
+    learning_rate: float = 0.03
+    """Adam learning rate on the weights (in [0, 1]); 0.03: the better of 0.01 and 0.03 in a
+    300-trial pilot on 32 learners (hit rate in trials 201-300: 0.875 -> 0.888), the MLP comparators' protocol"""
     baseline_rate: float = 0.05
     """rate of the per-learner running-mean baseline, ``b <- b + rate (r - b)``"""
     too_high_penalty: float = 0.0

@@ -1,26 +1,21 @@
-r"""Run the cerebellar model, its two ablations and the two comparators on the same seeds, and
-write the comparison into ``docs/comparators.md``.
+r"""Run every learner of the comparison on the same seeds, and write the comparison into
+``docs/comparators.md``.
 
-    python -m cerebtorch.studies.compare                 # all five, 32 learners x 1000 trials
-    python -m cerebtorch.studies.compare --jobs 2        # two runs at a time
-    python -m cerebtorch.studies.compare --report-only   # re-write the report from the runs
+    python -m cerebtorch.studies.compare                    # every configs/compare/*.yaml, 32 x 1000
+    python -m cerebtorch.studies.compare --models gradient surrogate
+    python -m cerebtorch.studies.compare --report-only      # re-write the report from the latest runs
+    python -m cerebtorch.studies.compare --configs DIR --out RUNS --docs PAGE.md
 
-Each model is the real entry point, ``cerebtorch fit --config configs/compare/<name>.yaml``, in a
-subprocess (so each run is exactly what a user gets, with its own TensorBoard events,
-``trials.csv`` and checkpoint under ``<root>/<name>/version_<N>``); its wall and CPU time are kept
-in ``compare_timing.json`` next to ``trials.csv``. The report is made from ``trials.csv`` alone:
-
-- learning curves: the hit rate on the real target per 10-trial bin, mean over learners and the
-  band between the 25th and 75th percentile of the learners, all models on one plot;
-- per learner: trials to 50 % hits (the first trial at which the hit rate of the trailing 50
-  trials is >= 0.5; 'never' counted), final hit rate (the last 100 trials), final window
-  half-width and torque gain (the last trial's), and the spread of its release times over the
-  last 100 trials (IQR, ms: robust to the uniform floor's outliers); each as median [IQR] over
-  learners;
-- wall and CPU time per 1000 trials of the batched run (one number per run, not per learner).
-
-The generated part of ``docs/comparators.md`` sits between the ``<!-- results -->`` markers; the
-prose around it is kept.
+The comparison set is the YAML files of ``--configs`` (default: ``configs/compare`` of the
+checkout the command runs in), one model per file, named by its stem and labelled by the file's
+``# label:`` header line (the stem where it has none); what each is told is its learner class's
+``observes``, read from the config. Each model is the real entry point, ``cerebtorch fit --config
+<file>``, in a subprocess (so each run is what a user gets, with its own TensorBoard events,
+``trials.csv``, ``snapshots.pt`` and checkpoint under ``<out>/<name>/version_<N>``); its wall and
+CPU time go to ``compare_timing.json`` next to ``trials.csv``. The learners' cost per
+learner-trial and memory per learner come from one side-by-side benchmark
+(:mod:`cerebtorch.bench.learners`), and the report (:mod:`cerebtorch.studies.compare_report`)
+from the runs' files alone, between the ``<!-- results -->`` markers of ``--docs``.
 """
 
 from __future__ import annotations
@@ -33,246 +28,166 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+from cerebtorch.analysis.comparison import (BIN, CRITERION_LEVEL, CRITERION_WINDOW,  # noqa: F401
+                                            binned, hit_matrix, median_iqr, summarise, trials_to_criterion)
+from cerebtorch.validation import ConfigError
 
-MODELS = ("cerebellum", "cf_ltd", "no_cf_forgetting", "gradient", "reinforce")
-"""config names under configs/compare, in report order"""
-LABELS = {"cerebellum": "cerebellum (full model)", "cf_ltd": "CF-LTD only (Marr-Albus)",
-          "no_cf_forgetting": "AB LTP, no CF forgetting", "gradient": "gradient (backprop, sees miss)",
-          "reinforce": "REINFORCE (sees CF only)"}
-OBSERVES = {"cerebellum": "CF error, too high", "cf_ltd": "CF error, too high",
-            "no_cf_forgetting": "CF error, too high",
-            "gradient": "CF error, too high, height at wall, target height + arm/ballistics model",
-            "reinforce": "CF error, too high"}
-ROOT = Path(__file__).resolve().parents[2]
-BEGIN, END = "<!-- results -->", "<!-- /results -->"
-CRITERION_WINDOW, CRITERION_LEVEL, BIN = 50, 0.5, 10
+# the measures live in cerebtorch.analysis.comparison; the names above stay importable from here
+# for callers written before they moved
 
 
-# ---------------------------------------------------------------------- metrics (pure)
-def hit_matrix(df) -> np.ndarray:
-    """trials.csv frame -> (B, N) real-target hits, learners by id, trials in order."""
-    table = df.pivot(index="learner", columns="trial", values="hit").sort_index()
-    return table.to_numpy(dtype=np.float64)
+@dataclass(frozen=True)
+class Model:
+    """One learner of the comparison: its config file, label and what it observes."""
+
+    name: str
+    config: Path
+    label: str
+    observes: tuple[str, ...]
 
 
-def trials_to_criterion(hits: np.ndarray, window: int = CRITERION_WINDOW, level: float = CRITERION_LEVEL
-                        ) -> np.ndarray:
-    """(B, N) hits -> (B,) the first trial number (1-based) at which the mean of the trailing
-    ``window`` trials is >= ``level``; NaN where it never is (or fewer than ``window`` trials)."""
-    B, N = hits.shape
-    out = np.full(B, np.nan)
-    if N < window:
-        return out
-    c = np.cumsum(np.concatenate([np.zeros((B, 1)), hits], axis=1), axis=1)
-    trailing = (c[:, window:] - c[:, :-window]) / window              # (B, N - window + 1): ends at trial window..N
-    reached = trailing >= level - 1e-12
-    first = reached.argmax(axis=1)
-    ok = reached.any(axis=1)
-    out[ok] = first[ok] + window
-    return out
+def find_checkout(start: Path | None = None) -> Path | None:
+    """The cerebtorch checkout holding ``start`` (default: the working directory), or None: the
+    first parent with a ``pyproject.toml`` naming cerebtorch and a ``configs/compare`` folder."""
+    start = (start or Path.cwd()).resolve()
+    for d in (start, *start.parents):
+        toml = d / "pyproject.toml"
+        if toml.is_file() and 'name = "cerebtorch"' in toml.read_text() and (d / "configs" / "compare").is_dir():
+            return d
+    return None
 
 
-def binned(hits: np.ndarray, width: int = BIN) -> np.ndarray:
-    """(B, N) -> (B, N // width) mean per bin of ``width`` trials."""
-    B, N = hits.shape
-    n = N // width
-    return hits[:, :n * width].reshape(B, n, width).mean(-1)
+def read_model(path: Path) -> Model:
+    """A comparison config -> its :class:`Model` (label from ``# label:``, observes from the
+    learner class the config selects)."""
+    import yaml
+
+    from cerebtorch.task.config_io import config_from_dict
+
+    text = path.read_text()
+    label = next((line.split(":", 1)[1].strip() for line in text.splitlines()
+                  if line.lstrip("# ").lower().startswith("label:") and line.startswith("#")), path.stem)
+    data = yaml.safe_load(text) or {}
+    model = data.get("model") if isinstance(data, dict) else None
+    if not isinstance(model, dict):
+        raise ConfigError(f"{path}: a comparison config needs a 'model' mapping (cerebtorch fit's YAML)")
+    learner = config_from_dict(model.get("config"), f"{path.name}: model.config").learner
+    return Model(path.stem, path, label or path.stem, tuple(learner.learner_class.observes))
 
 
-def median_iqr(values: np.ndarray, fmt: str = "{:.3g}") -> str:
-    """'median [q25, q75]' of the finite values (or 'n/a')."""
-    v = values[np.isfinite(values)]
-    if v.size == 0:
-        return "n/a"
-    q25, q50, q75 = np.percentile(v, [25, 50, 75])
-    return f"{fmt.format(q50)} [{fmt.format(q25)}, {fmt.format(q75)}]"
+def read_models(configs: Path, names: list[str] | None = None) -> list[Model]:
+    """The comparison set: every ``*.yaml`` of ``configs`` in name order, or those ``names``."""
+    found = {p.stem: p for p in sorted(configs.glob("*.yaml"))}
+    if not found:
+        raise ConfigError(f"--configs: no *.yaml in {configs}")
+    unknown = [n for n in names or [] if n not in found]
+    if unknown:
+        raise ConfigError(f"--models: {unknown} not in {configs}; allowed: {sorted(found)}")
+    return [read_model(found[n]) for n in (names or list(found))]
 
 
-def summarise(df, timing: dict | None = None) -> dict:
-    """One model's row of the table from its trials.csv frame (and its timing)."""
-    hits = hit_matrix(df)
-    B, N = hits.shape
-    to50 = trials_to_criterion(hits)
-    final = hits[:, max(0, N - 100):].mean(1)
-    last = df[df.trial == df.trial.max()].sort_values("learner")
-    late = df[df.trial > df.trial.max() - 100]
-    spread = late.groupby("learner").release_time_ms.quantile([0.25, 0.75]).unstack().sort_index()
-    release_iqr = (spread[0.75] - spread[0.25]).to_numpy(np.float64)    # robust to the floor's outliers
-    per_1000 = lambda s: None if timing is None else s * 1000.0 / N
-    return {
-        "learners": B, "trials": N,
-        "to50": to50, "never": int(np.isnan(to50).sum()),
-        "final_hit": final,
-        "final_half_width_m": last.window_half_width_m.to_numpy(np.float64),
-        "final_alpha_per_s": last.alpha_per_s.to_numpy(np.float64),
-        "release_iqr_ms": release_iqr,
-        "wall_s_per_1000": per_1000(timing["wall_s"]) if timing else None,
-        "cpu_s_per_1000": per_1000(timing["cpu_s"]) if timing else None,
-        "curve": binned(hits),
-    }
-
-
-# ---------------------------------------------------------------------- runs
-def run_model(name: str, root: Path, n_learners: int, n_trials: int, seed: int) -> Path:
-    """``cerebtorch fit --config configs/compare/<name>.yaml`` in a subprocess -> its run dir."""
-    cmd = [sys.executable, "-m", "cerebtorch", "fit", "--config", str(ROOT / "configs" / "compare" / f"{name}.yaml"),
-           "--run.root", str(root), "--model.n_learners", str(n_learners), "--model.n_trials", str(n_trials),
-           "--model.seed", str(seed)]
+def run_model(model: Model, root: Path, n_learners: int, n_trials: int, seed: int, cwd: Path) -> Path:
+    """``cerebtorch fit --config <model.config>`` in a subprocess -> its run directory."""
+    cmd = [sys.executable, "-m", "cerebtorch", "fit", "--config", str(model.config.resolve()),
+           "--run.root", str(root.resolve()), "--run.name", model.name, "--model.n_learners", str(n_learners),
+           "--model.n_trials", str(n_trials), "--model.seed", str(seed)]
     # one thread per run unless told otherwise: on a small shared CPU torch's thread pool
     # spinning against other work costs far more than it gains for these small tensors
     env = {"OMP_NUM_THREADS": "1", **os.environ, "PYTHONWARNINGS": "ignore"}
-    commit = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip() or None
+    commit = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=model.config.parent,
+                            capture_output=True, text=True).stdout.strip() or None
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out = proc.stdout.read()
     _, status, usage = os.wait4(proc.pid, 0)            # reap it ourselves: its own CPU time
     proc.returncode = os.waitstatus_to_exitcode(status)
     proc.stdout.close()
     wall = time.perf_counter() - start
     if proc.returncode != 0:
-        raise RuntimeError(f"{name}: cerebtorch fit failed ({proc.returncode}):\n{out[-4000:]}")
+        raise RuntimeError(f"{model.name}: cerebtorch fit failed ({proc.returncode}):\n{out[-4000:]}")
     match = re.search(r"run directory: (.+)", out)
     if not match:
-        raise RuntimeError(f"{name}: no run directory in the output:\n{out[-4000:]}")
+        raise RuntimeError(f"{model.name}: no run directory in the output:\n{out[-4000:]}")
     run_dir = Path(match.group(1).strip())
-    cpu = usage.ru_utime + usage.ru_stime
     (run_dir / "compare_timing.json").write_text(json.dumps(
-        {"wall_s": wall, "cpu_s": cpu, "omp_num_threads": env["OMP_NUM_THREADS"], "git": commit,
-         "n_learners": n_learners, "n_trials": n_trials, "seed": seed, "load_average_at_end": os.getloadavg()[0], "command": " ".join(cmd[1:])}, indent=1))
-    print(f"{name}: {wall:.0f} s wall -> {run_dir}", flush=True)
+        {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "max_rss_kib": usage.ru_maxrss,
+         "omp_num_threads": env["OMP_NUM_THREADS"], "git": commit, "n_learners": n_learners,
+         "n_trials": n_trials, "seed": seed, "load_average_at_end": os.getloadavg()[0],
+         "command": " ".join(cmd[1:])}, indent=1))
+    print(f"{model.name}: {wall:.0f} s wall -> {run_dir}", flush=True)
     return run_dir
 
 
 def latest_run(root: Path, name: str) -> Path | None:
     """The highest ``version_<N>`` under ``root/name`` that holds a trials.csv."""
-    versions = sorted((int(p.name.split("_")[1]), p) for p in (root / name).glob("version_*")
+    versions = sorted((int(p.name.split("_")[1]), p) for p in (Path(root) / name).glob("version_*")
                       if p.name.split("_")[1].isdigit() and (p / "trials.csv").exists())
     return versions[-1][1] if versions else None
 
 
-# ---------------------------------------------------------------------- report
-def plot_curves(rows: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=120)
-    for name, row in rows.items():
-        curve = row["curve"]                                                      # (B, n_bins)
-        x = (np.arange(curve.shape[1]) + 0.5) * BIN
-        q25, q75 = np.percentile(curve, [25, 75], axis=0)
-        line, = ax.plot(x, curve.mean(0), label=f"{LABELS.get(name, name)} (B={row['learners']})")
-        ax.fill_between(x, q25, q75, color=line.get_color(), alpha=0.15, linewidth=0)
-    ax.set_xlabel("trial")
-    ax.set_ylabel(f"hit rate, real target ({BIN}-trial bins)")
-    ax.set_ylim(-0.02, 1.02)
-    ax.set_title("mean over learners; band: 25th-75th percentile of learners")
-    ax.legend(fontsize=8, loc="lower right")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-
-
-def table(rows: dict) -> str:
-    head = ("| model | observes | trials to 50 % hits, median [IQR] | never | final hit rate (last 100), "
-            "median [IQR] | mean ± sd | final window half-width (m) | final gain α (1/s) | "
-            "release-time IQR, last 100 (ms) | wall s / 1000 trials | CPU s / 1000 trials |")
-    lines = [head, "|" + " --- |" * 11]
-    for name, r in rows.items():
-        f = r["final_hit"]
-        wall = "n/a" if r["wall_s_per_1000"] is None else f"{r['wall_s_per_1000']:.0f}"
-        cpu = "n/a" if r["cpu_s_per_1000"] is None else f"{r['cpu_s_per_1000']:.0f}"
-        lines.append(
-            f"| {LABELS.get(name, name)} | {OBSERVES.get(name, '?')} | {median_iqr(r['to50'], '{:.0f}')} | "
-            f"{r['never']}/{r['learners']} | {median_iqr(f, '{:.2f}')} | {f.mean():.2f} ± {f.std(ddof=1) if f.size > 1 else 0:.2f} | "
-            f"{median_iqr(r['final_half_width_m'], '{:.3f}')} | {median_iqr(r['final_alpha_per_s'], '{:.1f}')} | "
-            f"{median_iqr(r['release_iqr_ms'], '{:.1f}')} | {wall} | {cpu} |")
-    return "\n".join(lines)
-
-
-def report(runs: dict, docs: Path, figure: Path, command: str) -> str:
-    """Read each run's trials.csv, plot, and write the results block of ``docs``; returns it."""
-    import pandas as pd
-
-    rows, sources = {}, []
-    for name, run_dir in runs.items():
-        timing_path = run_dir / "compare_timing.json"
-        timing = json.loads(timing_path.read_text()) if timing_path.exists() else None
-        rows[name] = summarise(pd.read_csv(run_dir / "trials.csv"), timing)
-        load = "" if timing is None else f", load average {timing.get('load_average_at_end', float('nan')):.1f} at its end"
-        sources.append(f"- `{name}`: `{_rel(run_dir)}/trials.csv`{load}")
-    plot_curves(rows, figure)
-    first = next(iter(rows.values()))
-    block = "\n".join([
-        BEGIN,
-        f"Generated by `{command}` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}: "
-        f"{first['learners']} learners (seeds 0..{first['learners'] - 1}) x {first['trials']} trials per model "
-        "(each run's own command, thread count and load are in its `compare_timing.json`).",
-        "",
-        f"![learning curves]({os.path.relpath(figure, docs.parent)})",
-        "",
-        table(rows),
-        "",
-        "Trials to 50 % hits: over the learners that got there; 'never' counts those that did not within "
-        "the run. Final window and gain: the last trial's. Times: the whole batched run "
-        f"({first['learners']} learners at once) in a `cerebtorch fit` subprocess, start-up included, "
-        "on a shared 2-core CPU machine (other work was running; compare across rows with care).",
-        "",
-        "Runs:",
-        *sources,
-        END,
-    ])
-    text = docs.read_text() if docs.exists() else "# Comparators and ablations\n\n"
-    if BEGIN in text and END in text:
-        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END):]
-    else:
-        text = text.rstrip() + "\n\n## Results\n\n" + block + "\n"
-    docs.parent.mkdir(parents=True, exist_ok=True)
-    docs.write_text(text)
-    return block
-
-
-def _rel(path: Path) -> str:
-    try:
-        return str(Path(path).resolve().relative_to(ROOT))
-    except ValueError:
-        return str(path)
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m cerebtorch.studies.compare", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS)
-    parser.add_argument("--root", type=Path, default=ROOT / "runs" / "compare", help="run.root of the runs")
+def _parser(checkout: Path | None) -> argparse.ArgumentParser:
+    here = (lambda *parts: checkout.joinpath(*parts)) if checkout else (lambda *parts: None)
+    parser = argparse.ArgumentParser(prog="python -m cerebtorch.studies.compare", allow_abbrev=False,
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--configs", type=Path, default=here("configs", "compare"),
+                        help="folder of the comparison's YAML configs (default: the checkout's configs/compare)")
+    parser.add_argument("--models", nargs="+", default=None, help="config names (stems) to run; default: all")
+    parser.add_argument("--out", type=Path, default=here("runs", "compare"), help="run.root of the runs")
+    parser.add_argument("--docs", type=Path, default=here("docs", "comparators.md"), help="the report page")
+    parser.add_argument("--figures", type=Path, default=None,
+                        help="folder of the report's figures (default: figures/ beside --docs)")
     parser.add_argument("--n-learners", type=int, default=32)
     parser.add_argument("--n-trials", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0, help="learner b gets seed + b, in every model")
     parser.add_argument("--jobs", type=int, default=1, help="runs at a time")
-    parser.add_argument("--docs", type=Path, default=ROOT / "docs" / "comparators.md")
-    parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "figures" / "comparators_learning_curves.png")
+    parser.add_argument("--bench-trials", type=int, default=10,
+                        help="trials per repeat of the side-by-side cost benchmark (0: no benchmark)")
     parser.add_argument("--report-only", action="store_true", help="no runs: report the latest run of each model")
-    args = parser.parse_args(argv)
-    if args.n_learners < 32 and not args.report_only:
-        print("note: fewer than 32 learners per model", file=sys.stderr)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from cerebtorch.bench.learners import benchmark
+    from cerebtorch.studies.compare_report import report
+
+    checkout = find_checkout()
+    args = _parser(checkout).parse_args(argv)
+    for flag in ("configs", "out", "docs"):
+        if getattr(args, flag) is None:
+            print(f"--{flag} is required outside a cerebtorch checkout", file=sys.stderr)
+            return 2
+    try:
+        models = read_models(args.configs, args.models)
+    except ConfigError as err:
+        print(err, file=sys.stderr)
+        return 2
     if args.report_only:
-        runs = {m: latest_run(args.root, m) for m in args.models}
-        missing = [m for m, r in runs.items() if r is None]
+        runs = {m.name: latest_run(args.out, m.name) for m in models}
+        missing = [n for n, r in runs.items() if r is None]
         if missing:
-            print(f"no finished run under {args.root} for {missing}", file=sys.stderr)
+            print(f"no finished run under {args.out} for {missing}", file=sys.stderr)
             return 1
     else:
+        if args.n_learners < 32:
+            print("note: fewer than 32 learners per model", file=sys.stderr)
+        cwd = checkout or Path.cwd()
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            futures = {m: pool.submit(run_model, m, args.root, args.n_learners, args.n_trials, args.seed)
-                       for m in args.models}
-            runs = {m: f.result() for m, f in futures.items()}
+            futures = {m.name: pool.submit(run_model, m, args.out, args.n_learners, args.n_trials, args.seed, cwd)
+                       for m in models}
+            runs = {n: f.result() for n, f in futures.items()}
+    bench_path = args.out / "compare_bench.json"
+    if args.bench_trials > 0 and not args.report_only:
+        bench = benchmark({m.name: m.config for m in models}, n_learners=args.n_learners,
+                          n_trials=args.bench_trials)
+        bench_path.parent.mkdir(parents=True, exist_ok=True)
+        bench_path.write_text(json.dumps(bench, indent=1))
+    bench = json.loads(bench_path.read_text()) if bench_path.exists() else None
+    figures = args.figures or args.docs.parent / "figures"
     command = "python -m cerebtorch.studies.compare " + " ".join(argv if argv is not None else sys.argv[1:])
-    print(report(runs, args.docs, args.figure, command.strip()))
+    print(report(models, runs, bench, args.docs, figures, command.strip(), checkout))
     return 0
 
 

@@ -1,0 +1,128 @@
+r"""What each learner of a comparison costs: CPU time per learner-trial and memory per learner,
+all learners side by side in one run.
+
+    python -m cerebtorch.bench.learners configs/compare/*.yaml [--n-learners 32] [--n-trials 10]
+
+Time: every config's :class:`~cerebtorch.task.throwing.ThrowingTask` (its ``model.config``,
+``--n-learners`` learners) is built in this process and warmed up (three trials: swing caches,
+numba kernels); then, ``--repeats`` times, each runs ``--n-trials`` trials in turn, so that every
+learner sees the same load; the process CPU time of a repeat over (trials x learners) is one
+sample, the median over repeats is reported (ms per learner-trial, one torch thread).
+
+Memory: per config, two fresh processes run the same trials with 1 and with ``--n-learners``
+learners; the growth of the peak resident set between them over the extra learners is the
+marginal memory of one learner (MiB: its weights, optimiser state and its share of the trial's
+work). The learner's checkpointed state per learner (``state_dict`` tensors, extra state
+included) is reported beside it. Speed is measured here, never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+WARMUP_TRIALS = 3
+
+
+def task_from_config(path: Path, n_learners: int, seed: int = 0):
+    """The :class:`ThrowingTask` of a ``cerebtorch fit`` YAML's ``model.config``."""
+    import yaml
+
+    from cerebtorch.task.config_io import config_from_dict
+    from cerebtorch.task.throwing import ThrowingTask
+
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    config = config_from_dict((data.get("model") or {}).get("config"), f"{Path(path).name}: model.config")
+    return ThrowingTask(config, n_learners=n_learners, seed=seed)
+
+
+def state_bytes_per_learner(task) -> float:
+    """Bytes of the learner's checkpointed state (``state_dict``, extra state included) per learner."""
+    buffer = io.BytesIO()
+    torch.save(task.learner.state_dict(), buffer)
+    return buffer.tell() / task.n_learners
+
+
+def cpu_times(tasks: dict, n_trials: int, repeats: int) -> dict[str, list[float]]:
+    """Name -> ms of process CPU per learner-trial, one sample per repeat, learners in turn."""
+    samples: dict[str, list[float]] = {name: [] for name in tasks}
+    for _ in range(repeats):
+        for name, task in tasks.items():
+            start = time.process_time()
+            for _ in range(n_trials):
+                task.trial()
+            samples[name].append(1e3 * (time.process_time() - start) / (n_trials * task.n_learners))
+    return samples
+
+
+def peak_rss_mib(config: Path, n_learners: int, n_trials: int) -> float:
+    """Peak resident set (MiB) of a fresh process running ``n_trials`` trials of ``config``."""
+    code = ("import resource, sys, torch; torch.set_num_threads(1);"
+            "from cerebtorch.bench.learners import task_from_config;"
+            f"t = task_from_config(sys.argv[1], {int(n_learners)});"
+            f"[t.trial() for _ in range({int(n_trials)})];"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    out = subprocess.run([sys.executable, "-c", code, str(config)], capture_output=True, text=True, check=True)
+    return int(out.stdout.split()[-1]) / 1024.0
+
+
+def benchmark(configs: dict[str, Path], n_learners: int = 32, n_trials: int = 10, repeats: int = 3,
+              memory: bool = True) -> dict:
+    """Name -> {cpu_ms_per_learner_trial (median), samples, state_kib_per_learner,
+    marginal_mib_per_learner}, and the conditions under ``"_conditions"``."""
+    saved = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        tasks = {name: task_from_config(path, n_learners) for name, path in configs.items()}
+        for task in tasks.values():
+            for _ in range(WARMUP_TRIALS):
+                task.trial()
+        samples = cpu_times(tasks, n_trials, repeats)
+        out = {name: {"cpu_ms_per_learner_trial": statistics.median(samples[name]), "samples": samples[name],
+                      "state_kib_per_learner": state_bytes_per_learner(task) / 1024.0}
+               for name, task in tasks.items()}
+    finally:
+        torch.set_num_threads(saved)
+    for name, path in configs.items():
+        if memory and n_learners > 1:
+            trials = WARMUP_TRIALS + n_trials
+            grow = peak_rss_mib(path, n_learners, trials) - peak_rss_mib(path, 1, trials)
+            out[name]["marginal_mib_per_learner"] = grow / (n_learners - 1)
+        else:
+            out[name]["marginal_mib_per_learner"] = None
+    out["_conditions"] = {"n_learners": n_learners, "n_trials": n_trials, "repeats": repeats,
+                          "torch_threads": 1, "load_average": os.getloadavg()[0],
+                          "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m cerebtorch.bench.learners", allow_abbrev=False,
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("configs", nargs="+", type=Path, help="cerebtorch fit YAMLs, one learner each")
+    parser.add_argument("--n-learners", type=int, default=32)
+    parser.add_argument("--n-trials", type=int, default=10, help="timed trials per repeat")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-memory", action="store_true", help="skip the two processes per config")
+    parser.add_argument("--json", type=Path, default=None, help="also write the result here")
+    args = parser.parse_args(argv)
+    result = benchmark({p.stem: p for p in args.configs}, args.n_learners, args.n_trials, args.repeats,
+                       memory=not args.no_memory)
+    print(json.dumps(result, indent=1))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

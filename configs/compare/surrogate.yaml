@@ -1,0 +1,27 @@
+# label: surrogate gradient (spiking PC, BPTT, sees miss)
+# Comparison run 'surrogate' (docs/comparators.md; all of them: python -m cerebtorch.studies.compare).
+# Comparator: the cerebellar learner's spiking release PC, its PF weights trained end to end by BPTT with a
+# surrogate spike derivative on the gradient comparator's expected miss (told the miss distance: more than the CF).
+# Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the others.
+model:
+  n_learners: 32
+  seed: 0
+  n_trials: 1000
+  config:
+    learner:
+      class_path: cerebtorch.learners.surrogate.SurrogateParams
+trainer:
+  accelerator: cpu
+  enable_progress_bar: false
+  callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 100}}
+    - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 250, learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.HParams}
+    - {class_path: cerebtorch.training.callbacks.Snapshots, init_args: {learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 100}}
+run:
+  root: runs/compare
+  name: surrogate
+  figures: false

@@ -1,0 +1,27 @@
+# label: surrogate gradient, CF only (spiking PC, BPTT REINFORCE)
+# Comparison run 'surrogate_cf' (docs/comparators.md; all of them: python -m cerebtorch.studies.compare).
+# Comparator: the same spiking release PC, told only the CF error and too-high: a score-function
+# (REINFORCE) loss backpropagated through the spikes with the surrogate derivative.
+# Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the others.
+model:
+  n_learners: 32
+  seed: 0
+  n_trials: 1000
+  config:
+    learner:
+      class_path: cerebtorch.learners.surrogate_cf.SurrogateCfParams
+trainer:
+  accelerator: cpu
+  enable_progress_bar: false
+  callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
+    - {class_path: cerebtorch.training.callbacks.ThrowScalars, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.Health, init_args: {every_n_trials: 10}}
+    - {class_path: cerebtorch.training.callbacks.WeightHistograms, init_args: {every_n_trials: 100}}
+    - {class_path: cerebtorch.training.callbacks.FigureImages, init_args: {every_n_trials: 250, learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.HParams}
+    - {class_path: cerebtorch.training.callbacks.Snapshots, init_args: {learners: 64}}
+    - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 100}}
+run:
+  root: runs/compare
+  name: surrogate_cf
+  figures: false
