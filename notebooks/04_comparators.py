@@ -26,6 +26,8 @@
 # | no_cf_forgetting | `configs/compare/no_cf_forgetting.yaml` | AB LTP kept from every throw (CF ignored) |
 # | gradient | `configs/compare/gradient.yaml` | a network trained by backpropagation through the throw |
 # | reinforce | `configs/compare/reinforce.yaml` | a policy trained by REINFORCE on hit / miss |
+# | surrogate | `configs/compare/surrogate.yaml` | the same spiking release PC, trained end to end by BPTT with a surrogate spike derivative on the expected miss |
+# | surrogate_cf | `configs/compare/surrogate_cf.yaml` | the same spiking release PC, BPTT of a REINFORCE loss on hit / miss only |
 #
 # Learning curves (hit rate vs trial, mean and range over learners) and a table: trials to 50 %
 # hits, final hit rate, final target window and gain, all from `trials.csv`.
@@ -42,7 +44,7 @@
 COMPARE_ROOT = None     # folder holding <name>/version_*/trials.csv; None: run the conditions here
 N_TRIALS = 40           # used only when COMPARE_ROOT is None
 N_LEARNERS = 4
-CONDITIONS = ["cerebellum", "cf_ltd", "no_cf_forgetting", "gradient", "reinforce"]
+CONDITIONS = ["cerebellum", "cf_ltd", "no_cf_forgetting", "gradient", "reinforce", "surrogate", "surrogate_cf"]
 MAX_PARALLEL = 2        # runs at a time when running them here (each uses one core)
 RUN_ROOT = None         # where runs made here go; None: a temporary folder, removed with the kernel
 
@@ -62,8 +64,10 @@ from IPython.display import display
 
 from cerebtorch.physics import good_window
 from cerebtorch.runfiles.run import load_trials
-from cerebtorch.studies.compare import (CRITERION_WINDOW, hit_matrix, latest_run, median_iqr,
-                                        trials_to_criterion)
+from cerebtorch.analysis.comparison import (CRITERION_WINDOW, hit_matrix, median_iqr, release_cell,
+                                            release_vs_window, trials_to_criterion)
+from cerebtorch.runfiles.run import load_snapshots
+from cerebtorch.studies.compare import latest_run
 
 
 def find_repo_root() -> Path:
@@ -210,14 +214,14 @@ plt.show()
 # window above reaches 50 % (missing where it never does); its **final hit rate** over the last
 # quarter of the trials (the last 100 in a long run); and its target **window** and torque **gain**
 # after the last trial, with the good window that gain gives. The metrics are the comparison's own
-# (`cerebtorch.studies.compare`, as in `docs/comparators.md`: 50-trial window, last 100 trials)
+# (`cerebtorch.analysis.comparison`, as in `docs/comparators.md`: 50-trial window, last 100 trials)
 # for runs of 400 trials or more; shorter runs scale the window down. Then per
 # condition: the median [25th, 75th percentile] over learners, and how many learners reached 50 %.
 
 # %%
 def per_learner_table(trials: pd.DataFrame, window: int, final: int) -> pd.DataFrame:
     # one row per (condition, learner), with the comparison's own metrics
-    # (cerebtorch.studies.compare: hit_matrix, trials_to_criterion)
+    # (cerebtorch.analysis.comparison: hit_matrix, trials_to_criterion)
     rows = []
     for name, part in trials.groupby("condition", observed=True):
         hits = hit_matrix(part)                                   # (B, N): learners by id, trials in order
@@ -250,3 +254,54 @@ if len(per_learner):
     display(per_learner.round(3))
 else:
     print("no comparator runs to tabulate")
+
+
+# %% [markdown]
+# ## 4. What each learned
+#
+# Left: each condition's releases over its last quarter of trials (all learners pooled), relative
+# to the centre of the exact good window at each learner's final gain (green: the median
+# window). Right, for the spiking learners (those whose `snapshots.pt` holds spikes): the release
+# PC's smoothed rate after training, one line per learner, against the same window (Fig. 3E), and
+# the distribution of its excitatory PF weights (Fig. 3D).
+
+# %%
+learned = {name: release_vs_window(trials[trials.condition == name], last=FINAL) for name in order}
+cells = {}
+for name, run_dir in run_dirs.items():
+    snap_path = Path(run_dir) / "snapshots.pt"
+    after = load_snapshots(snap_path).get("after") if snap_path.is_file() else None
+    if after is not None and "spikes" in after and "w_exc_release" in after:
+        t_ms = after["t_s"].double().numpy() * 1e3
+        # each learner's exact good window at its final gain (one or two intervals)
+        windows = [good_window(float(a)).intervals_ms for a in after["alpha_per_s"].tolist()]
+        windows = windows[: after["spikes"].shape[0]]
+        cells[name] = (t_ms, windows, release_cell(after, t_ms, windows))
+
+fig, axes = plt.subplots(1, max(len(learned), 1), figsize=(2.4 * max(len(learned), 1), 2.6),
+                         layout="constrained", squeeze=False)
+for ax, (name, r) in zip(axes[0], learned.items()):
+    half = 0.5 * float(np.nanmedian(r["window_ms"])) if len(r["window_ms"]) else 0.0
+    ax.axvspan(-half, half, color="tab:green", alpha=0.25, lw=0)
+    ax.hist(np.clip(r["relative_ms"], -30, 30), bins=np.arange(-30, 30.5, 1.0), color="k", density=True)
+    ax.set_title(name, fontsize=8); ax.set_xlabel("release - window centre (ms)", fontsize=7)
+plt.show()
+display(pd.DataFrame({name: {"releases in window": median_iqr(r["inside"], "{:.2f}"),
+                             "median release - centre (ms)": median_iqr(r["offset_ms"], "{:+.1f}")}
+                      for name, r in learned.items()}).T)
+
+if cells:
+    fig, axes = plt.subplots(len(cells), 2, figsize=(10, 2.4 * len(cells)), layout="constrained", squeeze=False)
+    for (ax_rate, ax_w), (name, (t_ms, windows, cell)) in zip(axes, cells.items()):
+        for b, iv in enumerate(windows):
+            if iv:
+                ax_rate.plot(t_ms - 0.5 * (iv[0][0] + iv[-1][1]), cell["rate_hz"][b], color="k", alpha=0.2, lw=0.7)
+        half = 0.5 * float(np.nanmedian([sum(hi - lo for lo, hi in iv) for iv in windows]))
+        ax_rate.axvspan(-half, half, color="tab:green", alpha=0.25, lw=0)
+        ax_rate.set(xlim=(-100, 100), ylabel="rate (Hz)", title=f"{name}: release PC after training")
+        ax_w.hist(cell["w_exc"], bins=50, range=(0, 1), color="k", log=True)
+        ax_w.set(title="excitatory PF weights", ylabel="count")
+    axes[-1][0].set_xlabel("time - good window centre (ms)"); axes[-1][1].set_xlabel("weight")
+    plt.show()
+else:
+    print("no spiking condition with a snapshots.pt 'after' snapshot")

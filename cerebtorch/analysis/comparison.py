@@ -87,49 +87,64 @@ def summarise(df, timing: dict | None = None) -> dict:
     }
 
 
-def _window(alpha: float, target: TargetParams, cache: dict) -> tuple[float, float]:
-    """(first, last) good release time (ms) at gain ``alpha`` (the hull of its intervals)."""
-    key = round(float(alpha), 9)
+def good_intervals_ms(alpha: float, target: TargetParams, cache: dict | None = None) -> tuple:
+    """The exact good release intervals ((t0, t1), ...) in ms at gain ``alpha`` (cached by gain);
+    at some gains the window is two disjoint intervals."""
+    cache = {} if cache is None else cache
+    key = (round(float(alpha), 9), target.height_m)
     if key not in cache:
-        intervals = good_window(float(alpha), target).intervals_ms
-        cache[key] = (intervals[0][0], intervals[-1][1]) if intervals else (np.nan, np.nan)
+        cache[key] = good_window(float(alpha), target).intervals_ms
     return cache[key]
 
 
+def _inside(t_ms: np.ndarray, intervals) -> np.ndarray:
+    out = np.zeros(np.shape(t_ms), dtype=bool)
+    for lo, hi in intervals:
+        out |= (t_ms >= lo) & (t_ms <= hi)
+    return out
+
+
+def _centre(intervals) -> float:
+    """The middle of the window's hull (its first start to its last end), NaN when empty."""
+    return 0.5 * (intervals[0][0] + intervals[-1][1]) if intervals else np.nan
+
+
 def release_vs_window(df, target: TargetParams = TargetParams(), last: int = FINAL_TRIALS) -> dict:
-    """Per learner (B,), over its last ``last`` trials: the share of releases inside the good
-    window at its final gain, the median release time minus the window's centre (ms) and the
-    window's width (ms); plus all those releases relative to the centre, pooled (ms)."""
+    """Per learner (B,), over its last ``last`` trials: the share of releases inside the exact
+    good window at its final gain, the median release time minus the window's centre (ms; the
+    middle of its hull) and the window's width (ms, the intervals' total); plus all those releases
+    relative to their learner's centre, pooled (ms)."""
     final = df[df.trial == df.trial.max()].sort_values("learner")
     late = df[df.trial > df.trial.max() - last]
     cache: dict = {}
     inside, offset, width, pooled = [], [], [], []
     for row in final.itertuples():
-        lo, hi = _window(row.alpha_per_s, target, cache)
+        intervals = good_intervals_ms(row.alpha_per_s, target, cache)
         t = late[late.learner == row.learner].release_time_ms.to_numpy(np.float64)
-        centre = 0.5 * (lo + hi)
-        inside.append(np.mean((t >= lo) & (t <= hi)))
+        centre = _centre(intervals)
+        inside.append(np.mean(_inside(t, intervals)))
         offset.append(np.median(t) - centre)
-        width.append(hi - lo)
+        width.append(sum(hi - lo for lo, hi in intervals))
         pooled.append(t - centre)
     return {"inside": np.array(inside), "offset_ms": np.array(offset), "window_ms": np.array(width),
             "relative_ms": np.concatenate(pooled) if pooled else np.zeros(0)}
 
 
-def release_cell(snapshot: dict, t_ms: np.ndarray, windows_ms: list[tuple[float, float]]) -> dict:
+def release_cell(snapshot: dict, t_ms: np.ndarray, windows_ms: list) -> dict:
     """A spiking learner's release PC after training (a ``snapshots.pt`` entry with ``spikes``
     (B, T, n_cells), cell 0 the release PC, and ``w_exc_release`` (B, n_gc)): per learner (B,)
-    its mean rate inside and outside its good window ``windows_ms[b]`` (Hz) and the time of its
-    peak rate minus the window's centre (ms); its excitatory weights pooled over learners."""
+    its mean rate inside and outside its good window ``windows_ms[b]`` (its intervals, ms) in Hz,
+    the time of its peak rate minus the window's centre (ms; NaN for a silent cell) and its
+    relative spike times; its excitatory weights pooled over learners."""
     spikes = snapshot["spikes"][..., 0]                                         # (B, T)
     rate = smoothed_rate_hz(spikes, float(snapshot.get("dt_s", 1e-3)))          # (B, T)
     inside, outside, peak = [], [], []
     for b in range(rate.shape[0]):
-        lo, hi = windows_ms[b]
-        mask = (t_ms >= lo) & (t_ms <= hi)
+        mask = _inside(t_ms, windows_ms[b])
         inside.append(rate[b, mask].mean() if mask.any() else np.nan)
         outside.append(rate[b, ~mask].mean())
-        peak.append(t_ms[int(np.argmax(rate[b]))] - 0.5 * (lo + hi))
+        silent = not bool(spikes[b].any())
+        peak.append(np.nan if silent else t_ms[int(np.argmax(rate[b]))] - _centre(windows_ms[b]))
     return {"rate_inside_hz": np.array(inside), "rate_outside_hz": np.array(outside),
-            "peak_offset_ms": np.array(peak), "rate_hz": rate,
+            "peak_offset_ms": np.array(peak), "rate_hz": rate, "silent": int(np.sum(np.isnan(peak))),
             "w_exc": snapshot["w_exc_release"].double().numpy().ravel()}

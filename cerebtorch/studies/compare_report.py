@@ -15,9 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cerebtorch.analysis.comparison import (BIN, FINAL_TRIALS, median_iqr, release_cell, release_vs_window,
-                                            summarise)
-from cerebtorch.physics.window import good_window
+from cerebtorch.analysis.comparison import (BIN, FINAL_TRIALS, good_intervals_ms, median_iqr, release_cell,
+                                            release_vs_window, summarise)
 
 BEGIN, END = "<!-- results -->", "<!-- /results -->"
 OBSERVED = {"cf_error": "CF error", "too_high": "too high", "height_at_wall_m": "height at wall",
@@ -100,14 +99,11 @@ def _release_cell(run_dir: Path, target) -> dict | None:
     if after is None or "spikes" not in after or "w_exc_release" not in after:
         return None
     t_ms = after["t_s"].double().numpy() * 1e3
-    windows = []
-    for a in after["alpha_per_s"].tolist()[: after["spikes"].shape[0]]:
-        iv = good_window(float(a), target).intervals_ms
-        windows.append((iv[0][0], iv[-1][1]) if iv else (np.nan, np.nan))
+    windows = [good_intervals_ms(a, target) for a in after["alpha_per_s"].tolist()[: after["spikes"].shape[0]]]
     cell = release_cell(after, t_ms, windows)
-    centres = np.array([0.5 * (lo + hi) for lo, hi in windows])
+    centres = np.array([0.5 * (iv[0][0] + iv[-1][1]) if iv else np.nan for iv in windows])
     cell["relative_t_ms"] = t_ms[None, :] - centres[:, None]
-    cell["window_ms"] = np.array([hi - lo for lo, hi in windows])
+    cell["window_ms"] = np.array([sum(hi - lo for lo, hi in iv) for iv in windows])
     return cell
 
 
@@ -142,7 +138,7 @@ def table(models, rows: dict, learned: dict, bench: dict | None) -> str:
 
 def cell_table(models, cells: dict) -> str:
     lines = ["| spiking model | release PC rate in the good window (Hz) | outside it (Hz) | peak rate − window "
-             "centre (ms) | excitatory weights: median | share > 0.5 | share = 0 |", "|" + " --- |" * 7]
+             "centre (ms) | silent cells | excitatory weights: median | share > 0.5 | share = 0 |", "|" + " --- |" * 8]
     for m in models:
         c = cells.get(m.name)
         if c is None:
@@ -150,6 +146,7 @@ def cell_table(models, cells: dict) -> str:
         w = c["w_exc"]
         lines.append(f"| {m.label} | {median_iqr(c['rate_inside_hz'], '{:.0f}')} | "
                      f"{median_iqr(c['rate_outside_hz'], '{:.1f}')} | {median_iqr(c['peak_offset_ms'], '{:+.0f}')} | "
+                     f"{c['silent']}/{len(c['peak_offset_ms'])} | "
                      f"{np.median(w):.3f} | {np.mean(w > 0.5):.3f} | {np.mean(w == 0):.3f} |")
     return "\n".join(lines)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 
@@ -13,7 +14,7 @@ from conftest import ROOT, run_cli
 pytestmark = pytest.mark.slow
 
 
-@pytest.mark.parametrize("name", ["gradient", "reinforce", "cf_ltd"])
+@pytest.mark.parametrize("name", ["gradient", "reinforce", "cf_ltd", "surrogate_cf"])
 def test_fit_compare_config_and_resume(tmp_path, name):
     config = str(ROOT / "configs" / "compare" / f"{name}.yaml")
     common = ["fit", "--config", config, "--run.root", str(tmp_path), "--model.n_learners", "2",
@@ -29,13 +30,27 @@ def test_fit_compare_config_and_resume(tmp_path, name):
 
 
 def test_compare_script_writes_the_report(tmp_path):
-    docs, figure = tmp_path / "comparators.md", tmp_path / "curves.png"
+    """The driver on a comparison set of its own folder (--configs), runs under --out, the report
+    into --docs with the prose around its markers kept."""
+    configs = tmp_path / "set"
+    configs.mkdir()
+    for name in ("reinforce", "surrogate"):
+        shutil.copy(ROOT / "configs" / "compare" / f"{name}.yaml", configs)
+    docs = tmp_path / "page" / "comparators.md"
+    docs.parent.mkdir()
     docs.write_text("# prose kept\n\n<!-- results -->\nold\n<!-- /results -->\n\nafter\n")
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch.studies.compare", "--models", "gradient",
-                           "reinforce", "--n-learners", "2", "--n-trials", "60", "--root", str(tmp_path / "runs"),
-                           "--docs", str(docs), "--figure", str(figure), "--jobs", "2"],
+    proc = subprocess.run([sys.executable, "-m", "cerebtorch.studies.compare", "--configs", str(configs),
+                           "--n-learners", "2", "--n-trials", "60", "--out", str(tmp_path / "runs"),
+                           "--docs", str(docs), "--jobs", "2", "--bench-trials", "1"],
                           cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     text = docs.read_text()
     assert text.startswith("# prose kept") and text.rstrip().endswith("after") and "old" not in text
-    assert "REINFORCE" in text and figure.stat().st_size > 1000
+    # the surrogate's label comes from its '# label:' line, the other's from its file name
+    assert "| surrogate gradient (spiking PC, BPTT, sees miss) | CF error, too high, height at wall" in text
+    assert "| reinforce | CF error, too high |" in text
+    assert "| surrogate gradient (spiking PC, BPTT, sees miss) | " in text.split("spiking model")[1]
+    for name in ("comparators_learning_curves", "comparators_releases", "comparators_release_pc"):
+        assert (docs.parent / "figures" / f"{name}.png").stat().st_size > 1000
+    assert (tmp_path / "runs" / "compare_bench.json").is_file()
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["compare_bench.json", "reinforce", "surrogate"]
