@@ -8,7 +8,6 @@ import math
 import pytest
 import torch
 
-from cerebtorch.learners.cerebellar import CerebellarParams
 from cerebtorch.learners.surrogate import SurrogateLearner, SurrogateParams
 from cerebtorch.learners.surrogate_cf import SurrogateCfLearner, SurrogateCfParams
 from cerebtorch.learners.surrogate_spike import release_pc_run, surrogate_antiderivative, surrogate_spike
