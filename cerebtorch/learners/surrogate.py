@@ -69,7 +69,7 @@ class SurrogateParams(LearnerParams):
     """Adam learning rate on the weights (in [0, 1]); 0.03: the better of 0.01 and 0.03 in a
     300-trial pilot on 32 learners (hit rate in trials 201-300: 0.973 -> 0.980), the MLP comparators' protocol"""
     learn_gains: bool = False
-    """also train the release PC's excitatory and inhibitory gains and its bias, per learner"""
+    """also train the release PC's excitatory and inhibitory gains (kept >= 0) and its bias, per learner"""
     clamp_weights: bool = True
     """project the PF weights back to [0, 1] after every step (False: unbounded, any sign)"""
     miss_scale_m: float = 3.0
@@ -211,10 +211,13 @@ class SurrogateLearner(Learner):
                 probs = context.probs if update == 0 else self.forward_release(context.groups)[0]
                 self.loss(batch, probs, release_time_s, feedback).sum().backward()  # a sum: each its own
                 self.optimizer.step()
-                if self.params.clamp_weights:
-                    with torch.no_grad():
+                with torch.no_grad():
+                    if self.params.clamp_weights:
                         self.w_exc.clamp_(0.0, 1.0)
                         self.w_inh.clamp_(0.0, 1.0)
+                    if self.params.learn_gains:     # gains are magnitudes: excitation stays excitation
+                        self.gain_exc.clamp_(min=0.0)
+                        self.gain_inh.clamp_(min=0.0)
         self.after_learning(feedback)
 
     def after_learning(self, feedback) -> None:

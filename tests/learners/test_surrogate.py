@@ -224,3 +224,16 @@ def test_rich_regime_beats_uniform_release_chance():
     expected = sum(chance)
     sd = math.sqrt(sum(c * (1 - c) for c in chance))
     assert hits > expected + 4 * sd, (hits, expected, sd)
+
+
+def test_learn_gains_makes_the_gains_per_learner_parameters():
+    task = ThrowingTask(config(SurrogateParams, learn_gains=True), n_learners=2, seed=3)
+    learner = task.learner
+    names = {name for name, _ in learner.named_parameters()}
+    assert names == {"w_exc", "w_inh", "gain_exc", "gain_inh", "bias"}
+    before = learner.bias.detach().clone()
+    for _ in range(3):
+        task.trial()
+    assert not torch.equal(learner.bias.detach(), before)
+    assert learner.gain_exc.shape == (2,) and bool((learner.gain_inh >= 0).all())
+    assert "bias" in learner.state_dict() and "bias" not in ThrowingTask(config(), n_learners=2).learner.state_dict()
