@@ -9,10 +9,12 @@ numba kernels); then, ``--repeats`` times, each runs ``--n-trials`` trials in tu
 learner sees the same load; the process CPU time of a repeat over (trials x learners) is one
 sample, the median over repeats is reported (ms per learner-trial, one torch thread).
 
-Memory: per config, two fresh processes run the same trials with 1 and with ``--n-learners``
-learners; the growth of the peak resident set between them over the extra learners is the
-marginal memory of one learner (MiB: its weights, optimiser state and its share of the trial's
-work). The learner's checkpointed state per learner (``state_dict`` tensors, extra state
+Memory: per config, two fresh processes build and run the same trials with 1 and with
+``--n-learners`` learners, each measuring its peak resident-set growth from before the task was
+built (Linux's peak counter reset after a warm-up task, :func:`peak_rss_mib`); the difference
+over the extra learners is the marginal memory of one learner (MiB: its weights, optimiser state
+and its share of the trial's working memory; what learners share, such as a swing's PF traces,
+is not in it). The learner's checkpointed state per learner (``state_dict`` tensors, extra state
 included) is reported beside it. Speed is measured here, never asserted.
 """
 
@@ -65,14 +67,28 @@ def cpu_times(tasks: dict, n_trials: int, repeats: int) -> dict[str, list[float]
 
 
 def peak_rss_mib(config: Path, n_learners: int, n_trials: int) -> float:
-    """Peak resident set (MiB) of a fresh process running ``n_trials`` trials of ``config``."""
-    code = ("import resource, sys, torch; torch.set_num_threads(1);"
-            "from cerebtorch.bench.learners import task_from_config;"
+    """Peak resident-set growth (MiB) of building and running ``n_trials`` trials of ``config``
+    with ``n_learners`` learners, in a fresh process: a one-learner task first runs two trials
+    (imports, numba kernels: their peak would hide everything else), then Linux's peak counter
+    is reset (``/proc/self/clear_refs``) and the peak is read after the measured task's trials."""
+    code = ("import gc, sys, torch; torch.set_num_threads(1);"
+            "from cerebtorch.bench.learners import task_from_config, _status_kib;"
+            "w = task_from_config(sys.argv[1], 1); [w.trial() for _ in range(2)]; del w; gc.collect();"
+            "open('/proc/self/clear_refs', 'w').write('5'); base = _status_kib('VmRSS');"
             f"t = task_from_config(sys.argv[1], {int(n_learners)});"
             f"[t.trial() for _ in range({int(n_trials)})];"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            "print(_status_kib('VmHWM') - base)")
     out = subprocess.run([sys.executable, "-c", code, str(config)], capture_output=True, text=True, check=True)
     return int(out.stdout.split()[-1]) / 1024.0
+
+
+def _status_kib(field: str) -> int:
+    """A ``/proc/self/status`` memory field (kB), e.g. VmRSS (now) or VmHWM (peak since reset)."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    raise RuntimeError(f"/proc/self/status has no {field}")
 
 
 def benchmark(configs: dict[str, Path], n_learners: int = 32, n_trials: int = 10, repeats: int = 3,
