@@ -9,8 +9,8 @@ numba kernels); then, ``--repeats`` times, each runs ``--n-trials`` trials in tu
 learner sees the same load; the process CPU time of a repeat over (trials x learners) is one
 sample, the median over repeats is reported (ms per learner-trial, one torch thread).
 
-Memory: per config, two fresh processes build and run the same trials with 1 and with
-``--n-learners`` learners, each measuring its peak resident-set growth from before the task was
+Memory: per config, two fresh processes build the task and run its first trial (all learners on
+the same swing) with 1 and with ``--n-learners`` learners, each measuring its peak resident-set growth from before the task was
 built (Linux's peak counter reset after a warm-up task, :func:`peak_rss_mib`); the difference
 over the extra learners is the marginal memory of one learner (MiB: its weights, optimiser state
 and its share of the trial's working memory; what learners share, such as a swing's PF traces,
@@ -110,8 +110,10 @@ def benchmark(configs: dict[str, Path], n_learners: int = 32, n_trials: int = 10
         torch.set_num_threads(saved)
     for name, path in configs.items():
         if memory and n_learners > 1:
-            trials = WARMUP_TRIALS + n_trials
-            grow = peak_rss_mib(path, n_learners, trials) - peak_rss_mib(path, 1, trials)
+            # one trial: every learner is on the first swing, so what learners share (a swing's PF
+            # traces) is counted once in both processes; later trials spread the learners over
+            # gain levels, and the cache of their swings would grow with B
+            grow = peak_rss_mib(path, n_learners, 1) - peak_rss_mib(path, 1, 1)
             out[name]["marginal_mib_per_learner"] = grow / (n_learners - 1)
         else:
             out[name]["marginal_mib_per_learner"] = None

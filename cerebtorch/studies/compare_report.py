@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import textwrap
 import time
 from pathlib import Path
 
@@ -57,7 +58,7 @@ def plot_releases(learned: dict, labels: dict, path: Path) -> None:
         half = 0.5 * float(np.median(r["window_ms"]))
         ax.axvspan(-half, half, color="tab:green", alpha=0.25, linewidth=0)
         ax.hist(np.clip(r["relative_ms"], bins[0], bins[-1]), bins=bins, color="k", density=True)
-        ax.set_title(labels[name], fontsize=7)
+        ax.set_title(textwrap.fill(labels[name], 24), fontsize=7)
         ax.set_xlabel("release - window centre (ms)", fontsize=7)
         ax.tick_params(labelsize=6)
     _save(plt, fig, path)
@@ -73,9 +74,11 @@ def plot_release_cells(cells: dict, labels: dict, path: Path) -> None:
             ax_rate.plot(rel[b], rate[b], color="k", alpha=0.15, lw=0.7)
         half = 0.5 * float(np.median(c["window_ms"]))
         ax_rate.axvspan(-half, half, color="tab:green", alpha=0.25, linewidth=0)
-        ax_rate.set(xlim=(-100, 100), ylabel="rate (Hz)", title=f"{labels[name]}: release PC after training")
+        ax_rate.set(xlim=(-60, 60), ylabel="rate (Hz)")
+        ax_rate.set_title(f"{labels[name]}: release PC after training", fontsize=8)
         ax_w.hist(c["w_exc"], bins=50, range=(0, 1), color="k", log=True)
-        ax_w.set(title="excitatory PF weights (all learners)", ylabel="count")
+        ax_w.set_ylabel("count")
+        ax_w.set_title(f"{labels[name]}: excitatory PF weights (all learners)", fontsize=8)
     axes[-1][0].set_xlabel("time - good window centre (ms)")
     axes[-1][1].set_xlabel("weight")
     _save(plt, fig, path)

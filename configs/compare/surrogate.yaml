@@ -1,4 +1,4 @@
-# label: surrogate gradient (spiking PC, BPTT, sees miss)
+# label: surrogate gradient (BPTT, sees miss)
 # Comparison run 'surrogate' (docs/comparators.md; all of them: python -m cerebtorch.studies.compare).
 # Comparator: the cerebellar learner's spiking release PC, its PF weights trained end to end by BPTT with a
 # surrogate spike derivative on the gradient comparator's expected miss (told the miss distance: more than the CF).

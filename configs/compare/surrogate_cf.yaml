@@ -1,4 +1,4 @@
-# label: surrogate gradient, CF only (spiking PC, BPTT REINFORCE)
+# label: surrogate gradient (BPTT, CF only)
 # Comparison run 'surrogate_cf' (docs/comparators.md; all of them: python -m cerebtorch.studies.compare).
 # Comparator: the same spiking release PC, told only the CF error and too-high: a score-function
 # (REINFORCE) loss backpropagated through the spikes with the surrogate derivative.

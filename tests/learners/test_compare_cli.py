@@ -47,9 +47,9 @@ def test_compare_script_writes_the_report(tmp_path):
     text = docs.read_text()
     assert text.startswith("# prose kept") and text.rstrip().endswith("after") and "old" not in text
     # the surrogate's label comes from its '# label:' line, the other's from its file name
-    assert "| surrogate gradient (spiking PC, BPTT, sees miss) | CF error, too high, height at wall" in text
+    assert "| surrogate gradient (BPTT, sees miss) | CF error, too high, height at wall" in text
     assert "| reinforce | CF error, too high |" in text
-    assert "| surrogate gradient (spiking PC, BPTT, sees miss) | " in text.split("spiking model")[1]
+    assert "| surrogate gradient (BPTT, sees miss) | " in text.split("spiking model")[1]
     for name in ("comparators_learning_curves", "comparators_releases", "comparators_release_pc"):
         assert (docs.parent / "figures" / f"{name}.png").stat().st_size > 1000
     assert (tmp_path / "runs" / "compare_bench.json").is_file()
