@@ -10,8 +10,9 @@ learner sees the same load; the process CPU time of a repeat over (trials x lear
 sample, the median over repeats is reported (ms per learner-trial, one torch thread).
 
 Memory: per config, two fresh processes build the task and run its first trial (all learners on
-the same swing) with 1 and with ``--n-learners`` learners, each measuring its peak resident-set growth from before the task was
-built (Linux's peak counter reset after a warm-up task, :func:`peak_rss_mib`); the difference
+the same swing) with 1 and with ``--n-learners`` learners, each measuring its peak resident-set
+growth from before the task was built (Linux's peak counter reset after a warm-up task,
+:func:`peak_rss_mib`); the difference
 over the extra learners is the marginal memory of one learner (MiB: its weights, optimiser state
 and its share of the trial's working memory; what learners share, such as a swing's PF traces,
 is not in it). The learner's checkpointed state per learner (``state_dict`` tensors, extra state
