@@ -10,7 +10,7 @@ learner sees the same load; the process CPU time of a repeat over (trials x lear
 sample, the median over repeats is reported (ms per learner-trial, one torch thread).
 
 Memory: per config, two fresh processes build the task and run its first trial (all learners on
-the same swing) with 1 and with ``--n-learners`` learners, each measuring its peak resident-set
+the same swing) with 1 and with ``--memory-learners`` (256) learners, each measuring its peak resident-set
 growth from before the task was built (Linux's peak counter reset after a warm-up task,
 :func:`peak_rss_mib`); the difference
 over the extra learners is the marginal memory of one learner (MiB: its weights, optimiser state
@@ -93,7 +93,7 @@ def _status_kib(field: str) -> int:
 
 
 def benchmark(configs: dict[str, Path], n_learners: int = 32, n_trials: int = 10, repeats: int = 3,
-              memory: bool = True) -> dict:
+              memory: bool = True, memory_learners: int = 256) -> dict:
     """Name -> {cpu_ms_per_learner_trial (median), samples, state_kib_per_learner,
     marginal_mib_per_learner}, and the conditions under ``"_conditions"``."""
     saved = torch.get_num_threads()
@@ -110,15 +110,16 @@ def benchmark(configs: dict[str, Path], n_learners: int = 32, n_trials: int = 10
     finally:
         torch.set_num_threads(saved)
     for name, path in configs.items():
-        if memory and n_learners > 1:
+        if memory and memory_learners > 1:
             # one trial: every learner is on the first swing, so what learners share (a swing's PF
             # traces) is counted once in both processes; later trials spread the learners over
             # gain levels, and the cache of their swings would grow with B
-            grow = peak_rss_mib(path, n_learners, 1) - peak_rss_mib(path, 1, 1)
-            out[name]["marginal_mib_per_learner"] = grow / (n_learners - 1)
+            grow = peak_rss_mib(path, memory_learners, 1) - peak_rss_mib(path, 1, 1)
+            out[name]["marginal_mib_per_learner"] = grow / (memory_learners - 1)
         else:
             out[name]["marginal_mib_per_learner"] = None
     out["_conditions"] = {"n_learners": n_learners, "n_trials": n_trials, "repeats": repeats,
+                          "memory_learners": memory_learners if memory else None,
                           "torch_threads": 1, "load_average": os.getloadavg()[0],
                           "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     return out
@@ -132,10 +133,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-trials", type=int, default=10, help="timed trials per repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-memory", action="store_true", help="skip the two processes per config")
+    parser.add_argument("--memory-learners", type=int, default=256,
+                        help="learners of the larger memory process (many: the allocator's granularity "
+                             "is spread over more learners)")
     parser.add_argument("--json", type=Path, default=None, help="also write the result here")
     args = parser.parse_args(argv)
     result = benchmark({p.stem: p for p in args.configs}, args.n_learners, args.n_trials, args.repeats,
-                       memory=not args.no_memory)
+                       memory=not args.no_memory, memory_learners=args.memory_learners)
     print(json.dumps(result, indent=1))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
