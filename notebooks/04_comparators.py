@@ -91,11 +91,9 @@ def start_fit(config: Path, run_root: Path, name: str, n_trials: int, n_learners
     out.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "cerebtorch", "fit", "--config", str(config),
            "--model.n_trials", str(n_trials), "--model.n_learners", str(n_learners),
-           "--run.root", str(run_root), "--run.name", name, "--run.figures", "false",
-           # TensorBoard images, histograms and checkpoints only at the end: in a short run they
-           # cost as much as the trials themselves (scalars keep the config's interval)
-           "--model.figure_every_n_trials", str(n_trials), "--model.histogram_every_n_trials", str(n_trials),
-           "--model.checkpoint_every_n_trials", str(n_trials), *extra]
+           "--run.root", str(run_root), "--run.name", name, "--run.figures", "false", *extra]
+    # what the run logs and saves is the config's trainer.callbacks (their intervals, 100 trials
+    # and more, fire at most at the end of a short run; the checkpoint and snapshots at its end)
     # one torch thread per run: these tensors are small, and a thread pool spinning on a busy
     # CPU costs more than it gains
     env = {"OMP_NUM_THREADS": "1", **os.environ, "PYTHONWARNINGS": "ignore"}

@@ -17,8 +17,8 @@ pytestmark = pytest.mark.slow
 @pytest.mark.parametrize("name", ["gradient", "reinforce", "cf_ltd", "surrogate_cf"])
 def test_fit_compare_config_and_resume(tmp_path, name):
     config = str(ROOT / "configs" / "compare" / f"{name}.yaml")
-    common = ["fit", "--config", config, "--run.root", str(tmp_path), "--model.n_learners", "2",
-              "--model.checkpoint_every_n_trials", "3", "--model.log_every_n_trials", "3"]
+    # the config's RunCheckpoint also saves after the last trial, so a 3-trial run leaves last.ckpt
+    common = ["fit", "--config", config, "--run.root", str(tmp_path), "--model.n_learners", "2"]
     first = run_cli(*common, "--model.n_trials", "3", cwd=ROOT)
     assert first.returncode == 0, first.stdout[-2000:] + first.stderr[-2000:]
     run = tmp_path / name / "version_0"
