@@ -149,7 +149,7 @@ class SurrogateLearner(Learner):
         self.swings.clear()
 
     def groups(self, batch):
-        """[(Swing, learner indices)] of this trial's swings (cached per key, shared with no one)."""
+        """[(Swing, learner indices)] of this trial's swings (cached per key)."""
         self.swings.backend = choose_backend(self.device, self.task_spec.fast, self.task_spec.compiled_kernels)
         return self.swings.groups(batch, self.device)
 
