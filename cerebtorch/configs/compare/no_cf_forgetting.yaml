@@ -1,3 +1,4 @@
+# label: AB LTP, no CF forgetting
 # Comparison run 'no_cf_forgetting' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
 # Ablation: AB-PF LTP from every throw; the CF error no longer discards a miss's learning.
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
