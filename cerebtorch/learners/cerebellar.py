@@ -84,6 +84,7 @@ class CerebellarLearner(Learner):
         self.register_buffer("w_exc", torch.zeros(B, n_gc, p.n_purkinje, dtype=dtype, device=device))
         self.register_buffer("w_inh", torch.zeros(B, n_sc, p.n_purkinje, dtype=dtype, device=device))
         self.rule.initial_weights(self.w_exc, self.w_inh)
+        self.rule.setup(self)
         gE, gI, bias = p.gains()
         self.register_buffer("gain_exc", gE.to(dtype).to(device), persistent=False)
         self.register_buffer("gain_inh", gI.to(dtype).to(device), persistent=False)
@@ -107,6 +108,7 @@ class CerebellarLearner(Learner):
 
     def clear_cache(self) -> None:
         self.swings.clear()
+        self.rule.clear_cache()
 
     def groups(self, batch):
         """[(Swing, learner indices)] of this trial's swings (cached per key)."""
@@ -152,7 +154,11 @@ class CerebellarLearner(Learner):
 
     def purkinje_spikes(self, drive: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, T, n_pc) drive -> (spikes, margin), both (B, T, n_pc); each trial starts from rest
-        (:func:`cerebtorch.network.cerebellum.purkinje_spikes`)."""
+        (:func:`cerebtorch.network.cerebellum.purkinje_spikes`). The rule's release-PC
+        excitability, where it has one, is added to the release PC's drive first (in place)."""
+        offset = self.rule.release_excitability()
+        if offset is not None:
+            drive[..., 0] += offset[:, None]
         return purkinje_spikes(drive, self.purkinje, self.task_spec.dt_s, self.backend)
 
     def release_from_margin(self, margin: torch.Tensor) -> torch.Tensor:
@@ -175,7 +181,7 @@ class CerebellarLearner(Learner):
 
         The release command on the release PC's AB is centred ``purkinje.release_ab_lead_s``
         before the release (0 in the paper)."""
-        self.rule.learn(self, ctx.groups, release_time_s - self.purkinje.release_ab_lead_s, feedback)
+        self.rule.learn(self, ctx, release_time_s - self.purkinje.release_ab_lead_s, feedback)
 
     def finite(self) -> torch.Tensor:
         """(B,) True where every weight of the learner is finite."""

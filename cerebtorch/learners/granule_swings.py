@@ -46,6 +46,10 @@ class GranuleSwings:
     def clear(self) -> None:
         self._cache.clear()
 
+    def is_cached(self, swing: Swing) -> bool:
+        """True when ``swing`` is one of the cached swings (work derived from it may be kept too)."""
+        return any(s is swing for s in self._cache.values())
+
     @property
     def batched(self) -> bool:
         """True when several swings go through the compiled encoder kernels in one call."""

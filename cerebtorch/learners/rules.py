@@ -60,11 +60,22 @@ class RuleParams:
 
 
 class PlasticityRule(torch.nn.Module, abc.ABC):
-    """Learns in place from one trial; may hold per-learner buffers (B, ...) of its own."""
+    """Learns in place from one trial; may hold per-learner buffers (B, ...) of its own, made in
+    :meth:`setup` (they travel in the learner's checkpoint)."""
 
     def __init__(self, params: RuleParams):
         super().__init__()
         self.params = params
+
+    def setup(self, learner) -> None:
+        """Called once the learner's weights exist: register per-learner buffers here (default: none)."""
+
+    def release_excitability(self) -> torch.Tensor | None:
+        """(B,) offset added to the release PC's drive before its neuron runs (default: None, no offset)."""
+        return None
+
+    def clear_cache(self) -> None:
+        """Forget cached per-swing work (default: nothing cached)."""
 
     def rates(self, n_state: int, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
         """Excitatory and inhibitory rates (n_pc,), release PC first."""
@@ -76,8 +87,10 @@ class PlasticityRule(torch.nn.Module, abc.ABC):
         """Set the weights a learner starts from, in place (default: leave them at 0)."""
 
     @abc.abstractmethod
-    def learn(self, learner, groups, release_time_s: torch.Tensor, feedback) -> None:
-        """Apply this trial's change to ``learner.w_exc`` and ``learner.w_inh`` in place."""
+    def learn(self, learner, context, release_time_s: torch.Tensor, feedback) -> None:
+        """Apply this trial's change to ``learner.w_exc`` and ``learner.w_inh`` in place; ``context``
+        is the trial's :class:`~cerebtorch.learners.cerebellar.CerebellarContext` (swing groups,
+        spikes, margins), ``release_time_s`` (B,) the release command's centres."""
 
 
 @dataclass(frozen=True)
@@ -95,10 +108,15 @@ class AbPfLtpParams(RuleParams):
 
 
 class AbPfLtp(PlasticityRule):
-    def learn(self, learner, groups, release_time_s, feedback) -> None:
+    def learn(self, learner, context, release_time_s, feedback) -> None:
         keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
         if self.params.cf_forgets:
             keep[:, 0] = ~feedback.cf_error
+        self.commit_ab_ltp(learner, context.groups, release_time_s, keep)
+
+    @staticmethod
+    def commit_ab_ltp(learner, groups, release_time_s, keep: torch.Tensor) -> None:
+        """AB–PF LTP of every PC, committed where ``keep`` (B, n_pc), on the learner's backend."""
         a0 = learner.purkinje.ab_spontaneous
         if learner.backend is Backend.COMPILED and a0 > 0:
             _ltp_commit_compiled(learner, groups, release_time_s, keep)
@@ -128,7 +146,8 @@ class CfLtd(PlasticityRule):
     def initial_weights(self, w_exc, w_inh) -> None:
         w_exc[..., 0] = 1.0       # LTD can only carve a silent region out of a firing cell
 
-    def learn(self, learner, groups, release_time_s, feedback) -> None:
+    def learn(self, learner, context, release_time_s, feedback) -> None:
+        groups = context.groups
         keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
         fast = learner.backend.fast and learner.purkinje.ab_spontaneous > 0
         dw_exc, dw_inh, burst_exc = (pending_grouped if fast else pending_reference)(learner, groups, release_time_s)

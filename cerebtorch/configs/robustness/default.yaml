@@ -8,6 +8,8 @@ seed: 0
 mechanisms:
   paper:                  # the paper's AB-LTP with the CF discarding a miss's learning
     learner.rule: {class_path: cerebtorch.learners.rules.AbPfLtpParams}
+  matched:                # the release PC matches its own output to the kept release (docs/robustness.md)
+    learner.rule: {class_path: cerebtorch.learners.rules_matched.MatchedParams}
 conditions:
   - name: defaults
   - scale:
@@ -25,6 +27,8 @@ conditions:
       factors: [0.5, 2.0]
   - set: {learner.purkinje.release_ab_lead_s: [-0.001, 0.001]}
   - set: {dt_s: [0.00025, 0.0005, 0.002]}
+  - name: dt 2 ms, state PCs' membrane 4 ms  # 2 ms steps do not resolve the state PCs' 2 ms membrane
+    set: {dt_s: 0.002, learner.purkinje.state_neuron.tau_membrane_s: 0.004}
   - set: {target.height_m: [2.0, 2.5, 3.5, 4.0]}
   - config: heights
     set: {learner.purkinje.release_ab_lead_s: 0.0}
