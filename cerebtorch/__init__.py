@@ -1,9 +1,8 @@
 """cerebtorch: a cerebellar model that learns to throw.
 
-Layers, each importing only those before it:
-``physics`` (arm, ballistics, target, good window) <- ``network`` (spiking cells, encoding,
-plasticity, Purkinje layer) <- ``task`` (one trial, curriculum) <- ``training`` (Lightning,
-TensorBoard, CLI). ``analysis`` reads results and never feeds back.
+Layers, each importing only those before it (tests/test_layers.py; docs/extending.md):
+``physics``, ``network`` <- ``learners`` <- ``task`` <- ``runfiles`` <- ``training``, ``analysis``,
+``studies``, ``bench`` <- ``commands``. Analysis reads runs and never feeds the trainer.
 """
 
 __version__ = "0.1.0"

@@ -31,12 +31,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from cerebtorch.analysis.comparison import (BIN, CRITERION_LEVEL, CRITERION_WINDOW,  # noqa: F401
-                                            binned, hit_matrix, median_iqr, summarise, trials_to_criterion)
 from cerebtorch.validation import ConfigError
-
-# the measures live in cerebtorch.analysis.comparison; the names above stay importable from here
-# for callers written before they moved
 
 
 @dataclass(frozen=True)

@@ -12,25 +12,7 @@ import math
 
 import numpy as np
 
-CRITERION_WINDOW, CRITERION_LEVEL = 50, 0.5
-
-
-def trials_to_criterion(hits: np.ndarray, window: int = CRITERION_WINDOW, level: float = CRITERION_LEVEL
-                        ) -> np.ndarray:
-    """(B, N) hits -> (B,) the first trial (1-based count) at which the trailing ``window`` hit
-    rate reaches ``level``; NaN if never."""
-    B, N = hits.shape
-    out = np.full(B, np.nan)
-    if N < window:
-        return out
-    csum = np.concatenate([np.zeros((B, 1)), np.cumsum(hits, axis=1)], axis=1)
-    rate = (csum[:, window:] - csum[:, :-window]) / window                   # (B, N - window + 1)
-    for b in range(B):
-        reached = np.nonzero(rate[b] >= level - 1e-12)[0]
-        if reached.size:
-            out[b] = reached[0] + window
-    return out
-
+from cerebtorch.analysis.comparison import trials_to_criterion
 
 def spread(values: np.ndarray) -> dict:
     """median, quartiles and minimum of finite ``values`` (NaN where there are none)."""

@@ -16,7 +16,7 @@ from cerebtorch.learners.release_mlp import log_release_distribution, released_s
 from cerebtorch.physics.arm import ArmParams, LinkParams, SerialArm
 from cerebtorch.physics.swings import TwoLinkSwing
 from cerebtorch.physics.window import good_window
-from cerebtorch.studies.compare import binned, trials_to_criterion
+from cerebtorch.analysis.comparison import binned, trials_to_criterion
 from cerebtorch.task.throwing import Feedback, ThrowingConfig, ThrowingTask
 from cerebtorch.validation import ConfigError
 

@@ -62,7 +62,7 @@ def check_soak(run_dir: str | Path, n_learners: int = 64) -> dict:
             "rss_mb_first": rss[0], "rss_mb_at_tenth": rss[tenth], "rss_mb_last": rss[-1],
             "peak_rss_mb_first": peak[0], "peak_rss_mb_last": peak[-1], "rss_growth_mb": growth_mb,
             "weight_min": min(wmin), "weight_max": max(wmax),
-            "hit_rate_last_point": scalars["throw/hit_rate"][1][-1],
+            "hit_rate_last_point": scalars["accuracy/hit_rate"][1][-1],
             "events_bytes": events, "events_bytes_per_trial": events / trials,
             "trials_csv_bytes": (run_dir / "trials.csv").stat().st_size}
 

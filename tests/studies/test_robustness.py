@@ -12,7 +12,8 @@ import pytest
 
 from cerebtorch.studies import robustness
 from cerebtorch.studies.robustness_grid import expand, get_key
-from cerebtorch.studies.robustness_metrics import condition_metrics, trials_to_criterion
+from cerebtorch.analysis.comparison import trials_to_criterion
+from cerebtorch.studies.robustness_metrics import condition_metrics
 from cerebtorch.task.config import ThrowingConfig
 from cerebtorch.task.config_io import config_from_dict
 from cerebtorch.validation import ConfigError

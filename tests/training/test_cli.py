@@ -43,15 +43,16 @@ def test_trials_csv_agrees_with_tensorboard_scalars(tiny_run: Path):
     """Every logged hit-rate / gain point equals the mean over its trials in trials.csv."""
     df = pd.read_csv(tiny_run / "trials.csv")
     scalars = load_scalars(tiny_run)
-    steps, values = scalars["throw/hit_rate"]
+    steps, values = scalars["accuracy/hit_rate"]
     assert steps == [2, 4, 6, 8, 10, 12]
     for step, value in zip(steps, values):
         part = df[(df.trial >= step - 2) & (df.trial < step)]
         assert value == pytest.approx(part.hit.mean(), abs=1e-6)
-    steps, values = scalars["throw/height_at_wall_m"]
+    steps, values = scalars["throw/height_at_wall_m"]          # over the throws that reached the wall
     for step, value in zip(steps, values):
-        part = df[(df.trial >= step - 2) & (df.trial < step)]
-        assert value == pytest.approx(part.height_at_wall_m.mean(), rel=1e-5, abs=1e-6)
+        part = df[(df.trial >= step - 2) & (df.trial < step) & df.outcome.isin(["hit", "too_high", "too_low"])]
+        if len(part):
+            assert value == pytest.approx(part.height_at_wall_m.mean(), rel=1e-5, abs=1e-6)
     for tag in ("window/half_width_m", "arm/gain_alpha_per_s", "release/time_sd_ms", "pc/rate_hz/0_release"):
         assert tag in scalars
 
@@ -108,13 +109,13 @@ def test_real_tensorboard_server_serves_a_scalar_and_an_image(tiny_run: Path):
         while time.time() < deadline:
             try:
                 tags = json.loads(_get(f"{base}/scalars/tags"))
-                if tags and any("throw/hit_rate" in t for t in tags.values()):
+                if tags and any("accuracy/hit_rate" in t for t in tags.values()):
                     break
             except OSError:
                 pass
             time.sleep(1)
-        run = next(r for r, t in tags.items() if "throw/hit_rate" in t)
-        q = urllib.parse.urlencode({"run": run, "tag": "throw/hit_rate"})
+        run = next(r for r, t in tags.items() if "accuracy/hit_rate" in t)
+        q = urllib.parse.urlencode({"run": run, "tag": "accuracy/hit_rate"})
         points = json.loads(_get(f"{base}/scalars/scalars?{q}"))
         assert [p[1] for p in points] == [2, 4, 6, 8, 10, 12]
         images = json.loads(_get(f"{base}/images/tags"))
