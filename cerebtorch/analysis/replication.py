@@ -57,9 +57,8 @@ def measures(run_dir: Path) -> dict:
     }
 
 
-def report(run_dir: Path, figures_dir: Path, doc_dir: Path) -> str:
-    m = measures(run_dir)
-    rel = os.path.relpath(figures_dir, doc_dir)
+def _rows(m: dict) -> list[tuple[str, str, str]]:
+    """(measure, the paper's value, this run's value) of the table."""
     rows = [
         ("gain reductions over the run", "10 (over 1000 trials)", _stat(m["gain_reductions"])),
         ("good window before training (ms)", "< 4", f"{m['window_before_ms']:.2f} (all learners start at the same gain)"),
@@ -76,6 +75,18 @@ def report(run_dir: Path, figures_dir: Path, doc_dir: Path) -> str:
         name = f"{variable} {int(round(lead * 1e3))} ms ahead" if lead else variable
         rows.append((f"R² of the state PC's rate vs {name}, after", "shown qualitatively (Fig. 3F)",
                      _stat(m["r2"][:, j])))
+    return rows
+
+
+def report(run_dir: Path, figures_dir: Path, doc_dir: Path, also: Path | None = None, also_label: str = "") -> str:
+    """The page; ``also``: a second run of the same task (another release mechanism), one more column."""
+    m = measures(run_dir)
+    rel = os.path.relpath(figures_dir, doc_dir)
+    rows = _rows(m)
+    extra = [value for _, _, value in _rows(measures(also))] if also is not None else None
+    head = "| measure | paper | this code |" + (f" {also_label} |" if extra else "")
+    rule = "| --- | --- | --- |" + (" --- |" if extra else "")
+    table = [f"| {a} | {b} | {c} |" + (f" {extra[k]} |" if extra else "") for k, (a, b, c) in enumerate(rows)]
     lines = [
         "# Replication: the paper's results from a default paper run",
         "",
@@ -86,9 +97,13 @@ def report(run_dir: Path, figures_dir: Path, doc_dir: Path) -> str:
         "the arm and ballistics (`cerebtorch window`) at each learner's final gain. The snapshot",
         f"measures (R², spikes near the window) use the {m['snapshot_learners']} learners the run snapshots.",
         "",
-        "| measure | paper | this code |",
-        "| --- | --- | --- |",
-        *[f"| {a} | {b} | {c} |" for a, b, c in rows],
+        *([f"The last column is the same task with the matched release rule ({also_label}; "
+           "docs/robustness.md), from `cerebtorch fit --config configs/compare/matched.yaml`, same seeds."] if extra
+          else []),
+        "",
+        head,
+        rule,
+        *table,
         "",
         "## Acceptance (issue 4)",
         "",
@@ -145,10 +160,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("run_dir")
     parser.add_argument("--out", default="docs/replication.md")
     parser.add_argument("--figures", default="docs/figures/replication")
+    parser.add_argument("--also", default=None, help="a second run of the same task: one more column")
+    parser.add_argument("--also-label", default="matched release rule", help="that column's heading")
     args = parser.parse_args(argv)
     run_dir, out, figs = Path(args.run_dir), Path(args.out), Path(args.figures)
     write_paper_figures(run_dir, figs)
-    text = report(run_dir, figs, out.parent)
+    text = report(run_dir, figs, out.parent, Path(args.also) if args.also else None, args.also_label)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text + "\n")
     print(text)
