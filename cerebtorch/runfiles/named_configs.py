@@ -35,7 +35,7 @@ def named_config_path(value: str) -> Path | str:
     path = Path(value).expanduser()
     if any(c in value for c in ":{\n"):                    # YAML given inline
         return value
-    if path.is_file():
+    if path.exists():               # a file, or something that is not one: the reader says which
         return path
     name = value.removeprefix("./").removeprefix("configs/").removesuffix(SUFFIX)
     packaged = config_dir() / f"{name}{SUFFIX}"

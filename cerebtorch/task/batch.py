@@ -61,6 +61,12 @@ NONFINITE_CHECKS = ("release probability", "state")
 ``what``): the learner's release distribution, then its state and the throw"""
 
 
+def active_mask(result: TrialResult) -> torch.Tensor:
+    """(B,) bool: the learners of ``result`` still running after its trial (all of them where
+    ``result.active`` is None); B is the result's own, also for a result gathered over processes."""
+    return torch.ones_like(result.hit, dtype=torch.bool) if result.active is None else result.active
+
+
 class NonFiniteError(RuntimeError):
     """A learner's state became NaN or infinite.
 

@@ -40,6 +40,7 @@ from cerebtorch.task.throwing import (NonFiniteError, NonFiniteWarning, Throwing
                                       TrialResult, UnreachableTargetWarning, reachability_warning)
 from cerebtorch.training.distributed import LearnerShard, LearnerShardStrategy, merge_events
 from cerebtorch.validation import ConfigError, check_int
+from cerebtorch.task.batch import active_mask
 
 
 class LearnerState(NamedTuple):
@@ -189,7 +190,7 @@ class ThrowingModule(pl.LightningModule):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NonFiniteWarning)     # reported below, whatever the filters
             result = self._trial()
-        active = self.task.active if result.active is None else result.active
+        active = active_mask(result)
         for b, at, what in self.task.nonfinite_events[n_events:]:
             b += self.learner_offset
             print(f"cerebtorch fit: learner {b} (seed {self.seed + b}): {what} became non-finite "

@@ -165,7 +165,7 @@ def _cases(tmp: Path) -> dict:
         "bench_device": (["bench", "--device", "nonsense"], "--device"),
         "bench_type": (["bench", "--trials", "x"], "--trials"),
         "bench_threads": (["bench", "--threads", "-1"], "--threads"),
-        "study_unknown": (["study", "nope"], "heights, noise, two_link"),
+        "study_unknown": (["study", "nope"], "heights, noise, robustness, two_link"),
         "command_unknown": (["frobnicate"], "frobnicate"),
     }
 

@@ -13,6 +13,7 @@ import yaml
 from cerebtorch.studies import heights, two_link
 from cerebtorch.task.throwing import ThrowingConfig
 from cerebtorch.task.config_io import config_from_dict
+from cerebtorch.validation import ConfigError
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,9 +55,7 @@ def test_two_link_study_quick_run_writes_finite_results(tmp_path):
     assert (tmp_path / "two_link.png").stat().st_size > 10_000
 
 
-def test_two_link_study_refuses_a_one_link_config(tmp_path, capsys):
-    with pytest.raises(SystemExit) as exit_info:
+def test_two_link_study_refuses_a_one_link_config(tmp_path):
+    with pytest.raises(ConfigError, match="needs two"):
         two_link.main(["--config", str(ROOT / "configs" / "quick.yaml"), "--out", str(tmp_path)])
-    assert exit_info.value.code == 2
-    assert "needs two" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())

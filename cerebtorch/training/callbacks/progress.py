@@ -24,6 +24,7 @@ import pytorch_lightning as pl
 from tqdm import tqdm
 
 from cerebtorch.validation import check_int, check_range
+from cerebtorch.task.batch import active_mask
 
 LIGHTNING_NOISE = (
     "💡 Tip:",                              # advertisements for Lightning's cloud services
@@ -106,7 +107,7 @@ class TrialProgress(pl.Callback):
         result = module.last_result
         if result is None or not self.enabled:
             return
-        active = module.task.active if result.active is None else result.active
+        active = active_mask(result)
         self._hits.append(float(result.hit.cpu()[active.cpu()].double().mean()) if bool(active.any()) else 0.0)
         done = result.trial + 1
         if self._bar is not None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import torch
 
 from cerebtorch.training.callbacks.base import EveryNTrials, tensorboard
+from cerebtorch.task.batch import active_mask
 
 
 class ReleaseMedian(EveryNTrials):
@@ -22,7 +23,7 @@ class ReleaseMedian(EveryNTrials):
         result = module.last_result
         if result is None:
             return
-        active = module.task.active if result.active is None else result.active
+        active = active_mask(result)
         self._times_ms.append(result.release_time_s.double().cpu()[active.cpu()] * 1e3)
         step = self.due(module)
         tb = tensorboard(trainer)
