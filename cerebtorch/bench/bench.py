@@ -30,6 +30,7 @@ import torch
 
 DEFAULT_BATCH_SIZES = (1, 32, 256, 1024, 4096)
 PEER_BATCH_SIZES = (1, 32, 256)
+NOISE_BATCH_SIZES = (1, 16, 256)
 
 
 def _rss_mb() -> float:
@@ -42,11 +43,13 @@ def _peak_rss_mb() -> float:
 
 
 def measure_paper_model(n_learners: int, trials: int, warmup: int, device: str, max_seconds: float,
-                        seed: int = 0) -> dict:
-    """One B: one-time costs, median ms per trial, learner-trials/s and peak memory."""
-    from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
+                        seed: int = 0, case: str = "none") -> dict:
+    """One B: one-time costs, median ms per trial (wall and process CPU), learner-trials/s and peak
+    memory, for the benchmark case ``case`` (:mod:`cerebtorch.bench.cases`)."""
+    from cerebtorch.bench.cases import bench_config
+    from cerebtorch.task.throwing import ThrowingTask
 
-    config = ThrowingConfig()
+    config = bench_config(case)
     cuda = device.startswith("cuda")
     if cuda:
         torch.cuda.reset_peak_memory_stats()
@@ -56,9 +59,10 @@ def measure_paper_model(n_learners: int, trials: int, warmup: int, device: str, 
     levels = min(config.curriculum.max_level, warmup + trials) + 1
     start = time.perf_counter()
     saved = task.gain_level.clone()
-    for level in range(levels):       # the swings every timed trial can reach: one-time work
-        task.gain_level.fill_(level)
-        task.learner.groups(task.swing_batch())
+    if not config.noise.swing_is_noisy:   # noisy swings are never cached: nothing to fill
+        for level in range(levels):       # the swings every timed trial can reach: one-time work
+            task.gain_level.fill_(level)
+            task.learner.groups(task.swing_batch())
     task.gain_level.copy_(saved)
     fill_s = time.perf_counter() - start
     warm = []
@@ -67,20 +71,23 @@ def measure_paper_model(n_learners: int, trials: int, warmup: int, device: str, 
         task.trial()
         _sync(device)
         warm.append(time.perf_counter() - t0)
-    times, begin = [], time.perf_counter()
+    times, cpu, begin = [], [], time.perf_counter()
     for _ in range(trials):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         task.trial()
         _sync(device)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         if time.perf_counter() - begin > max_seconds:
             break
     ms = 1000.0 * statistics.median(times)
     peak = ((torch.cuda.max_memory_allocated() - base) / 2**20 if cuda else _peak_rss_mb() - base_rss)
-    return {"B": n_learners, "ms_per_trial": ms, "learner_trials_per_s": n_learners / (ms / 1000.0),
+    return {"B": n_learners, "case": case, "ms_per_trial": ms, "ms_per_learner_trial": ms / n_learners,
+            "learner_trials_per_s": n_learners / (ms / 1000.0),
+            "cpu_ms_per_learner_trial": 1000.0 * statistics.median(cpu) / n_learners,
             "peak_mem_mb": peak, "peak_mem_mb_per_learner": peak / n_learners,
             "trials_timed": len(times), "ms_per_trial_min": 1000.0 * min(times),
-            "swing_cache_fill_s": fill_s, "swing_levels_filled": levels,
+            "swing_cache_fill_s": fill_s, "swing_levels_filled": levels if not config.noise.swing_is_noisy else 0,
             "first_trial_s": warm[0] if warm else None,
             "groups_at_end": len(set(task.gain_level.tolist()))}
 
@@ -91,22 +98,40 @@ def _sync(device: str) -> None:
 
 
 def _worker(argv: list[str]) -> int:
-    n, trials, warmup, device, max_seconds, threads = argv
-    if int(threads) > 0:
-        torch.set_num_threads(int(threads))
-    print(json.dumps(measure_paper_model(int(n), int(trials), int(warmup), device, float(max_seconds))))
+    n, trials, warmup, device, max_seconds, threads, case = argv
+    from cerebtorch.network.threads import apply_threads
+
+    used = apply_threads(int(n), None if threads == "auto" else int(threads), device)
+    row = measure_paper_model(int(n), int(trials), int(warmup), device, float(max_seconds), case=case)
+    print(json.dumps({**row, "threads_requested": threads, "threads": used}))
     return 0
 
 
-def _run_worker(n: int, args) -> dict:
+def _run_worker(n: int, threads: str, args) -> dict:
     cmd = [sys.executable, "-m", "cerebtorch.bench.bench", "--worker", str(n), str(args.trials),
-           str(args.warmup), args.device, str(args.max_seconds), str(args.threads)]
+           str(args.warmup), args.device, str(args.max_seconds), threads, args.noise]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
-        return {"B": n, "ms_per_trial": None, "learner_trials_per_s": None, "peak_mem_mb": None,
-                "error": f"worker exited {proc.returncode}: {' | '.join(tail)}"}
+        return {"B": n, "threads_requested": threads, "ms_per_trial": None, "learner_trials_per_s": None,
+                "peak_mem_mb": None, "error": f"worker exited {proc.returncode}: {' | '.join(tail)}"}
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _threads_list(text: str) -> list[str]:
+    """``--threads``: ``auto`` or a positive integer, or several separated by commas."""
+    out = []
+    for part in (x.strip().lower() for x in text.split(",")):
+        if part in ("auto", "0"):
+            out.append("auto")
+        elif part.isdigit() and 1 <= int(part) <= 1024:
+            out.append(str(int(part)))
+        else:
+            raise argparse.ArgumentTypeError(f"--threads must be 'auto' or integers in [1, 1024] separated "
+                                             f"by commas, got {text!r}")
+    if not out or len(set(out)) != len(out):
+        raise argparse.ArgumentTypeError(f"--threads must list each setting once, got {text!r}")
+    return out
 
 
 def _batch_sizes(text: str) -> list[int]:
@@ -120,16 +145,25 @@ def _batch_sizes(text: str) -> list[int]:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from cerebtorch.bench.cases import CASES
+
     p = argparse.ArgumentParser(prog="cerebtorch bench", description=__doc__.split("\n\n")[0])
-    p.add_argument("--batch-sizes", type=_batch_sizes, default=list(DEFAULT_BATCH_SIZES),
-                   help="learners per run, comma-separated (default 1,32,256,1024,4096)")
+    p.add_argument("--batch-sizes", type=_batch_sizes, default=None,
+                   help="learners per run, comma-separated (default 1,32,256,1024,4096; with --noise 1,16,256)")
     p.add_argument("--trials", type=int, default=10, help="timed trials per B (default 10)")
     p.add_argument("--warmup", type=int, default=2, help="untimed trials per B after the cache fill")
     p.add_argument("--max-seconds", type=float, default=120.0,
                    help="stop timing a B after this many seconds (at least one trial is timed)")
     p.add_argument("--device", default=os.environ.get("CEREBTORCH_DEVICE", "cpu"),
                    help="torch device (default: $CEREBTORCH_DEVICE or cpu)")
-    p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    p.add_argument("--threads", type=_threads_list, default=["auto"],
+                   help="kernel threads: 'auto' (chosen from B, or $CEREBTORCH_THREADS), N, or several "
+                        "to compare side by side, e.g. auto,1,2 (torch itself runs on one thread)")
+    p.add_argument("--noise", choices=CASES, default="none",
+                   help="the paper model noise-free (default), with sensory (0.01) or motor (1 N m) noise, "
+                        "or the two-link arm with motor noise")
+    p.add_argument("--repeat", type=int, default=1,
+                   help="run every setting this many times, alternating, and report medians (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.add_argument("--peers", action="store_true",
                    help="also run the reference network: cerebtorch, Brian2, BindsNET, in this run")
@@ -139,31 +173,43 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def bench_command(argv: list[str]) -> int:
+    from cerebtorch.bench.repeat import median_peers, median_rows, relative_to_best
+
     if argv[:1] == ["--worker"]:
         return _worker(argv[1:])
     args = _parser().parse_args(argv)
-    if args.trials < 1 or args.warmup < 0:
-        print("cerebtorch bench: --trials must be >= 1 and --warmup >= 0", file=sys.stderr)
+    if args.trials < 1 or args.warmup < 0 or not 1 <= args.repeat <= 100:
+        print("cerebtorch bench: --trials must be >= 1, --warmup >= 0 and --repeat in [1, 100]", file=sys.stderr)
         return 2
     if args.device.startswith("cuda") and not torch.cuda.is_available():
         print(f"cerebtorch bench: --device {args.device} but CUDA is not available", file=sys.stderr)
         return 2
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
+    if args.batch_sizes is None:
+        args.batch_sizes = list(DEFAULT_BATCH_SIZES if args.noise == "none" else NOISE_BATCH_SIZES)
     device_name = (torch.cuda.get_device_name(args.device) if args.device.startswith("cuda")
                    else f"cpu ({os.cpu_count()} cores)")
-    report = {"device": device_name, "torch": torch.__version__, "threads": torch.get_num_threads(),
-              "results": []}
+    report = {"device": device_name, "torch": torch.__version__, "threads": ",".join(args.threads),
+              "noise": args.noise, "repeat": args.repeat, "load_average": list(os.getloadavg()), "results": []}
     for n in args.batch_sizes:
-        row = _run_worker(n, args)
-        report["results"].append(row)
+        runs: dict = {t: [] for t in args.threads}
+        for _ in range(args.repeat):          # settings alternate, so load drifts hit each alike
+            for t in args.threads:
+                runs[t].append(_run_worker(n, t, args))
+        for t in args.threads:
+            report["results"].append(median_rows(runs[t]))
         if not args.json:
             print(f"  B={n}: done", file=sys.stderr, flush=True)
+    if len(args.threads) > 1:
+        report["relative_to_best"] = relative_to_best(report["results"])
     if args.peers:
         from cerebtorch.bench.peers import run_peers
 
-        report["peers"] = run_peers(args.peer_batch_sizes, args.peer_trials,
-                                    log=None if args.json else lambda s: print(s, file=sys.stderr, flush=True))
+        say = None if args.json else (lambda s: print(s, file=sys.stderr, flush=True))
+        # every system on the first setting's thread count (auto: one, as torch's own ops want)
+        torch.set_num_threads(1 if args.threads[0] == "auto" else int(args.threads[0]))
+        peer_runs = [run_peers(args.peer_batch_sizes, args.peer_trials, log=say) for _ in range(args.repeat)]
+        report["peers"] = median_peers(peer_runs) if args.repeat > 1 else peer_runs[0]
+    report["load_average_end"] = list(os.getloadavg())
     if args.json:
         print(json.dumps(report))
     else:
@@ -176,19 +222,33 @@ def _fmt(x, spec: str) -> str:
 
 
 def format_report(report: dict) -> str:
-    lines = [f"cerebtorch bench: paper model, default config | device {report['device']} | "
-             f"torch {report['torch']} | threads {report['threads']}",
-             "peak memory: CPU peak RSS minus RSS before the task was built (CUDA: allocator peak)", "",
-             "| B | ms / trial | learner-trials / s | peak mem (MB) | MB / learner | swing cache fill (s) | first trial (s) |",
-             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    load = "/".join(f"{x:.1f}" for x in report.get("load_average", []))
+    end = "/".join(f"{x:.1f}" for x in report.get("load_average_end", []))
+    lines = [f"cerebtorch bench: paper model, noise {report.get('noise', 'none')} | device {report['device']} | "
+             f"torch {report['torch']} | threads {report['threads']} | repeat {report.get('repeat', 1)} "
+             f"(medians) | load average {load} -> {end}",
+             "peak memory: CPU peak RSS minus RSS before the task was built (CUDA: allocator peak); "
+             "CPU ms: the worker's process CPU time (all its threads)", "",
+             "| B | threads | ms / trial | ms / learner-trial | learner-trials / s | CPU ms / learner-trial "
+             "| peak mem (MB) | MB / learner | swing cache fill (s) | first trial (s) |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in report["results"]:
+        label = f"{r.get('threads_requested', '-')}" + (f" ({r['threads']})" if "threads" in r else "")
         if r.get("error"):
-            lines.append(f"| {r['B']} | error: {r['error']} | | | | | |")
+            lines.append(f"| {r['B']} | {label} | error: {r['error']} | | | | | | | |")
             continue
-        lines.append(f"| {r['B']} | {r['ms_per_trial']:.2f} | {r['learner_trials_per_s']:.0f} | "
+        lines.append(f"| {r['B']} | {label} | {r['ms_per_trial']:.2f} | {r['ms_per_learner_trial']:.3f} | "
+                     f"{r['learner_trials_per_s']:.0f} | {_fmt(r.get('cpu_ms_per_learner_trial'), '.3f')} | "
                      f"{r['peak_mem_mb']:.0f} | {r['peak_mem_mb_per_learner']:.2f} | "
                      f"{r['swing_cache_fill_s']:.2f} ({r['swing_levels_filled']} levels) | "
                      f"{_fmt(r.get('first_trial_s'), '.2f')} |")
+    if "relative_to_best" in report:
+        settings = list(dict.fromkeys(r.get("threads_requested") for r in report["results"]))
+        lines += ["", "ms per trial / the best setting's at the same B:", "",
+                  "| B | " + " | ".join(f"threads {t}" for t in settings) + " |",
+                  "| ---: |" + " ---: |" * len(settings)]
+        for B, row in report["relative_to_best"].items():
+            lines.append(f"| {B} | " + " | ".join(_fmt(row.get(t), ".2f") for t in settings) + " |")
     if "peers" in report:
         from cerebtorch.bench.peers import format_peers
 

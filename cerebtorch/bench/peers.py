@@ -246,14 +246,17 @@ def format_peers(peers: dict) -> str:
     Bs = peers["batch_sizes"]
     head = " | ".join(f"B = {B}" for B in Bs)
     lines = ["reference network (4280 Poisson 20 Hz -> 6 adaptive-threshold cells, 500 x 1 ms, Hebbian), "
-             "ms per learner-trial, one run:", "", f"| system | {head} |", "| --- |" + " ---: |" * len(Bs)]
+             "ms per learner-trial, " + (f"median of {peers['repeats']} runs:" if peers.get("repeats", 1) > 1
+                                         else "one run:"), "", f"| system | {head} |", "| --- |" + " ---: |" * len(Bs)]
     for name, row in peers["ms_per_learner_trial"].items():
         label = name + (f" {peers['versions'][name]}" if name in peers.get("versions", {}) else "")
         if name in peers["errors"] and not any(v for v in row.values()):
             lines.append(f"| {label} | " + " | ".join("n/a" for _ in Bs) + " |")
             continue
         lines.append(f"| {label} | " + " | ".join("-" if row.get(B) is None else f"{row[B]:.3f}" for B in Bs) + " |")
-    lines += ["", "ratio (system's time / cerebtorch event-driven time):", "",
+    lines += ["", "ratio (system's time / cerebtorch event-driven time" +
+              (f", median over {peers['repeats']} runs of each run's ratio" if peers.get("repeats", 1) > 1 else "")
+              + "):", "",
               f"| system | {head} |", "| --- |" + " ---: |" * len(Bs)]
     for name, row in peers["ratio_to_cerebtorch"].items():
         lines.append(f"| {name} | " + " | ".join("-" if row.get(B) is None else f"{row[B]:.1f}x" for B in Bs) + " |")

@@ -45,7 +45,7 @@ import numba  # noqa: F401 - the kernels below are numba code
 import numpy as np
 import torch
 
-from cerebtorch.network.compiled import compile_kernel, pick_kernel, torch_thread_budget
+from cerebtorch.network.compiled import compile_kernel, pick_kernel, kernel_thread_budget
 from cerebtorch.network.neurons import (AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_step,
                                         neuron_step)
 from cerebtorch.validation import ConfigError, check_int, check_positive, check_range
@@ -392,7 +392,7 @@ def run_fast(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray) -> tor
     inside the kernel: same spikes as :func:`run_eager` on those inputs; updates ``w`` in place."""
     spikes = torch.empty(w.shape[0], params.n_steps, params.n_cells, dtype=w.dtype)
     args = kernel_args(params, w, seeds, spikes)
-    with torch_thread_budget():
+    with kernel_thread_budget():
         pick_kernel(_fast_kernel, w.shape[0])(*args)
     return spikes
 

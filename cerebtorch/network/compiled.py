@@ -1,5 +1,6 @@
 """What every numba kernel of the network shares: compiling a parallel and a serial version,
-picking one for the batch size, and running on torch's thread budget.
+picking one for the batch size, and running on the kernel thread budget
+(:mod:`cerebtorch.network.threads`).
 
 Kernels run the reference arithmetic in the tensor's own dtype (float32 stays float32, no fused
 multiply-add) on zero-copy NumPy views of the tensors' memory, so that their results agree
@@ -13,6 +14,8 @@ import contextlib
 import numba
 import numpy as np
 import torch
+
+from cerebtorch.network.threads import kernel_threads
 
 PARALLEL_MIN_ITEMS = 4
 """outer-loop length (learners) from which the parallel version is used"""
@@ -44,8 +47,9 @@ def numpy_dtype(dtype: torch.dtype):
 
 
 @contextlib.contextmanager
-def torch_thread_budget():
-    """Run numba's parallel loop on torch's thread budget and leave torch's setting as it was.
+def kernel_thread_budget():
+    """Run numba's parallel loop on :func:`cerebtorch.network.threads.kernel_threads` threads
+    (torch's count unless a run set its own) and leave torch's setting as it was.
 
     numba's OpenMP layer shares libgomp with torch and, when it launches, sets the OpenMP thread
     count to its own (all cores). That silently overrode ``torch.set_num_threads`` /
@@ -53,7 +57,7 @@ def torch_thread_budget():
     threads made small torch ops (a 0.1 ms ``bmm``) take ~8 ms.
     """
     n_torch = torch.get_num_threads()
-    numba.set_num_threads(max(1, min(n_torch, numba.config.NUMBA_NUM_THREADS)))
+    numba.set_num_threads(max(1, min(kernel_threads(), numba.config.NUMBA_NUM_THREADS)))
     try:
         yield
     finally:

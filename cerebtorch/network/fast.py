@@ -14,7 +14,7 @@ import numba
 import numpy as np
 import torch
 
-from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, torch_thread_budget
+from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
 
 __all__ = ["all_finite_cpu", "event_drive_cpu", "ltp_commit_cpu", "pair_drive_cpu"]
@@ -63,7 +63,7 @@ def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floo
     g = np.asarray(grids, dtype=np.int64).reshape(-1, 5)
     out = torch.empty(h0.shape[0], n_cells, dtype=dtype)
     x = out.numpy()
-    with torch_thread_budget():
+    with kernel_thread_budget():
         pick_kernel(_pair_exponent_kernel, h0.shape[0] // 64)(
             h0.contiguous().numpy(), h1.contiguous().numpy(), g[:, 0].copy(), g[:, 1].copy(),
             g[:, 2].copy(), g[:, 3].copy(), g[:, 4].copy(), np_dtype(floor), np_dtype(np.nan), x)
@@ -121,7 +121,7 @@ def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, inv_norm_granul
     the dense product would round, then normalised and gained as in
     :meth:`cerebtorch.learners.cerebellar.CerebellarLearner.drive`; same value to rounding.
     """
-    with torch_thread_budget():
+    with kernel_thread_budget():
         pick_kernel(_event_drive_kernel, len(learners))(granule.ptr, granule.index, inv_norm_granule.contiguous().numpy(),
                             w_exc.numpy(), stellate.ptr, stellate.index,
                             inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
@@ -185,7 +185,7 @@ def ltp_commit_cpu(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows
     written, so a discarded change leaves it bit-for-bit as it was.
     """
     np_dtype = w_exc.numpy().dtype.type
-    with torch_thread_budget():
+    with kernel_thread_budget():
         pick_kernel(_ltp_commit_kernel, len(learners))(granule.contiguous().numpy(), stellate.contiguous().numpy(),
                            G_exc.contiguous().numpy(), A_exc.contiguous().numpy(),
                            G_inh.contiguous().numpy(), A_inh.contiguous().numpy(),
@@ -215,7 +215,7 @@ _all_finite_kernel = compile_kernel(_all_finite_kernel_py)
 def all_finite_cpu(*weights: torch.Tensor) -> torch.Tensor:
     """(B,) True where every entry of each (B, ...) tensor is finite; one pass, no temporaries."""
     out = np.ones(weights[0].shape[0], dtype=np.bool_)
-    with torch_thread_budget():
+    with kernel_thread_budget():
         for w in weights:
             w3 = w.detach().reshape(w.shape[0], -1, 1).numpy()
             pick_kernel(_all_finite_kernel, w.shape[0])(w3, out)

@@ -52,7 +52,7 @@ import numpy as np
 import torch
 
 from cerebtorch.network.backend import Backend
-from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, torch_thread_budget
+from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
 from cerebtorch.network.neuron_model import NeuronModel, NeuronParams, NeuronPopulation
 from cerebtorch.validation import ConfigError, check_finite, check_positive
@@ -185,7 +185,7 @@ def adaptive_threshold_run_cpu(drive: torch.Tensor, params: AdaptiveThresholdPar
     thr = state.threshold.detach().clone().contiguous()
     spikes = torch.empty_like(drive)
     margin = torch.empty_like(drive) if record_margin else torch.empty((1, 1, 1), dtype=drive.dtype)
-    with torch_thread_budget():
+    with kernel_thread_budget():
         pick_kernel(_run_kernel, drive_np.shape[0])(drive_np, v.numpy(), thr.numpy(), spikes.numpy(),
                                                     margin.numpy(), bool(record_margin),
                                                     *_kernel_constants(params, dt_s, cast))
@@ -237,7 +237,7 @@ def swing_traces_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s:
     traces = torch.empty_like(drive)
     ptr = np.empty((B, T + 1), dtype=np.int64)
     index = np.empty((B, T * N), dtype=np.int64)   # pages are touched only as spikes are written
-    with torch_thread_budget():
+    with kernel_thread_budget():
         pick_kernel(_swing_kernel, B)(x, v, thr, traces.numpy(), ptr, index,
                                       *_kernel_constants(params, dt_s, np_dtype),
                                       float(decay), float(1.0 - decay))

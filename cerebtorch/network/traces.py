@@ -12,7 +12,7 @@ import numba
 import numpy as np
 import torch
 
-from cerebtorch.network.compiled import compile_kernel, pick_kernel, torch_thread_budget
+from cerebtorch.network.compiled import compile_kernel, pick_kernel, kernel_thread_budget
 
 
 def exponential_filter(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.Tensor:
@@ -50,6 +50,6 @@ def exponential_filter_cpu(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.
     d = math.exp(-dt_s / tau_s)
     x = x.detach().contiguous()
     y = torch.empty_like(x)
-    with torch_thread_budget():
+    with kernel_thread_budget():
         pick_kernel(_filter_kernel, x.shape[0])(x.numpy(), y.numpy(), float(d), float(1.0 - d))
     return y

@@ -1,0 +1,79 @@
+"""The thread plan: its choice from the work and its overrides, and results that do not depend on it."""
+
+from __future__ import annotations
+
+import numba
+import pytest
+import torch
+
+from cerebtorch.network import threads
+from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
+from cerebtorch.validation import ConfigError
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+@pytest.fixture(autouse=True)
+def restore_kernel_threads():
+    yield
+    threads.set_kernel_threads(None)
+
+
+def test_default_threads_grow_with_the_learners_up_to_the_cores():
+    per = threads.LEARNERS_PER_THREAD
+    assert threads.default_threads(1, cores=16) == 1
+    assert threads.default_threads(per - 1, cores=16) == 1
+    assert threads.default_threads(2 * per, cores=16) == 2
+    assert threads.default_threads(256 * per, cores=16) == 16
+    assert threads.default_threads(256 * per, cores=2) == 2
+    assert 1 <= threads.default_threads(4096) <= threads.available_cores()
+
+
+def test_explicit_count_beats_the_environment_which_beats_the_default(monkeypatch):
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    assert threads.resolve_threads(1) == 1
+    monkeypatch.setenv(threads.ENV_VAR, "3")
+    assert threads.resolve_threads(1) == 3
+    assert threads.resolve_threads(1, requested=5) == 5
+    monkeypatch.setenv(threads.ENV_VAR, "auto")
+    assert threads.resolve_threads(1, requested=0) == 1
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, "two", True, threads.MAX_THREADS + 1])
+def test_bad_thread_counts_are_refused_naming_the_field(bad):
+    with pytest.raises(ConfigError, match=r"threads must be an integer in \[0, 1024\]"):
+        threads.parse_threads(bad)
+
+
+def test_a_bad_environment_value_names_the_variable(monkeypatch):
+    monkeypatch.setenv(threads.ENV_VAR, "many")
+    with pytest.raises(ConfigError, match=threads.ENV_VAR):
+        threads.resolve_threads(8)
+
+
+def test_apply_threads_puts_torch_on_one_thread_and_the_kernels_on_the_choice():
+    torch.set_num_threads(2)
+    assert threads.apply_threads(8, requested=2) == 2
+    assert torch.get_num_threads() == 1 and threads.kernel_threads() == 2
+
+
+def _run(config: ThrowingConfig, n_learners: int, n_threads: int, trials: int):
+    threads.set_kernel_threads(n_threads)
+    task = ThrowingTask(config, n_learners=n_learners, seed=3)
+    results = [task.trial() for _ in range(trials)]
+    return results, task.learner.w_exc.clone(), task.learner.w_inh.clone()
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba has one thread on this machine")
+@pytest.mark.parametrize("noise", [NoiseParams(), NoiseParams(sensory_sd=0.02), NoiseParams(motor_sd_nm=1.0)],
+                         ids=["noise-free", "sensory", "motor"])
+def test_one_and_two_kernel_threads_give_bit_identical_trials(noise):
+    """Learners are split between threads, never one learner's arithmetic: same bits either way."""
+    config = ThrowingConfig(noise=noise)
+    one, two = _run(config, 8, 1, 3), _run(config, 8, 2, 3)
+    assert any(bool(r.spikes.any()) for r in one[0])                          # not vacuous
+    for k, (a, b) in enumerate(zip(one[0], two[0])):
+        assert torch.equal(a.spikes, b.spikes), f"trial {k}: spikes differ"
+        for name in ("release_step", "release_time_s", "release_theta_rad", "outcome", "gain_level"):
+            assert torch.equal(getattr(a, name), getattr(b, name)), f"trial {k}: {name} differs"
+    assert torch.equal(one[1], two[1]) and torch.equal(one[2], two[2])
