@@ -16,6 +16,10 @@ import torch
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.cerebellum import inverse_norm
 from cerebtorch.network.encoding import MossyFibreEncoder
+from cerebtorch.network.threads import kernel_threads
+
+SWINGS_PER_THREAD = 2
+"""one-off swings per kernel thread that go through the encoder together"""
 
 
 class Swing(NamedTuple):
@@ -68,11 +72,20 @@ class GranuleSwings:
         """Swings of n learners at once, (n, T, n_vars) mossy values -> n :class:`Swing`, each as
         :meth:`compute` would make it alone: the encoder's neurons and trace filter run once on
         (n, T, n_cells), which lets the compiled kernels run the n swings in parallel; on the
-        compiled backend in spiking mode the spikes are also listed for the event-driven drive."""
-        tr = self.encoder.population_traces(mossy.to(self.dtype), self.backend)   # (n, T, n_gc), (n, T, n_sc)
-        return [self._from_traces(t_s, mossy[k], tr.granule[k], tr.stellate[k],
-                                  None if tr.events is None else (tr.events[0][k], tr.events[1][k]))
-                for k in range(mossy.shape[0])]
+        compiled backend in spiking mode the spikes are also listed for the event-driven drive.
+
+        The n swings go through the encoder :data:`SWINGS_PER_THREAD` per kernel thread at a time:
+        each swing's result is the same whatever the chunk, and the encoder's temporaries stay a
+        few swings large (at B = 256 all at once they were ~2 GB, each fresh page faulted in)."""
+        chunk = SWINGS_PER_THREAD * kernel_threads()
+        swings = []
+        for lo in range(0, mossy.shape[0], chunk):
+            part = mossy[lo:lo + chunk]
+            tr = self.encoder.population_traces(part.to(self.dtype), self.backend)  # (c, T, n_gc), (c, T, n_sc)
+            swings += [self._from_traces(t_s, part[k], tr.granule[k], tr.stellate[k],
+                                         None if tr.events is None else (tr.events[0][k], tr.events[1][k]))
+                       for k in range(part.shape[0])]
+        return swings
 
     def _from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:
         """A :class:`Swing` from one swing's mossy values (T, n_vars) and its contiguous PF

@@ -110,6 +110,7 @@ class MossyFibreEncoder(torch.nn.Module):
         self._axes = (_grid_axes(params.granule_grids, params.variables, params.granule_width)
                       + _grid_axes(params.stellate_grids, params.variables, params.stellate_width,
                                    offset=params.n_granule))
+        self._drive_buffers: dict = {}      # drive buffers of the compiled path (:meth:`drive_by_pair`)
 
     @property
     def variable_names(self) -> list[str]:
@@ -121,7 +122,8 @@ class MossyFibreEncoder(torch.nn.Module):
         d = (z - self.field_centre.to(mossy.dtype)) / self.field_sigma.to(mossy.dtype)
         return torch.exp(-0.5 * (d * d).sum(-1))
 
-    def drive_by_pair(self, mossy: torch.Tensor, population: str, compiled: bool = True) -> torch.Tensor:
+    def drive_by_pair(self, mossy: torch.Tensor, population: str, compiled: bool = True,
+                      reuse_buffer: bool = False) -> torch.Tensor:
         r""":meth:`drive` of one population (``"granule"`` or ``"stellate"``) computed grid by grid,
         with activations below the dtype's smallest normal number set to 0:
         mossy (..., n_vars) -> (..., n_cells of the population).
@@ -138,7 +140,9 @@ class MossyFibreEncoder(torch.nn.Module):
         rather than evaluated: it would be sub-normal or 0 anyway, and ``exp`` into the sub-normal
         range costs ~40x more than elsewhere on the CPU (about half the fibre-steps of a swing lie
         that far from their field). The change is below ``gain * tiny`` per drive value.
-        ``compiled=False`` (and any non-CPU device) does the same in torch ops.
+        ``compiled=False`` (and any non-CPU device) does the same in torch ops. ``reuse_buffer``
+        (compiled path only): write into this encoder's buffer for the population, which the next
+        such call overwrites; for a caller that consumes the drive at once.
         """
         if population not in ("granule", "stellate"):
             raise ValueError(f"population must be 'granule' or 'stellate', got {population!r}")
@@ -159,8 +163,10 @@ class MossyFibreEncoder(torch.nn.Module):
             for (start, _, _, c0, c1, _, _) in axes:
                 layout.append((o0, o1, c0.shape[0], c1.shape[0], start - first))
                 o0, o1 = o0 + c0.shape[0], o1 + c1.shape[0]
+            buffer = self._buffer(population, rows.shape[0] * n_cells, mossy.dtype) if reuse_buffer else None
             out = pair_drive_cpu(torch.cat([h[0] for h in halves], 1), torch.cat([h[1] for h in halves], 1),
-                                 layout, n_cells, floor, float(gain))
+                                 layout, n_cells, floor, float(gain),
+                                 None if buffer is None else buffer.view(rows.shape[0], n_cells))
             return out.reshape(mossy.shape[:-1] + (n_cells,))
         out = torch.empty(rows.shape[0], n_cells, dtype=mossy.dtype, device=mossy.device)
         for (start, stop, *_), (h0, h1) in zip(axes, halves):
@@ -168,6 +174,14 @@ class MossyFibreEncoder(torch.nn.Module):
         far = out < floor
         out.masked_fill_(far, 0.0).exp_().masked_fill_(far, 0.0).mul_(gain)
         return out.reshape(mossy.shape[:-1] + (n_cells,))
+
+    def _buffer(self, population: str, numel: int, dtype: torch.dtype) -> torch.Tensor:
+        """This encoder's reusable (numel,) CPU buffer for ``population``'s drive, grown as needed."""
+        key = (population, dtype)
+        buffer = self._drive_buffers.get(key)
+        if buffer is None or buffer.numel() < numel:
+            buffer = self._drive_buffers[key] = torch.empty(numel, dtype=dtype)
+        return buffer[:numel]
 
     def drive(self, mossy: torch.Tensor) -> torch.Tensor:
         """Neuron drive in threshold units: (B, T, n_vars) -> (B, T, n_pf)."""
@@ -197,7 +211,7 @@ class MossyFibreEncoder(torch.nn.Module):
             return PFTraces(a[..., :n_gc].contiguous(), a[..., n_gc:].contiguous(), None)
         if backend is Backend.COMPILED:
             check_compiled_device(backend, mossy)
-            (g, g_events), (s, s_events) = (self._compiled_traces(self.drive_by_pair(mossy, name), neuron)
+            (g, g_events), (s, s_events) = (self._compiled_traces(self.drive_by_pair(mossy, name, reuse_buffer=True), neuron)
                                             for name, neuron in self._populations())
             return PFTraces(g, s, (g_events, s_events))
         u = self.drive(mossy)

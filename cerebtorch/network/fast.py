@@ -47,7 +47,7 @@ _finish_fields_kernel = compile_kernel(_finish_fields_kernel_py)
 
 
 def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floor: float,
-                   gain: float) -> torch.Tensor:
+                   gain: float, out: torch.Tensor | None = None) -> torch.Tensor:
     r"""Drive of separable 2-D Gaussian fields, (R, n_cells), from their 1-D exponents.
 
     ``h0`` (R, sum n0) and ``h1`` (R, sum n1) hold :math:`-\tfrac12 d^2` along each grid's two axes
@@ -56,12 +56,15 @@ def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floo
     least ``floor`` and 0 elsewhere. The sum and the product by the gain are single
     operations in the tensors' dtype, as in torch; the ``exp`` is torch's own (its CPU kernel,
     so values are bit-identical to the torch expression), applied to NaN where the field is cut
-    off (NaN is as cheap as any value, an exponent below the floor is not).
+    off (NaN is as cheap as any value, an exponent below the floor is not). ``out`` (R, n_cells),
+    contiguous, receives the result if given (a buffer reused from call to call spares the page
+    faults of a fresh multi-megabyte allocation, which cost as much as the kernel).
     """
     dtype = h0.dtype
     np_dtype = numpy_dtype(dtype)
     g = np.asarray(grids, dtype=np.int64).reshape(-1, 5)
-    out = torch.empty(h0.shape[0], n_cells, dtype=dtype)
+    if out is None:
+        out = torch.empty(h0.shape[0], n_cells, dtype=dtype)
     x = out.numpy()
     with kernel_thread_budget():
         pick_kernel(_pair_exponent_kernel, h0.shape[0] // 64)(

@@ -194,23 +194,38 @@ def adaptive_threshold_run_cpu(drive: torch.Tensor, params: AdaptiveThresholdPar
 
 
 def _swing_kernel_py(drive, v, thr, traces, ptr, index, d_m, one_minus_d_m, d_th, rest, jump, reset,
-                     v_reset, decay, one_minus_decay):
+                     v_reset, decay, one_minus_decay, zero, one):
     B, T, N = drive.shape
+    words = (N + 7) // 8
     for b in numba.prange(B):
         acc = np.zeros(N)                          # float64 trace state, cast on store
+        vb_n = v[b]
+        th_n = thr[b]
+        fired = np.zeros(8 * words, np.uint8)      # this step's spikes, scanned 8 cells a word
+        fired_words = fired.view(np.uint64)
         p = 0
         ptr[b, 0] = 0
         for t in range(T):
+            x = drive[b, t]
+            y = traces[b, t]
+            # branch-free, so the compiler vectorises it: neuron_step's arithmetic, with the jump
+            # added as `th + J * spike` (adding J * 0 = 0 leaves th as it is, bit for bit)
             for n in range(N):
-                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
-                                                d_th, rest, jump, reset, v_reset)
-                v[b, n] = vb
-                thr[b, n] = th
-                acc[n] = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
-                traces[b, t, n] = acc[n]
-                if spiked:
-                    index[b, p] = n
-                    p += 1
+                vb = vb_n[n] * d_m + x[n] * one_minus_d_m
+                th = rest + (th_n[n] - rest) * d_th
+                spiked = vb >= th
+                th_n[n] = th + jump * (one if spiked else zero)
+                vb_n[n] = v_reset if (reset and spiked) else vb
+                a = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
+                acc[n] = a
+                y[n] = a
+                fired[n] = 1 if spiked else 0
+            for w in range(words):                 # spikes are ~0.2 % of cells: skip empty words
+                if fired_words[w] != 0:
+                    for n in range(8 * w, min(8 * w + 8, N)):
+                        if fired[n]:
+                            index[b, p] = n
+                            p += 1
             ptr[b, t + 1] = p
 
 
@@ -240,7 +255,7 @@ def swing_traces_cpu(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s:
     with kernel_thread_budget():
         pick_kernel(_swing_kernel, B)(x, v, thr, traces.numpy(), ptr, index,
                                       *_kernel_constants(params, dt_s, np_dtype),
-                                      float(decay), float(1.0 - decay))
+                                      float(decay), float(1.0 - decay), np_dtype(0.0), np_dtype(1.0))
     return traces, [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]
 
 
