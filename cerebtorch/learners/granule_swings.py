@@ -89,13 +89,17 @@ class GranuleSwings:
 
     def _from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:
         """A :class:`Swing` from one swing's mossy values (T, n_vars) and its contiguous PF
-        traces, granule (T, n_gc) and stellate (T, n_sc)."""
+        traces, granule (T, n_gc) and stellate (T, n_sc).
+
+        ``A`` is computed as ``(ab^T (dt x))^T``, the same dot products over T as ``(dt x)^T ab`` (and
+        the same bits, which a test holds), in a third of the time: BLAS streams the (T, n) traces once
+        along their rows instead of through a transposed operand."""
         state_ab = self.state_ab(mossy).to(self.dtype)                             # (T, n_state)
         dt = self.task.dt_s
         return Swing(t_s=t_s, granule=granule, stellate=stellate,
                      inv_norm_granule=inverse_norm(granule), inv_norm_stellate=inverse_norm(stellate),
-                     state_ab=state_ab, A_exc=dt * granule.T @ state_ab, G_exc=dt * granule.sum(0),
-                     A_inh=dt * stellate.T @ (1.0 - state_ab), G_inh=dt * stellate.sum(0),
+                     state_ab=state_ab, A_exc=(state_ab.T @ (dt * granule)).T, G_exc=dt * granule.sum(0),
+                     A_inh=((1.0 - state_ab).T @ (dt * stellate)).T, G_inh=dt * stellate.sum(0),
                      events=events)
 
     def state_ab(self, mossy: torch.Tensor) -> torch.Tensor:

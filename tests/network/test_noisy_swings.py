@@ -146,3 +146,18 @@ def test_drive_by_pair_on_cuda_matches_the_cpu_to_rounding():
     cpu = enc.drive_by_pair(mossy, "granule")
     gpu = enc.to("cuda").drive_by_pair(mossy.cuda(), "granule").cpu()
     torch.testing.assert_close(gpu, cpu, rtol=1e-5, atol=1e-30)
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_swing_sums_are_the_dense_products_bit_for_bit(dtype):
+    """A swing's A and G are (dt x)^T ab and dt x^T 1 (as the code had them written), whatever
+    order BLAS is handed the operands in."""
+    task = ThrowingTask(ThrowingConfig(dtype=dtype, noise=NoiseParams(sensory_sd=0.02)), n_learners=3, seed=4)
+    _, normals = task._draws()
+    batch = task.swing_batch(normals)
+    dt = task.config.dt_s
+    for swing, _ in task.learner.groups(batch):
+        assert swing.granule.abs().sum() > 0
+        assert torch.equal(swing.A_exc, (dt * swing.granule).T @ swing.state_ab)
+        assert torch.equal(swing.A_inh, (dt * swing.stellate).T @ (1.0 - swing.state_ab))
+        assert torch.equal(swing.G_exc, dt * swing.granule.sum(0))
