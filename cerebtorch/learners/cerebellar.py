@@ -110,7 +110,7 @@ class CerebellarLearner(Learner):
 
     def groups(self, batch):
         """[(Swing, learner indices)] of this trial's swings (cached per key)."""
-        self.swings.backend = self.backend
+        self.swings.backend, self.swings.device_type = self.backend, self.device.type
         return self.swings.groups(batch, self.device)
 
     # ------------------------------------------------------------------ network

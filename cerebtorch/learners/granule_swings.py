@@ -19,7 +19,9 @@ from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.threads import kernel_threads
 
 SWINGS_PER_THREAD = 2
-"""one-off swings per kernel thread that go through the encoder together"""
+"""one-off swings per kernel thread that go through the encoder together (compiled backend)"""
+DEVICE_SWINGS_PER_CALL = 256
+"""one-off swings per encoder call on a GPU (~9 MB of drive and traces per swing in float32)"""
 
 
 class Swing(NamedTuple):
@@ -46,14 +48,24 @@ class GranuleSwings:
         self.encoder, self.purkinje, self.task, self.dtype = encoder, purkinje, task, dtype
         self._cache: dict[tuple, Swing] = {}
         self.backend = Backend.REFERENCE      # set by the learner, which owns the choice
+        self.device_type = "cpu"              # likewise: where the learner's tensors live
 
     def clear(self) -> None:
         self._cache.clear()
 
     @property
     def batched(self) -> bool:
-        """True when several swings go through the compiled encoder kernels in one call."""
-        return self.backend is Backend.COMPILED and self.task.encoding.mode == "spiking"
+        """True when a trial's one-off swings go through the encoder together: on the compiled
+        backend in spiking mode (its kernels run the swings in parallel), and on the grouped
+        backend off the CPU (a GPU, where one swing at a time leaves it idle)."""
+        if self.task.encoding.mode != "spiking":
+            return False
+        return self.backend is Backend.COMPILED or (self.backend is Backend.GROUPED and self.device_type != "cpu")
+
+    def chunk(self) -> int:
+        """One-off swings per encoder call: :data:`SWINGS_PER_THREAD` per kernel thread on the
+        compiled backend, :data:`DEVICE_SWINGS_PER_CALL` elsewhere."""
+        return SWINGS_PER_THREAD * kernel_threads() if self.backend is Backend.COMPILED else DEVICE_SWINGS_PER_CALL
 
     def get(self, key, t_s: torch.Tensor, mossy: torch.Tensor, device) -> Swing:
         """The cached swing for ``key`` from its mossy values (T, n_vars); None: not cached."""
@@ -74,10 +86,10 @@ class GranuleSwings:
         (n, T, n_cells), which lets the compiled kernels run the n swings in parallel; on the
         compiled backend in spiking mode the spikes are also listed for the event-driven drive.
 
-        The n swings go through the encoder :data:`SWINGS_PER_THREAD` per kernel thread at a time:
+        The n swings go through the encoder :meth:`chunk` at a time:
         each swing's result is the same whatever the chunk, and the encoder's temporaries stay a
         few swings large (at B = 256 all at once they were ~2 GB, each fresh page faulted in)."""
-        chunk = SWINGS_PER_THREAD * kernel_threads()
+        chunk = self.chunk()
         swings = []
         for lo in range(0, mossy.shape[0], chunk):
             part = mossy[lo:lo + chunk]
