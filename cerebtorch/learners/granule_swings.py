@@ -47,6 +47,7 @@ class GranuleSwings:
     def __init__(self, encoder: MossyFibreEncoder, purkinje, task, dtype: torch.dtype):
         self.encoder, self.purkinje, self.task, self.dtype = encoder, purkinje, task, dtype
         self._cache: dict[tuple, Swing] = {}
+        self._scratch: dict[tuple, torch.Tensor] = {}   # :meth:`_scaled`'s buffers
         self.backend = Backend.REFERENCE      # set by the learner, which owns the choice
         self.device_type = "cpu"              # likewise: where the learner's tensors live
 
@@ -110,9 +111,19 @@ class GranuleSwings:
         dt = self.task.dt_s
         return Swing(t_s=t_s, granule=granule, stellate=stellate,
                      inv_norm_granule=inverse_norm(granule), inv_norm_stellate=inverse_norm(stellate),
-                     state_ab=state_ab, A_exc=(state_ab.T @ (dt * granule)).T, G_exc=dt * granule.sum(0),
-                     A_inh=((1.0 - state_ab).T @ (dt * stellate)).T, G_inh=dt * stellate.sum(0),
+                     state_ab=state_ab, A_exc=(state_ab.T @ self._scaled(granule, dt)).T, G_exc=dt * granule.sum(0),
+                     A_inh=((1.0 - state_ab).T @ self._scaled(stellate, dt)).T, G_inh=dt * stellate.sum(0),
                      events=events)
+
+    def _scaled(self, traces: torch.Tensor, dt: float) -> torch.Tensor:
+        """``dt * traces`` in a buffer reused from swing to swing (valid until the next call): the
+        product is needed only for the next matrix product, and a fresh (T, n) tensor per swing
+        costs its page faults."""
+        key = (traces.shape, traces.dtype, traces.device)
+        buffer = self._scratch.get(key)
+        if buffer is None:
+            buffer = self._scratch[key] = torch.empty_like(traces)
+        return torch.mul(traces, dt, out=buffer)
 
     def state_ab(self, mossy: torch.Tensor) -> torch.Tensor:
         """AB inputs of the state PCs, (T, n_vars) mossy values -> (T, n_state) in [a_0, 1].
