@@ -16,6 +16,12 @@ import torch
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.cerebellum import inverse_norm
 from cerebtorch.network.encoding import MossyFibreEncoder
+from cerebtorch.network.threads import kernel_threads
+
+SWINGS_PER_THREAD = 2
+"""one-off swings per kernel thread that go through the encoder together (compiled backend)"""
+DEVICE_SWINGS_PER_CALL = 256
+"""one-off swings per encoder call on a GPU (~9 MB of drive and traces per swing in float32)"""
 
 
 class Swing(NamedTuple):
@@ -41,7 +47,9 @@ class GranuleSwings:
     def __init__(self, encoder: MossyFibreEncoder, purkinje, task, dtype: torch.dtype):
         self.encoder, self.purkinje, self.task, self.dtype = encoder, purkinje, task, dtype
         self._cache: dict[tuple, Swing] = {}
+        self._scratch: dict[tuple, torch.Tensor] = {}   # :meth:`_scaled`'s buffers
         self.backend = Backend.REFERENCE      # set by the learner, which owns the choice
+        self.device_type = "cpu"              # likewise: where the learner's tensors live
 
     def clear(self) -> None:
         self._cache.clear()
@@ -52,8 +60,17 @@ class GranuleSwings:
 
     @property
     def batched(self) -> bool:
-        """True when several swings go through the compiled encoder kernels in one call."""
-        return self.backend is Backend.COMPILED and self.task.encoding.mode == "spiking"
+        """True when a trial's one-off swings go through the encoder together: on the compiled
+        backend in spiking mode (its kernels run the swings in parallel), and on the grouped
+        backend off the CPU (a GPU, where one swing at a time leaves it idle)."""
+        if self.task.encoding.mode != "spiking":
+            return False
+        return self.backend is Backend.COMPILED or (self.backend is Backend.GROUPED and self.device_type != "cpu")
+
+    def chunk(self) -> int:
+        """One-off swings per encoder call: :data:`SWINGS_PER_THREAD` per kernel thread on the
+        compiled backend, :data:`DEVICE_SWINGS_PER_CALL` elsewhere."""
+        return SWINGS_PER_THREAD * kernel_threads() if self.backend is Backend.COMPILED else DEVICE_SWINGS_PER_CALL
 
     def get(self, key, t_s: torch.Tensor, mossy: torch.Tensor, device) -> Swing:
         """The cached swing for ``key`` from its mossy values (T, n_vars); None: not cached."""
@@ -72,22 +89,45 @@ class GranuleSwings:
         """Swings of n learners at once, (n, T, n_vars) mossy values -> n :class:`Swing`, each as
         :meth:`compute` would make it alone: the encoder's neurons and trace filter run once on
         (n, T, n_cells), which lets the compiled kernels run the n swings in parallel; on the
-        compiled backend in spiking mode the spikes are also listed for the event-driven drive."""
-        tr = self.encoder.population_traces(mossy.to(self.dtype), self.backend)   # (n, T, n_gc), (n, T, n_sc)
-        return [self._from_traces(t_s, mossy[k], tr.granule[k], tr.stellate[k],
-                                  None if tr.events is None else (tr.events[0][k], tr.events[1][k]))
-                for k in range(mossy.shape[0])]
+        compiled backend in spiking mode the spikes are also listed for the event-driven drive.
+
+        The n swings go through the encoder :meth:`chunk` at a time:
+        each swing's result is the same whatever the chunk, and the encoder's temporaries stay a
+        few swings large (at B = 256 all at once they were ~2 GB, each fresh page faulted in)."""
+        chunk = self.chunk()
+        swings = []
+        for lo in range(0, mossy.shape[0], chunk):
+            part = mossy[lo:lo + chunk]
+            tr = self.encoder.population_traces(part.to(self.dtype), self.backend)  # (c, T, n_gc), (c, T, n_sc)
+            swings += [self._from_traces(t_s, part[k], tr.granule[k], tr.stellate[k],
+                                         None if tr.events is None else (tr.events[0][k], tr.events[1][k]))
+                       for k in range(part.shape[0])]
+        return swings
 
     def _from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:
         """A :class:`Swing` from one swing's mossy values (T, n_vars) and its contiguous PF
-        traces, granule (T, n_gc) and stellate (T, n_sc)."""
+        traces, granule (T, n_gc) and stellate (T, n_sc).
+
+        ``A`` is computed as ``(ab^T (dt x))^T``, the same dot products over T as ``(dt x)^T ab`` (and
+        the same bits, which a test holds), in a third of the time: BLAS streams the (T, n) traces once
+        along their rows instead of through a transposed operand."""
         state_ab = self.state_ab(mossy).to(self.dtype)                             # (T, n_state)
         dt = self.task.dt_s
         return Swing(t_s=t_s, granule=granule, stellate=stellate,
                      inv_norm_granule=inverse_norm(granule), inv_norm_stellate=inverse_norm(stellate),
-                     state_ab=state_ab, A_exc=dt * granule.T @ state_ab, G_exc=dt * granule.sum(0),
-                     A_inh=dt * stellate.T @ (1.0 - state_ab), G_inh=dt * stellate.sum(0),
+                     state_ab=state_ab, A_exc=(state_ab.T @ self._scaled(granule, dt)).T, G_exc=dt * granule.sum(0),
+                     A_inh=((1.0 - state_ab).T @ self._scaled(stellate, dt)).T, G_inh=dt * stellate.sum(0),
                      events=events)
+
+    def _scaled(self, traces: torch.Tensor, dt: float) -> torch.Tensor:
+        """``dt * traces`` in a buffer reused from swing to swing (valid until the next call): the
+        product is needed only for the next matrix product, and a fresh (T, n) tensor per swing
+        costs its page faults."""
+        key = (traces.shape, traces.dtype, traces.device)
+        buffer = self._scratch.get(key)
+        if buffer is None:
+            buffer = self._scratch[key] = torch.empty_like(traces)
+        return torch.mul(traces, dt, out=buffer)
 
     def state_ab(self, mossy: torch.Tensor) -> torch.Tensor:
         """AB inputs of the state PCs, (T, n_vars) mossy values -> (T, n_state) in [a_0, 1].

@@ -42,6 +42,7 @@ from pytorch_lightning.accelerators import CPUAccelerator, CUDAAccelerator
 from pytorch_lightning.cli import LightningCLI
 from pytorch_lightning.utilities.exceptions import MisconfigurationException
 
+from cerebtorch.network.threads import apply_threads
 from cerebtorch.runfiles import strict_yaml
 from cerebtorch.runfiles.named_configs import resolve_config_args
 from cerebtorch.runfiles.rundir import RunLock, check_run_name, check_run_root
@@ -287,6 +288,7 @@ def _fit(cli, model, ckpt, write_figures) -> int:
     for s in previous:
         signal.signal(s, on_signal)
     try:
+        apply_threads(model.n_learners, device=model.task.device)   # torch 1 thread, kernels by the work
         cli.trainer.fit(model, datamodule=cli.datamodule, ckpt_path=ckpt, weights_only=True)
     except SystemExit:                      # Lightning's SIGTERMException / second Ctrl-C after our stop
         if model.stop_requested is None:
