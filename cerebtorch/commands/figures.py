@@ -1,4 +1,4 @@
-"""``cerebtorch figures RUN_DIR [--out DIR]``: the paper's figures from a run directory, and the
+"""``cerebtorch figures RUN_DIR [--out DIR] [--format png|svg|pdf]``: the paper's figures from a run directory, and the
 same figures written at the end of ``cerebtorch fit`` when ``run.figures`` is true.
 
 The figures are drawn into a temporary folder beside ``--out`` (unique to this process) and each
@@ -11,14 +11,14 @@ import os
 import shutil
 from pathlib import Path
 
+from cerebtorch.analysis.figures import FORMATS, write_paper_figures
 from cerebtorch.cli_args import OneLineParser
-from cerebtorch.analysis.figures import write_paper_figures
 from cerebtorch.runfiles.rundir import check_free_space, os_error_line
 from cerebtorch.runfiles.trials import RunFileError
 
 
-def write_figures_atomically(run_dir: str | Path, out: str | Path) -> list[Path]:
-    """:func:`write_paper_figures` of ``run_dir`` into ``out``, each file whole or absent."""
+def write_figures_atomically(run_dir: str | Path, out: str | Path, format: str = "png") -> list[Path]:
+    """:func:`write_paper_figures` of ``run_dir`` into ``out`` as ``format``, each file whole or absent."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RunFileError(f"{out}: exists and is not a folder (choose another --out)")
@@ -28,7 +28,7 @@ def write_figures_atomically(run_dir: str | Path, out: str | Path) -> list[Path]
         out.mkdir(parents=True, exist_ok=True)
         staging.mkdir(exist_ok=True)
         paths = []
-        for p in write_paper_figures(run_dir, staging):
+        for p in write_paper_figures(run_dir, staging, format=format):
             target = out / Path(p).name
             os.replace(p, target)
             paths.append(target)
@@ -52,10 +52,12 @@ def figures_command(argv: list[str] | None = None) -> int:
                             description="Write the paper's figures 3A-3F and 4A-4D from a run.")
     parser.add_argument("run_dir", help="a run directory (holding trials.csv, snapshots.pt, config.yaml)")
     parser.add_argument("--out", default=None, help="output folder (default: RUN_DIR/figures)")
+    parser.add_argument("--format", choices=FORMATS, default="png",
+                        help="png (200 dpi), or svg / pdf (vector, for slides and papers); default png")
     args = parser.parse_args(argv)
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
         raise RunFileError(f"{run_dir}: not a run directory ({'a file' if run_dir.exists() else 'no such folder'})")
-    for p in write_figures_atomically(run_dir, args.out or run_dir / "figures"):
+    for p in write_figures_atomically(run_dir, args.out or run_dir / "figures", args.format):
         print(p)
     return 0

@@ -102,3 +102,17 @@ def test_4d_draws_only_throws_that_reached_the_wall():
         tops = xy[:, 1]
         assert tops.max() == pytest.approx(0.5)
         assert all(y == 0 for x, y in xy if x < 0.1)      # nothing drawn in the 0 m bin
+
+
+def test_the_figures_command_writes_the_format_asked_for(run_dir, tmp_path):
+    """``cerebtorch figures RUN --format svg`` writes SVG files (XML with an <svg> root), one per panel."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "OMP_NUM_THREADS": "1"}
+    out = tmp_path / "svg"
+    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "figures", str(run_dir), "--out", str(out),
+                           "--format", "svg"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    files = sorted(out.iterdir())
+    assert files and all(f.suffix == ".svg" and b"<svg" in f.read_bytes()[:2000] for f in files)
+    bad = subprocess.run([sys.executable, "-m", "cerebtorch", "figures", str(run_dir), "--format", "gif"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--format" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
