@@ -8,6 +8,7 @@ owned by the module that does the work. Every command runs under
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -29,29 +30,49 @@ commands:
 """
 
 
+def _interrupted_while_starting(signum, frame) -> None:
+    """SIGINT while the command's modules load: leave at once. A KeyboardInterrupt raised inside an
+    import can leave a half-initialised module behind (numpy's, once), and nothing has been
+    written yet, so there is nothing to save or clean."""
+    name = sys.argv[1] if len(sys.argv) > 1 else "cerebtorch"
+    os.write(2, f"cerebtorch {name}: interrupted (Ctrl-C) while starting; nothing was written\n".encode())
+    os._exit(128 + int(signal.SIGINT))
+
+
+def _started() -> None:
+    """The command's modules are loaded: Ctrl-C raises KeyboardInterrupt again (the guard's one line)."""
+    if signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def _dispatch(command: str, rest: list[str]) -> int:
     if command == "window":
         from cerebtorch.commands.window import window_command
 
+        _started()
         return window_command(rest)
     if command == "fit":
         from cerebtorch.commands.figures import figures_after_fit
         from cerebtorch.training.cli import fit_command
 
+        _started()
         return fit_command(rest, write_figures=figures_after_fit)
     if command == "figures":
         from cerebtorch.commands.figures import figures_command
 
+        _started()
         return figures_command(rest)
     if command == "bench":
         from cerebtorch.bench.bench import bench_command
 
+        _started()
         return bench_command(rest)
     if command == "compare":
         from cerebtorch.runfiles import strict_yaml
         from cerebtorch.studies.compare import main as compare_main
 
         strict_yaml.install()
+        _started()
         return int(compare_main(rest) or 0)
     if command == "study":
         import importlib
@@ -63,13 +84,24 @@ def _dispatch(command: str, rest: list[str]) -> int:
         from cerebtorch.runfiles import strict_yaml
 
         strict_yaml.install()
-        return int(importlib.import_module(f"cerebtorch.studies.{rest[0]}").main(rest[1:]) or 0)
+        study = importlib.import_module(f"cerebtorch.studies.{rest[0]}")
+        _started()
+        return int(study.main(rest[1:]) or 0)
     print(f"cerebtorch: unknown command {command!r} (commands: fit, window, figures, bench, compare, study; "
           "cerebtorch --help)", file=sys.stderr)
     return 2
 
 
 def main(argv: list[str] | None = None) -> int:
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _interrupted_while_starting)
+    try:
+        return _main(argv)
+    finally:
+        _started()
+
+
+def _main(argv: list[str] | None) -> int:
     from cerebtorch.commands.errors import guarded, take_debug_flag
 
     argv, debug = take_debug_flag(list(sys.argv[1:] if argv is None else argv))
