@@ -32,6 +32,13 @@ from cerebtorch.learners.release_mlp import MlpReleaseLearner, MlpReleaseParams,
 from cerebtorch.validation import check_positive, check_range
 
 
+def cf_reward(feedback, too_high_penalty: float) -> torch.Tensor:
+    """(B,) float64 ``r = 1[no CF error] - too_high_penalty * 1[too high]``: what a learner told only
+    the CF error and the too-high signal can be rewarded with."""
+    hit = (~feedback.cf_error).to(torch.float64)
+    return hit - too_high_penalty * feedback.too_high.to(torch.float64)
+
+
 @dataclass(frozen=True)
 class ReinforceParams(MlpReleaseParams):
     """The REINFORCE comparator (module docstring)."""
@@ -67,8 +74,7 @@ class ReinforceComparator(MlpReleaseLearner):
 
     def reward(self, feedback) -> torch.Tensor:
         """(B,) float64 reward from the CF error and the too-high signal."""
-        hit = (~feedback.cf_error).to(torch.float64)
-        return hit - self.params.too_high_penalty * feedback.too_high.to(torch.float64)
+        return cf_reward(feedback, self.params.too_high_penalty)
 
     def learn(self, batch, context, release_time_s: torch.Tensor, feedback) -> None:
         """One (or ``updates_per_trial``) REINFORCE step(s), then the baseline moves toward r."""

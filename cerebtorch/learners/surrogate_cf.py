@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import torch
 
+from cerebtorch.learners.reinforce import cf_reward
 from cerebtorch.learners.release_mlp import released_step
 from cerebtorch.learners.surrogate import SurrogateLearner, SurrogateParams
 from cerebtorch.validation import check_positive, check_range
@@ -61,8 +62,7 @@ class SurrogateCfLearner(SurrogateLearner):
 
     def reward(self, feedback) -> torch.Tensor:
         """(B,) float64 reward from the CF error and the too-high signal."""
-        hit = (~feedback.cf_error).to(torch.float64)
-        return hit - self.params.too_high_penalty * feedback.too_high.to(torch.float64)
+        return cf_reward(feedback, self.params.too_high_penalty)
 
     def loss(self, batch, probs: torch.Tensor, release_time_s: torch.Tensor, feedback) -> torch.Tensor:
         """(B,) the score-function surrogate loss ``-(r - b) log p(k)``."""
