@@ -9,14 +9,18 @@ inputs and the per-swing sums the grouped plasticity path needs (:class:`Swing`)
 
 from __future__ import annotations
 
+import sys
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
 from cerebtorch.network.backend import Backend
-from cerebtorch.network.cerebellum import inverse_norm
+from cerebtorch.network.compiled import numpy_dtype
+from cerebtorch.network.cerebellum import NORMALISATION_EPS, inverse_norm
 from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.threads import kernel_threads
+from cerebtorch.network.traces import trace_sums_from_events
 
 SWINGS_PER_THREAD = 2
 """one-off swings per kernel thread that go through the encoder together (compiled backend)"""
@@ -48,6 +52,8 @@ class GranuleSwings:
         self.encoder, self.purkinje, self.task, self.dtype = encoder, purkinje, task, dtype
         self._cache: dict[tuple, Swing] = {}
         self._scratch: dict[tuple, torch.Tensor] = {}   # :meth:`_scaled`'s buffers
+        self._one_off = None                  # :meth:`_one_off_buffers`' arrays
+        self._one_off_free: list[int] = []    # their reference counts when nothing else holds them
         self.backend = Backend.REFERENCE      # set by the learner, which owns the choice
         self.device_type = "cpu"              # likewise: where the learner's tensors live
 
@@ -78,22 +84,33 @@ class GranuleSwings:
             return self.compute(t_s, mossy)
         key = (key, device)
         if key not in self._cache:
-            self._cache[key] = self.compute(t_s, mossy)
+            self._cache[key] = self.compute_many(t_s, mossy[None], one_off=False)[0]
         return self._cache[key]
 
     def compute(self, t_s: torch.Tensor, mossy: torch.Tensor) -> Swing:
-        """One swing from its mossy values (T, n_vars)."""
+        """One one-off swing from its mossy values (T, n_vars)."""
         return self.compute_many(t_s, mossy[None])[0]
 
-    def compute_many(self, t_s: torch.Tensor, mossy: torch.Tensor) -> list[Swing]:
+    def compute_many(self, t_s: torch.Tensor, mossy: torch.Tensor, one_off: bool = True) -> list[Swing]:
         """Swings of n learners at once, (n, T, n_vars) mossy values -> n :class:`Swing`, each as
         :meth:`compute` would make it alone: the encoder's neurons and trace filter run once on
         (n, T, n_cells), which lets the compiled kernels run the n swings in parallel; on the
         compiled backend in spiking mode the spikes are also listed for the event-driven drive.
 
-        The n swings go through the encoder :meth:`chunk` at a time:
-        each swing's result is the same whatever the chunk, and the encoder's temporaries stay a
-        few swings large (at B = 256 all at once they were ~2 GB, each fresh page faulted in)."""
+        ``one_off`` (a noisy swing, computed for one trial and thrown away): on the compiled
+        backend in spiking mode the encoder's product drive
+        (:meth:`~cerebtorch.network.encoding.MossyFibreEncoder.one_off_traces`) and the swing sums
+        from the spike lists (:func:`~cerebtorch.network.traces.trace_sums_from_events`), all n
+        swings in one call. A cached swing (``one_off=False``, and any other backend) is
+        :meth:`~cerebtorch.network.encoding.MossyFibreEncoder.population_traces` and the dense
+        sums, the n swings :meth:`chunk` at a time: each swing's result is the same whatever the
+        chunk, and the encoder's temporaries stay a few swings large (at B = 256 all at once they
+        were ~2 GB, each fresh page faulted in)."""
+        if one_off and self.backend is Backend.COMPILED and self.task.encoding.mode == "spiking":
+            tr = self.encoder.one_off_traces(mossy.to(self.dtype), self.backend, self._one_off_buffers(mossy.shape[:2]))
+            state_ab = self.state_ab(mossy).to(self.dtype)                         # (n, T, n_state)
+            return [self._from_events(t_s, state_ab[k], tr.granule[k], tr.stellate[k], (tr.events[0][k], tr.events[1][k]))
+                    for k in range(mossy.shape[0])]
         chunk = self.chunk()
         swings = []
         for lo in range(0, mossy.shape[0], chunk):
@@ -103,6 +120,45 @@ class GranuleSwings:
                                          None if tr.events is None else (tr.events[0][k], tr.events[1][k]))
                        for k in range(part.shape[0])]
         return swings
+
+    def _one_off_buffers(self, shape: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(granule, stellate) trace buffers (n, T, cells) for ``shape`` = (n, T) one-off swings:
+        the memory of the last call's once nothing refers to it any more (a trial's one-off swings
+        live until its learning step, or as long as a caller keeps one or a view of one), else
+        fresh memory. A fresh ~8 MB per swing cost more in page faults than the kernel that fills it.
+
+        The memory is NumPy's: every tensor made from it holds a reference to the array (through
+        its storage, whatever views are taken of it), so the array's reference count says whether
+        anything still uses it."""
+        n, T = shape
+        dims = ((T, self.encoder.n_granule), (T, self.encoder.n_stellate))
+        arrays = self._one_off
+        if (arrays is None or self._one_off_refs() != self._one_off_free or arrays[0].shape[1:] != dims[0]
+                or arrays[0].shape[0] < n or arrays[0].dtype != numpy_dtype(self.dtype)):
+            self._one_off = tuple(np.empty((n,) + d, dtype=numpy_dtype(self.dtype)) for d in dims)
+            self._one_off_free = self._one_off_refs()
+        return tuple(torch.from_numpy(a)[:n] for a in self._one_off)
+
+    def _one_off_refs(self) -> list[int]:
+        """The reference counts of the one-off buffers' arrays (compared with their count when
+        nothing else held them)."""
+        return [sys.getrefcount(a) for a in self._one_off]
+
+    def _from_events(self, t_s, state_ab, granule, stellate, events) -> Swing:
+        """A :class:`Swing` whose sums come from its spike lists: ``G``, ``A`` and the norms are
+        the sums of the (float64) traces the kernel filtered, in closed form per spike
+        (:func:`~cerebtorch.network.traces.trace_sums_from_events`), instead of passes over the
+        (T, n) traces: the same numbers to ~1e-15 in float64, to rounding of the stored traces in
+        float32. ``state_ab`` (T, n_state) in the learner's dtype."""
+        dt, tau = self.task.dt_s, self.task.encoding.trace_tau_s
+        G_exc, A_exc, total_exc = trace_sums_from_events(events[0], granule.shape[1], state_ab, tau, dt)
+        G_inh, A_inh, total_inh = trace_sums_from_events(events[1], stellate.shape[1], 1.0 - state_ab, tau, dt)
+        cast = {"dtype": self.dtype, "device": granule.device}
+        return Swing(t_s=t_s, granule=granule, stellate=stellate,
+                     inv_norm_granule=(1.0 / (NORMALISATION_EPS + total_exc)).to(**cast),
+                     inv_norm_stellate=(1.0 / (NORMALISATION_EPS + total_inh)).to(**cast),
+                     state_ab=state_ab, A_exc=A_exc.to(**cast), G_exc=G_exc.to(**cast),
+                     A_inh=A_inh.to(**cast), G_inh=G_inh.to(**cast), events=events)
 
     def _from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:
         """A :class:`Swing` from one swing's mossy values (T, n_vars) and its contiguous PF
@@ -130,7 +186,7 @@ class GranuleSwings:
         return torch.mul(traces, dt, out=buffer)
 
     def state_ab(self, mossy: torch.Tensor) -> torch.Tensor:
-        """AB inputs of the state PCs, (T, n_vars) mossy values -> (T, n_state) in [a_0, 1].
+        """AB inputs of the state PCs, (..., T, n_vars) mossy values -> (..., T, n_state) in [a_0, 1].
 
         A cell with ``lead_s > 0`` gets its variable ``round(lead_s / dt)`` steps ahead (held at
         the swing's last value past its end), so it learns to predict it.
@@ -138,12 +194,12 @@ class GranuleSwings:
         p = self.purkinje
         names = self.encoder.variable_names
         ranges = {v.name: (v.low, v.high) for v in self.task.encoding.variables}
-        T = mossy.shape[0]
+        T = mossy.shape[-2]
         columns = []
         for cell in p.state_cells:
             ahead = torch.clamp(torch.arange(T, device=mossy.device) + round(cell.lead_s / self.task.dt_s),
                                 max=T - 1)
-            value = mossy[ahead, names.index(cell.variable)]
+            value = mossy[..., ahead, names.index(cell.variable)]
             lo, hi = ranges[cell.variable]
             nu = ((value - lo) / (hi - lo)).clamp(0.0, 1.0)
             columns.append(p.ab_spontaneous + (1.0 - p.ab_spontaneous) * nu)

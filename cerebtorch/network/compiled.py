@@ -21,14 +21,17 @@ PARALLEL_MIN_ITEMS = 4
 """outer-loop length (learners) from which the parallel version is used"""
 
 
-def compile_kernel(kernel):
+def compile_kernel(kernel, divides: bool = False):
     """(parallel, serial) compiled versions of a kernel whose outer loop is ``numba.prange``.
 
     The serial one is for small batches: waking numba's thread pool costs more than a one-learner
     loop, and on a shared 2-core host far more (a descheduled worker stalls the whole call).
+    ``divides``: the kernel divides in its inner loop and a zero divisor is to give IEEE inf/NaN, as
+    in torch, rather than raise (numba's default checks every division, which keeps the loop from
+    vectorising: ~10x slower).
     """
-    return (numba.njit(cache=True, parallel=True, fastmath=False)(kernel),
-            numba.njit(cache=True, fastmath=False)(kernel))
+    options = dict(cache=True, fastmath=False, error_model="numpy" if divides else "python")
+    return numba.njit(parallel=True, **options)(kernel), numba.njit(**options)(kernel)
 
 
 def pick_kernel(kernels, n_items: int):

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
 from cerebtorch.network.backend import Backend, check_compiled_device, choose_backend
@@ -39,11 +40,12 @@ from cerebtorch.network.encoding_params import (PAIRS, EncodingParams, FieldGrid
                                                 default_variables)
 from cerebtorch.network.events import SpikeEvents, spike_events
 from cerebtorch.network.fast import pair_drive_cpu
+from cerebtorch.network.field_swings import axis_exponents_cpu
 from cerebtorch.network.neuron_model import NeuronParams
 from cerebtorch.network.traces import exponential_filter, exponential_filter_cpu
 
 __all__ = ["PAIRS", "EncodingParams", "FieldGrid", "MossyFibreEncoder", "MossyVariable", "PFTraces",
-           "default_variables", "exponential_filter"]
+           "ProductFactors", "default_variables", "exponential_filter"]
 
 
 def _grid_axes(grids, variables, width, offset=0):
@@ -82,6 +84,11 @@ def _grid_fields(grids, variables, width):
         centres.append(torch.stack([cc0.reshape(-1), cc1.reshape(-1)], dim=1))
         sigmas.append(torch.tensor([[s0, s1]], dtype=torch.float64).expand(n_cells, 2))
     return torch.cat(idx), torch.cat(centres), torch.cat(sigmas)
+
+
+ONE_OFF_SWINGS_PER_CALL = 16
+"""one-off swings whose drive factors :meth:`MossyFibreEncoder.one_off_traces` makes at a time
+(~9 MB of factors in float32; the kernel runs them in parallel)"""
 
 
 class MossyFibreEncoder(torch.nn.Module):
@@ -144,28 +151,15 @@ class MossyFibreEncoder(torch.nn.Module):
         (compiled path only): write into this encoder's buffer for the population, which the next
         such call overwrites; for a caller that consumes the drive at once.
         """
-        if population not in ("granule", "stellate"):
-            raise ValueError(f"population must be 'granule' or 'stellate', got {population!r}")
-        granule = population == "granule"
-        first, n_cells = (0, self.n_granule) if granule else (self.n_granule, self.n_stellate)
-        p = self.params
-        gain = torch.tensor(p.granule_gain if granule else p.stellate_gain, dtype=torch.float64).to(mossy)
-        axes = [a for a in self._axes if first <= a[0] < first + n_cells]
+        first, n_cells, peak = self._population(population)
+        gain = torch.tensor(peak, dtype=torch.float64).to(mossy)
         floor = math.log(torch.finfo(mossy.dtype).tiny)
         rows = mossy.reshape(-1, mossy.shape[-1])                                  # (R, n_vars)
-        halves = []                 # per grid: -d^2/2 along its two axes, (R, n0) and (R, n1)
-        for start, stop, (i0, i1), c0, c1, s0, s1 in axes:
-            d0 = (rows[:, i0, None] - c0.to(rows)) / s0.to(rows)                     # (R, n0)
-            d1 = (rows[:, i1, None] - c1.to(rows)) / s1.to(rows)                     # (R, n1)
-            halves.append((-0.5 * (d0 * d0), -0.5 * (d1 * d1)))
+        axes, halves = self._exponents(rows, first, n_cells)
         if compiled and mossy.device.type == "cpu":
-            layout, o0, o1 = [], 0, 0
-            for (start, _, _, c0, c1, _, _) in axes:
-                layout.append((o0, o1, c0.shape[0], c1.shape[0], start - first))
-                o0, o1 = o0 + c0.shape[0], o1 + c1.shape[0]
             buffer = self._buffer(population, rows.shape[0] * n_cells, mossy.dtype) if reuse_buffer else None
             out = pair_drive_cpu(torch.cat([h[0] for h in halves], 1), torch.cat([h[1] for h in halves], 1),
-                                 layout, n_cells, floor, float(gain),
+                                 self._layout(axes, first), n_cells, floor, float(gain),
                                  None if buffer is None else buffer.view(rows.shape[0], n_cells))
             return out.reshape(mossy.shape[:-1] + (n_cells,))
         out = torch.empty(rows.shape[0], n_cells, dtype=mossy.dtype, device=mossy.device)
@@ -174,6 +168,122 @@ class MossyFibreEncoder(torch.nn.Module):
         far = out < floor
         out.masked_fill_(far, 0.0).exp_().masked_fill_(far, 0.0).mul_(gain)
         return out.reshape(mossy.shape[:-1] + (n_cells,))
+
+    def _population(self, population: str) -> tuple[int, int, float]:
+        """(first fibre, number of cells, peak drive) of ``"granule"`` or ``"stellate"``."""
+        if population not in ("granule", "stellate"):
+            raise ValueError(f"population must be 'granule' or 'stellate', got {population!r}")
+        p = self.params
+        if population == "granule":
+            return 0, self.n_granule, p.granule_gain
+        return self.n_granule, self.n_stellate, p.stellate_gain
+
+    def _exponents(self, rows: torch.Tensor, first: int, n_cells: int):
+        """The grids of the population starting at fibre ``first`` and, per grid, -d^2/2 along its
+        two axes for mossy rows (R, n_vars): (axes, [((R, n0), (R, n1)), ...])."""
+        axes = [a for a in self._axes if first <= a[0] < first + n_cells]
+        halves = []
+        for start, stop, (i0, i1), c0, c1, s0, s1 in axes:
+            d0 = (rows[:, i0, None] - c0.to(rows)) / s0.to(rows)                     # (R, n0)
+            d1 = (rows[:, i1, None] - c1.to(rows)) / s1.to(rows)                     # (R, n1)
+            halves.append((-0.5 * (d0 * d0), -0.5 * (d1 * d1)))
+        return axes, halves
+
+    @staticmethod
+    def _layout(axes, first: int) -> list[tuple[int, int, int, int, int]]:
+        """Per grid (offset in the row exponents, offset in the column exponents, n0, n1, first
+        cell within the population), the grids' axes laid side by side."""
+        layout, o0, o1 = [], 0, 0
+        for (start, _, _, c0, c1, _, _) in axes:
+            layout.append((o0, o1, c0.shape[0], c1.shape[0], start - first))
+            o0, o1 = o0 + c0.shape[0], o1 + c1.shape[0]
+        return layout
+
+    def product_factors(self, mossy: torch.Tensor, population: str, reuse_buffer: bool = False) -> ProductFactors:
+        r"""The drive of ``population`` as products of per-axis factors, for mossy (B, T, n_vars):
+        row factors :math:`e^{\max(h_0, c/2)}` (B, T, sum n0), column factors
+        :math:`e^{\max(h_1, c/2)}` (B, T, sum n1), the peak drive g and the grids' layout
+        (:mod:`cerebtorch.network.field_swings`; :math:`c` = ln of the dtype's smallest normal
+        number). Cell ``first + i n1 + j`` of a grid is driven by
+        ``(g * row[..., offset0 + i]) * column[..., offset1 + j]``: :meth:`drive_by_pair`'s value to a
+        few units in the last place where that is at least :math:`g\,e^{c/2}`, within
+        :math:`g\,e^{c/2}` below (where a factor is floored, or :meth:`drive_by_pair` cuts to 0).
+        The exponents are :meth:`drive_by_pair`'s; on the CPU they run in a compiled kernel
+        (:func:`~cerebtorch.network.field_swings.axis_exponents_cpu`), the ``exp`` is torch's.
+        ``reuse_buffer`` (CPU): the factors live in this encoder's buffer for the population, which
+        the next such call overwrites.
+        """
+        first, n_cells, gain = self._population(population)
+        half_floor = 0.5 * math.log(torch.finfo(mossy.dtype).tiny)
+        rows = mossy.reshape(-1, mossy.shape[-1])
+        axes = [a for a in self._axes if first <= a[0] < first + n_cells]
+        n_row = sum(a[3].shape[0] for a in axes)
+        if mossy.device.type == "cpu":
+            segments, centre, sigma = self._axis_table(axes)
+            n = rows.shape[0] * centre.shape[0]
+            buffer = self._buffer(population + " factors", n, mossy.dtype).view(rows.shape[0], -1) if reuse_buffer else None
+            h = axis_exponents_cpu(rows, segments, centre.to(rows.dtype), sigma.to(rows.dtype), half_floor, buffer)
+        else:
+            _, halves = self._exponents(rows, first, n_cells)
+            h = torch.cat([h[0] for h in halves] + [h[1] for h in halves], 1).clamp_(min=half_floor)
+        factors = h.exp_().reshape(mossy.shape[:-1] + (-1,))
+        return ProductFactors(factors[..., :n_row], factors[..., n_row:], gain, self._layout(axes, first), n_cells)
+
+    @staticmethod
+    def _axis_table(axes):
+        """The grids' row axes then column axes side by side, for
+        :func:`~cerebtorch.network.field_swings.axis_exponents_cpu`: (segments (S, 3) int64,
+        centres (K,) f64, sigmas (K,) f64)."""
+        segments, centres, sigmas, k = [], [], [], 0
+        for side in (0, 1):
+            for (_, _, variables, c0, c1, s0, s1) in axes:
+                c, sd = (c0, s0) if side == 0 else (c1, s1)
+                segments.append((variables[side], k, k + c.shape[0]))
+                centres.append(c)
+                sigmas.append(sd.expand(c.shape[0]))
+                k += c.shape[0]
+        return np.asarray(segments, dtype=np.int64), torch.cat(centres), torch.cat(sigmas)
+
+    def product_drive(self, factors: ProductFactors) -> torch.Tensor:
+        """The drive (..., n_cells) that :meth:`product_factors` stand for, materialised (for a
+        neuron model without a fused product kernel): each cell's factor product."""
+        row, column = factors.row * factors.gain, factors.column
+        out = torch.empty(row.shape[:-1] + (factors.n_cells,), dtype=row.dtype, device=row.device)
+        for o0, o1, n0, n1, start in factors.layout:
+            cells = row[..., o0:o0 + n0, None] * column[..., None, o1:o1 + n1]
+            out[..., start:start + n0 * n1] = cells.flatten(-2)
+        return out
+
+    @torch.no_grad()
+    def one_off_traces(self, mossy: torch.Tensor, backend: Backend, out: tuple | None = None) -> PFTraces:
+        """:meth:`population_traces` for swings computed once and not kept (noisy swings).
+
+        On the ``compiled`` backend in ``spiking`` mode the drive is :meth:`product_factors`'s
+        product, made step by step inside the neuron model's fused kernel
+        (:meth:`~cerebtorch.network.neuron_model.NeuronModel.compiled_product_swing_traces`;
+        materialised by :meth:`product_drive` for a model without one): no ``exp`` per cell-step
+        and no (B, T, n) drive in memory. Elsewhere it is :meth:`population_traces`.
+        ``out``: (granule, stellate) trace buffers (B, T, n), contiguous, to write into.
+        """
+        if self.params.mode != "spiking" or backend is not Backend.COMPILED:
+            return self.population_traces(mossy, backend)
+        check_compiled_device(backend, mossy)
+        B, T = mossy.shape[:2]
+        if out is None:
+            out = tuple(torch.empty(B, T, n, dtype=mossy.dtype) for n in (self.n_granule, self.n_stellate))
+        events = ([], [])
+        for lo in range(0, B, ONE_OFF_SWINGS_PER_CALL):
+            part = mossy[lo:lo + ONE_OFF_SWINGS_PER_CALL]
+            for k, (name, neuron) in enumerate(self._populations()):
+                factors = self.product_factors(part, name, reuse_buffer=True)
+                traces = out[k][lo:lo + part.shape[0]]
+                fused = neuron.model.compiled_product_swing_traces(factors, neuron, self.dt_s, self.params.trace_tau_s,
+                                                                   traces)
+                if fused is None:
+                    fused = self._compiled_traces(self.product_drive(factors), neuron)
+                    traces.copy_(fused[0])
+                events[k].extend(fused[1])
+        return PFTraces(out[0], out[1], events)
 
     def _buffer(self, population: str, numel: int, dtype: torch.dtype) -> torch.Tensor:
         """This encoder's reusable (numel,) CPU buffer for ``population``'s drive, grown as needed."""
@@ -256,6 +366,16 @@ class MossyFibreEncoder(torch.nn.Module):
         g, s = (neuron.model.run(u, neuron, self.dt_s, None, backend, record_margin=False)[0]
                 for u, (_, neuron) in zip(drives, self._populations()))
         return g, s
+
+
+class ProductFactors(NamedTuple):
+    """A population's drive as per-axis factors (:meth:`MossyFibreEncoder.product_factors`)."""
+
+    row: torch.Tensor             # (..., sum n0) exp(max(h0, c/2)), the grids' row axes side by side
+    column: torch.Tensor          # (..., sum n1) exp(max(h1, c/2))
+    gain: float                   # the population's peak drive g
+    layout: list                  # per grid (offset in row, offset in column, n0, n1, first cell)
+    n_cells: int
 
 
 class PFTraces(NamedTuple):

@@ -7,9 +7,10 @@ A model is, in the functional-core / module-shell style:
   :class:`NeuronModel` (so a config that names the params class names the model);
 - a ``State``: a ``NamedTuple`` of tensors (..., N);
 - a pure :meth:`NeuronModel.step` ``(drive (..., N), state, params, dt_s) -> (spikes, state)``;
-- optionally a compiled :meth:`NeuronModel.compiled_run` (and a fused
-  :meth:`NeuronModel.compiled_swing_traces`) beside its reference, used on the ``compiled``
-  backend; a model without one runs the reference loop on every backend.
+- optionally a compiled :meth:`NeuronModel.compiled_run` (and the fused
+  :meth:`NeuronModel.compiled_swing_traces` and :meth:`NeuronModel.compiled_product_swing_traces`)
+  beside its reference, used on the ``compiled`` backend; a model without one runs the reference
+  loop on every backend.
 
 :meth:`NeuronModel.run` is what the encoder and the Purkinje layer call, whatever the model:
 ``drive`` (B, T, N) -> spikes (B, T, N), final state (B, N), and the margin (B, T, N), the
@@ -94,6 +95,15 @@ class NeuronModel(abc.ABC):
         """Neurons from rest under ``drive`` (B, T, N) on the CPU, filtered into PF traces in one
         fused pass: ``(traces (B, T, N), [SpikeEvents] * B)``, or None where the model has no
         fused kernel (the default; the encoder then runs :meth:`run`, filters and lists)."""
+        return None
+
+    def compiled_product_swing_traces(self, factors, params: NeuronParams, dt_s: float, trace_tau_s: float,
+                                      out: torch.Tensor | None = None) -> tuple | None:
+        """:meth:`compiled_swing_traces` under the drive that ``factors``
+        (:class:`~cerebtorch.network.encoding.ProductFactors`, (B, T, ...)) stand for, made in
+        the kernel one step at a time (:mod:`cerebtorch.network.field_swings`), into ``out``
+        (B, T, N) if given; or None where the model has no such kernel (the default; the encoder
+        then materialises the drive and calls :meth:`compiled_swing_traces` or :meth:`run`)."""
         return None
 
     # ------------------------------------------------------------------ time loop

@@ -54,6 +54,7 @@ import torch
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
+from cerebtorch.network.field_swings import product_swing_traces_cpu
 from cerebtorch.network.neuron_model import NeuronModel, NeuronParams, NeuronPopulation
 from cerebtorch.validation import ConfigError, check_finite, check_positive
 
@@ -288,6 +289,12 @@ class AdaptiveThresholdModel(NeuronModel):
 
     def compiled_swing_traces(self, drive, params, dt_s, trace_tau_s):
         return swing_traces_cpu(drive, params, dt_s, trace_tau_s)
+
+    def compiled_product_swing_traces(self, factors, params, dt_s, trace_tau_s, out=None):
+        cast = numpy_dtype(factors.row.dtype)
+        return product_swing_traces_cpu(factors.row, factors.column, factors.gain, factors.layout, factors.n_cells,
+                                        _kernel_constants(params, dt_s, cast), math.exp(-dt_s / trace_tau_s),
+                                        params.threshold_rest, out)
 
 
 AdaptiveThresholdParams.model = AdaptiveThresholdModel()

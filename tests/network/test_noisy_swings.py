@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from cerebtorch.network.cerebellum import inverse_norm
 from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.events import spike_events
 from cerebtorch.network.neurons import adaptive_threshold_run_cpu, initial_state, swing_traces_cpu
@@ -148,16 +149,20 @@ def test_drive_by_pair_on_cuda_matches_the_cpu_to_rounding():
     torch.testing.assert_close(gpu, cpu, rtol=1e-5, atol=1e-30)
 
 
-@pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_swing_sums_are_the_dense_products_bit_for_bit(dtype):
-    """A swing's A and G are (dt x)^T ab and dt x^T 1 (as the code had them written), whatever
-    order BLAS is handed the operands in."""
-    task = ThrowingTask(ThrowingConfig(dtype=dtype, noise=NoiseParams(sensory_sd=0.02)), n_learners=3, seed=4)
-    _, normals = task._draws()
-    batch = task.swing_batch(normals)
+@pytest.mark.parametrize("noise", [NoiseParams(), NoiseParams(sensory_sd=0.02)], ids=["cached", "one-off"])
+@pytest.mark.parametrize("dtype,rtol", [("float32", 2e-5), ("float64", 1e-12)])
+def test_swing_sums_are_the_sums_of_its_traces(noise, dtype, rtol):
+    """A swing's A, G and norms are the sums of the traces it holds, recomputed here in float64:
+    (dt x)^T ab, dt x^T 1 and 1 / (eps + x 1); a noisy swing makes them from its spike lists
+    (:func:`trace_sums_from_events`), a cached one by dense products."""
+    task = ThrowingTask(ThrowingConfig(dtype=dtype, noise=noise), n_learners=3, seed=4)
+    batch = task.swing_batch(task._draws()[1])
     dt = task.config.dt_s
     for swing, _ in task.learner.groups(batch):
-        assert swing.granule.abs().sum() > 0
-        assert torch.equal(swing.A_exc, (dt * swing.granule).T @ swing.state_ab)
-        assert torch.equal(swing.A_inh, (dt * swing.stellate).T @ (1.0 - swing.state_ab))
-        assert torch.equal(swing.G_exc, dt * swing.granule.sum(0))
+        assert task.learner.swings.is_cached(swing) == (noise.sensory_sd == 0)
+        gran, stel, ab = (x.double() for x in (swing.granule, swing.stellate, swing.state_ab))
+        assert gran.abs().sum() > 0
+        for mine, ref in ((swing.A_exc, dt * gran.T @ ab), (swing.A_inh, dt * stel.T @ (1.0 - ab)),
+                          (swing.G_exc, dt * gran.sum(0)), (swing.G_inh, dt * stel.sum(0)),
+                          (swing.inv_norm_granule, inverse_norm(gran)), (swing.inv_norm_stellate, inverse_norm(stel))):
+            torch.testing.assert_close(mine.double(), ref, rtol=rtol, atol=rtol * float(ref.abs().max()))

@@ -1,0 +1,143 @@
+r"""A one-off swing's granule (or stellate) layer in one compiled pass: separable field drive ->
+adaptive-threshold neurons -> PF traces and spike lists, with no (B, T, N) drive in memory.
+
+A grid's field activation is separable: :math:`e^{h_{0i} + h_{1j}} = e^{h_{0i}}\,e^{h_{1j}}`
+with :math:`h_d = -\tfrac12 d^2` along each of the grid's two axes
+(:meth:`cerebtorch.network.encoding.MossyFibreEncoder.product_factors`). So the drive of cell
+``(i, j)`` at step t is the peak drive g times a row factor :math:`f_{0i} = e^{\max(h_{0i}, c/2)}`
+and a column factor :math:`f_{1j} = e^{\max(h_{1j}, c/2)}` (:math:`c = \ln` of the dtype's
+smallest normal number): the ``exp`` runs on the (T, n0 + n1) axes instead of the (T, n0 n1)
+cells, and the drive is made one step at a time in an L1-sized row, consumed at once by the
+neuron step. Compared with the encoder's drive :math:`g\,e^{h_0 + h_1}` (what a swing cached
+without noise uses), a product value differs by the two factors' rounding (a few units in the
+last place) where it is at least :math:`g\,e^{c/2}`, and by at most :math:`g\,e^{c/2}` (1e-19 g in
+float32) below that, where a factor is floored or the encoder cuts the drive to 0: flooring
+each factor at :math:`e^{c/2}` keeps every product at least :math:`g\,e^{c}`, a normal number for
+:math:`g \ge 1`, which the CPU multiplies at full speed (a sub-normal product costs ~100 cycles).
+
+The neuron step and the trace are :func:`cerebtorch.network.neurons.swing_traces_cpu`'s,
+operation for operation; the constants come from the model (this module knows no parameters).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import torch
+
+from cerebtorch.network.compiled import compile_kernel, kernel_thread_budget, numpy_dtype, pick_kernel
+from cerebtorch.network.events import SpikeEvents
+
+__all__ = ["axis_exponents_cpu", "product_swing_traces_cpu"]
+
+
+def _product_swing_kernel_py(f0, f1, gain, off0, off1, n0s, n1s, starts, v, thr, traces, ptr, index,
+                             d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, decay,
+                             one_minus_decay, zero, one):
+    B, T, N = traces.shape
+    words = (N + 7) // 8
+    for b in numba.prange(B):
+        x = np.empty(N, f0.dtype)                  # this step's drive
+        acc = np.zeros(N)                          # float64 trace state, cast on store
+        vb_n = v[b]
+        th_n = thr[b]
+        fired = np.zeros(8 * words, np.uint8)      # this step's spikes, scanned 8 cells a word
+        fired_words = fired.view(np.uint64)
+        p = 0
+        ptr[b, 0] = 0
+        for t in range(T):
+            r0 = f0[b, t]
+            r1 = f1[b, t]
+            for g in range(n0s.shape[0]):          # the drive row: one product per cell
+                n1 = n1s[g]
+                col = r1[off1[g]:off1[g] + n1]
+                for i in range(n0s[g]):
+                    a = gain * r0[off0[g] + i]
+                    row = x[starts[g] + i * n1:starts[g] + (i + 1) * n1]
+                    for j in range(n1):
+                        row[j] = a * col[j]
+            y = traces[b, t]
+            for n in range(N):                     # swing_traces_cpu's cell loop, as there
+                vb = vb_n[n] * d_m + x[n] * one_minus_d_m
+                th = rest + (th_n[n] - rest) * d_th
+                spiked = vb >= th
+                th_n[n] = th + jump * (one if spiked else zero)
+                vb_n[n] = v_reset if (reset and spiked) else vb
+                s = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
+                acc[n] = s
+                y[n] = s
+                fired[n] = 1 if spiked else 0
+            for w in range(words):                 # spikes are ~0.2 % of cells: skip empty words
+                if fired_words[w] != 0:
+                    for n in range(8 * w, min(8 * w + 8, N)):
+                        if fired[n]:
+                            index[b, p] = n
+                            p += 1
+            ptr[b, t + 1] = p
+
+
+_product_swing_kernel = compile_kernel(_product_swing_kernel_py)
+
+
+def _axis_exponents_kernel_py(rows, segments, centre, sigma, minus_half, half_floor, out):
+    R = rows.shape[0]
+    for r in numba.prange(R):
+        z_r = rows[r]
+        o = out[r]
+        for s in range(segments.shape[0]):
+            z = z_r[segments[s, 0]]
+            lo, hi = segments[s, 1], segments[s, 2]
+            c, sd, h_out = centre[lo:hi], sigma[lo:hi], o[lo:hi]    # zero-based views: the loop vectorises
+            for k in range(hi - lo):
+                d = (z - c[k]) / sd[k]
+                h = minus_half * (d * d)
+                h_out[k] = h if h > half_floor else half_floor
+
+
+_axis_exponents_kernel = compile_kernel(_axis_exponents_kernel_py, divides=True)
+
+
+def axis_exponents_cpu(rows: torch.Tensor, segments: np.ndarray, centre: torch.Tensor, sigma: torch.Tensor,
+                       half_floor: float, out: torch.Tensor | None = None) -> torch.Tensor:
+    r""":math:`\max(-\tfrac12 ((z_v - c_k)/\sigma_k)^2, c/2)` for mossy rows (R, n_vars) and
+    every axis centre k: (R, K). ``segments`` (S, 3) int64 lists ``(variable, first k, end k)``
+    of each axis (its centres side by side in ``centre`` and ``sigma``, (K,) in the rows' dtype);
+    the expression is torch's, operation for operation. ``out`` (R, K), contiguous, receives it if
+    given (a reused buffer: a fresh one costs more in page faults than the kernel takes)."""
+    np_dtype = numpy_dtype(rows.dtype)
+    if out is None:
+        out = torch.empty(rows.shape[0], centre.shape[0], dtype=rows.dtype)
+    with kernel_thread_budget():
+        pick_kernel(_axis_exponents_kernel, rows.shape[0] // 64)(
+            rows.contiguous().numpy(), segments, centre.contiguous().numpy(), sigma.contiguous().numpy(),
+            np_dtype(-0.5), np_dtype(half_floor), out.numpy())
+    return out
+
+
+def product_swing_traces_cpu(f0: torch.Tensor, f1: torch.Tensor, gain: float, layout, n_cells: int,
+                             constants: tuple, decay: float, threshold_rest: float,
+                             out: torch.Tensor | None = None) -> tuple[torch.Tensor, list[SpikeEvents]]:
+    """Adaptive-threshold neurons from rest under the product drive of ``f0`` (B, T, sum n0) and
+    ``f1`` (B, T, sum n1) -> their PF traces (B, T, n_cells) and, per swing, their spikes.
+
+    ``layout`` lists ``(offset in f0, offset in f1, n0, n1, first cell)`` per grid (cell
+    ``first + i n1 + j`` is driven by ``(gain * f0[..., offset0 + i]) * f1[..., offset1 + j]``);
+    ``constants`` are the neuron kernels' ``(d_m, 1 - d_m, d_th, rest, jump, reset, v_reset)``
+    (:func:`cerebtorch.network.neurons._kernel_constants`), ``decay`` the trace's per-step decay.
+    ``out`` (B, T, n_cells), contiguous, receives the traces if given: a buffer reused from trial
+    to trial spares the page faults of ~8 MB per swing.
+    """
+    np_dtype = numpy_dtype(f0.dtype)
+    B, T = f0.shape[:2]
+    g = np.asarray(layout, dtype=np.int64).reshape(-1, 5)
+    traces = torch.empty(B, T, n_cells, dtype=f0.dtype) if out is None else out
+    v = np.zeros((B, n_cells), dtype=np_dtype)
+    thr = np.full((B, n_cells), threshold_rest, dtype=np_dtype)
+    ptr = np.empty((B, T + 1), dtype=np.int64)
+    index = np.empty((B, T * n_cells), dtype=np.int64)   # pages are touched only as spikes are written
+    with kernel_thread_budget():
+        pick_kernel(_product_swing_kernel, B)(
+            f0.contiguous().numpy(), f1.contiguous().numpy(), np_dtype(gain), g[:, 0].copy(), g[:, 1].copy(), g[:, 2].copy(),
+            g[:, 3].copy(), g[:, 4].copy(), v, thr, traces.numpy(), ptr, index, *constants,
+            float(decay), float(1.0 - decay), np_dtype(0.0), np_dtype(1.0))
+    return traces, [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]

@@ -1,0 +1,129 @@
+"""One-off (noisy) swings on the compiled backend: the product drive made inside the neuron kernel,
+the swing sums from the spike lists, and the trace buffers reused from trial to trial."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from cerebtorch.network.backend import Backend
+from cerebtorch.network.encoding import MossyFibreEncoder
+from cerebtorch.network.events import spike_events
+from cerebtorch.network.neurons import swing_traces_cpu
+from cerebtorch.network.traces import exponential_filter, trace_sums_from_events
+from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def noisy_mossy(n: int, sd: float = 0.03, seed: int = 0) -> torch.Tensor:
+    task = ThrowingTask(ThrowingConfig(noise=NoiseParams(sensory_sd=sd)), n_learners=n, seed=seed)
+    return task.swing_batch(task._draws()[1]).mossy
+
+
+@pytest.mark.parametrize("population", ["granule", "stellate"])
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_product_drive_is_the_field_drive_to_rounding(population, dtype):
+    """g e^{h0} e^{h1} (each factor floored at e^{c/2}, c = ln of the smallest normal number)
+    against the encoder's g e^{h0 + h1}: to rounding where that is at least g e^{c/2} (no factor
+    floored there), within g e^{c/2} elsewhere, and never below g e^{c} to rounding (never
+    sub-normal for g > 1)."""
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(2, seed=3).to(dtype)
+    ref = enc.drive_by_pair(mossy, population)
+    factors = enc.product_factors(mossy, population)
+    mine = enc.product_drive(factors)
+    eps, tiny = torch.finfo(dtype).eps, torch.finfo(dtype).tiny
+    g = factors.gain
+    large = ref >= g * math.sqrt(tiny)
+    assert bool(large.any()) and (dtype == torch.float64 or bool((~large).any()))  # the cases are there
+    # the reference rounds the exponent h0 + h1 first, which exp turns into a relative error of up
+    # to |h0 + h1| eps / 2; the product has no such step
+    exponent = torch.log(ref[large].double() / g).abs()
+    assert bool(((mine[large] - ref[large]).abs() <= (4 + exponent) * eps * ref[large]).all())
+    assert bool(((mine[~large] - ref[~large]).abs() <= g * math.sqrt(tiny) * (1 + 4 * eps)).all())
+    assert bool((mine >= g * tiny * (1 - 64 * eps)).all())                 # e^{c/2} squared, rounded
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_fused_product_kernel_equals_the_materialised_drive_through_the_swing_kernel(dtype):
+    """The drive made step by step inside the kernel is the materialised product, bit for bit:
+    same traces and spike lists as :func:`swing_traces_cpu` on :meth:`product_drive`."""
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(3, seed=5).to(dtype)
+    for k, (name, neuron) in enumerate(enc._populations()):
+        factors = enc.product_factors(mossy, name)
+        traces, events = neuron.model.compiled_product_swing_traces(factors, neuron, 0.001, enc.params.trace_tau_s)
+        ref_traces, ref_events = swing_traces_cpu(enc.product_drive(factors), neuron, 0.001, enc.params.trace_tau_s)
+        assert torch.equal(traces, ref_traces), name
+        assert sum(int(e.ptr[-1]) for e in events) > 100
+        for mine, ref in zip(events, ref_events):
+            assert np.array_equal(mine.ptr, ref.ptr) and np.array_equal(mine.index, ref.index)
+
+
+def test_axis_exponents_kernel_is_the_torch_expression():
+    """The compiled exponents are drive_by_pair's -d^2/2 per axis, floored at c/2, bit for bit."""
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(2, seed=1).float()
+    rows = mossy.reshape(-1, mossy.shape[-1])
+    half_floor = 0.5 * math.log(torch.finfo(torch.float32).tiny)
+    for population in ("granule", "stellate"):
+        first, n_cells, _ = enc._population(population)
+        _, halves = enc._exponents(rows, first, n_cells)
+        ref = torch.cat([h[0] for h in halves] + [h[1] for h in halves], 1).clamp(min=half_floor)
+        factors = enc.product_factors(mossy, population)
+        mine = torch.cat([factors.row, factors.column], -1).reshape(rows.shape[0], -1)
+        assert torch.equal(mine, ref.exp())
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_trace_sums_from_spike_lists_are_the_sums_of_the_filtered_spikes(dtype):
+    """Closed forms per spike against the (T, T) kernel filter of the spike array, then summed."""
+    gen = torch.Generator().manual_seed(0)
+    T, n, K, dt, tau = 300, 50, 3, 0.001, 0.005
+    spikes = (torch.rand(T, n, generator=gen) < 0.05).to(dtype)
+    weights = torch.rand(T, K, generator=gen, dtype=dtype)
+    traces = exponential_filter(spikes[None].double(), tau, dt)[0]                  # (T, n) float64
+    total, weighted, per_step = trace_sums_from_events(spike_events(spikes), n, weights, tau, dt)
+    torch.testing.assert_close(total, dt * traces.sum(0), rtol=1e-12, atol=1e-15)
+    torch.testing.assert_close(weighted, dt * traces.T @ weights.double(), rtol=1e-12, atol=1e-15)
+    torch.testing.assert_close(per_step, traces.sum(1), rtol=1e-12, atol=1e-15)
+
+
+def test_one_off_trace_buffers_are_reused_only_once_free():
+    """A trial's one-off swings write into the last trial's buffers when nothing refers to those
+    swings any more, and into fresh memory while something does."""
+    task = ThrowingTask(ThrowingConfig(noise=NoiseParams(sensory_sd=0.02)), n_learners=2, seed=3)
+
+    def swings():
+        return [s for s, _ in task.learner.groups(task.swing_batch(task._draws()[1]))]
+
+    first = swings()
+    kept = first[1].granule[10:20]                      # a view is enough to keep the memory
+    held = kept.clone()
+    where = first[0].granule.data_ptr()
+    del first
+    second = swings()                                   # `kept` still refers to it: fresh memory
+    assert torch.equal(kept, held)
+    assert second[0].granule.data_ptr() != where
+    where = second[0].granule.data_ptr()
+    del second
+    third = swings()
+    assert third[0].granule.data_ptr() == where          # reused once free
+
+
+def test_noisy_float32_trials_keep_nearly_every_spike_of_the_exact_drive():
+    """Product drive vs the encoder's drive on the same noisy swings, float32: the spike lists of
+    each population agree except for a handful of rounding-edge spikes."""
+    enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
+    mossy = noisy_mossy(4, seed=6).float()
+    one_off = enc.one_off_traces(mossy, Backend.COMPILED)
+    exact = enc.population_traces(mossy, Backend.COMPILED)
+    for k in range(2):
+        for mine, ref in zip(one_off.events[k], exact.events[k]):
+            a = set(zip(np.repeat(np.arange(len(mine.ptr) - 1), np.diff(mine.ptr)), mine.index))
+            b = set(zip(np.repeat(np.arange(len(ref.ptr) - 1), np.diff(ref.ptr)), ref.index))
+            assert len(b) > 100 and len(a ^ b) <= 0.01 * len(b)
