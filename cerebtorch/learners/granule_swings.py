@@ -9,18 +9,13 @@ inputs and the per-swing sums the grouped plasticity path needs (:class:`Swing`)
 
 from __future__ import annotations
 
-import sys
-from typing import NamedTuple
-
-import numpy as np
 import torch
 
 from cerebtorch.network.backend import Backend
-from cerebtorch.network.compiled import numpy_dtype
 from cerebtorch.network.cerebellum import NORMALISATION_EPS, inverse_norm
 from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.threads import kernel_threads
-from cerebtorch.network.traces import trace_sums_from_events
+from cerebtorch.network.traces import trace_sums_from_events, traces_from_events
 
 SWINGS_PER_THREAD = 2
 """one-off swings per kernel thread that go through the encoder together (compiled backend)"""
@@ -28,21 +23,57 @@ DEVICE_SWINGS_PER_CALL = 256
 """one-off swings per encoder call on a GPU (~9 MB of drive and traces per swing in float32)"""
 
 
-class Swing(NamedTuple):
-    """Everything about one swing that does not depend on the weights."""
+class Swing:
+    """Everything about one swing that does not depend on the weights.
 
-    t_s: torch.Tensor             # (T,) float64
-    granule: torch.Tensor         # (T, n_gc) PF traces
-    stellate: torch.Tensor        # (T, n_sc)
-    inv_norm_granule: torch.Tensor  # (T,) 1 / (eps + sum of granule traces)
-    inv_norm_stellate: torch.Tensor  # (T,)
-    state_ab: torch.Tensor        # (T, n_state) AB inputs of the state PCs
-    A_exc: torch.Tensor           # (n_gc, n_state)  dt * granule^T state_ab
-    G_exc: torch.Tensor           # (n_gc,)          dt * granule^T 1
-    A_inh: torch.Tensor           # (n_sc, n_state)  dt * stellate^T (1 - state_ab)
-    G_inh: torch.Tensor           # (n_sc,)
-    events: tuple | None = None   # (granule, stellate) :class:`~cerebtorch.network.fast.SpikeEvents`
-    #                               on the compiled backend in spiking mode, for the event-driven drive
+    A cached swing holds its PF traces; a one-off swing on the compiled backend holds only its
+    spike lists (``events``) and rebuilds traces from them on demand (:meth:`trace_rows`, or
+    :attr:`granule` / :attr:`stellate` in full, computed once), since a trial needs them only in
+    the release window."""
+
+    __slots__ = ("t_s", "_granule", "_stellate", "inv_norm_granule", "inv_norm_stellate", "state_ab",
+                 "A_exc", "G_exc", "A_inh", "G_inh", "events", "_rebuild")
+
+    def __init__(self, t_s, granule, stellate, inv_norm_granule, inv_norm_stellate, state_ab, A_exc, G_exc,
+                 A_inh, G_inh, events=None, rebuild=None):
+        self.t_s = t_s                          # (T,) float64
+        self._granule = granule                 # (T, n_gc) PF traces, or None: rebuilt from events
+        self._stellate = stellate               # (T, n_sc)
+        self.inv_norm_granule = inv_norm_granule    # (T,) 1 / (eps + sum of granule traces)
+        self.inv_norm_stellate = inv_norm_stellate  # (T,)
+        self.state_ab = state_ab                # (T, n_state) AB inputs of the state PCs
+        self.A_exc = A_exc                      # (n_gc, n_state)  dt * granule^T state_ab
+        self.G_exc = G_exc                      # (n_gc,)          dt * granule^T 1
+        self.A_inh = A_inh                      # (n_sc, n_state)  dt * stellate^T (1 - state_ab)
+        self.G_inh = G_inh                      # (n_sc,)
+        self.events = events                    # (granule, stellate) SpikeEvents on the compiled
+        #                                         backend in spiking mode, for the event-driven drive
+        self._rebuild = rebuild                 # (population 0/1, rows or None) -> traces, when not held
+
+    @property
+    def holds_traces(self) -> bool:
+        """True when the traces are held (cached swings), False when rebuilt from the spike lists."""
+        return self._granule is not None
+
+    @property
+    def granule(self) -> torch.Tensor:
+        """(T, n_gc) granule PF traces (rebuilt once from the spike lists where not held)."""
+        if self._granule is None:
+            self._granule = self._rebuild(0, None)
+        return self._granule
+
+    @property
+    def stellate(self) -> torch.Tensor:
+        """(T, n_sc) stellate PF traces (rebuilt once from the spike lists where not held)."""
+        if self._stellate is None:
+            self._stellate = self._rebuild(1, None)
+        return self._stellate
+
+    def trace_rows(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Granule and stellate traces at steps ``rows`` (L,): (L, n_gc), (L, n_sc)."""
+        if self._rebuild is None or self._granule is not None:
+            return self.granule[rows], self.stellate[rows]
+        return self._rebuild(0, rows), self._rebuild(1, rows)
 
 
 class GranuleSwings:
@@ -52,8 +83,6 @@ class GranuleSwings:
         self.encoder, self.purkinje, self.task, self.dtype = encoder, purkinje, task, dtype
         self._cache: dict[tuple, Swing] = {}
         self._scratch: dict[tuple, torch.Tensor] = {}   # :meth:`_scaled`'s buffers
-        self._one_off = None                  # :meth:`_one_off_buffers`' arrays
-        self._one_off_free: list[int] = []    # their reference counts when nothing else holds them
         self.backend = Backend.REFERENCE      # set by the learner, which owns the choice
         self.device_type = "cpu"              # likewise: where the learner's tensors live
 
@@ -98,19 +127,18 @@ class GranuleSwings:
         compiled backend in spiking mode the spikes are also listed for the event-driven drive.
 
         ``one_off`` (a noisy swing, computed for one trial and thrown away): on the compiled
-        backend in spiking mode the encoder's product drive
-        (:meth:`~cerebtorch.network.encoding.MossyFibreEncoder.one_off_traces`) and the swing sums
-        from the spike lists (:func:`~cerebtorch.network.traces.trace_sums_from_events`), all n
-        swings in one call. A cached swing (``one_off=False``, and any other backend) is
+        backend in spiking mode the encoder's product drive and spike lists
+        (:meth:`~cerebtorch.network.encoding.MossyFibreEncoder.one_off_spikes`), from which the
+        swing sums follow in closed form and the traces are rebuilt where needed, all n swings in
+        one call. A cached swing (``one_off=False``, and any other backend) is
         :meth:`~cerebtorch.network.encoding.MossyFibreEncoder.population_traces` and the dense
         sums, the n swings :meth:`chunk` at a time: each swing's result is the same whatever the
         chunk, and the encoder's temporaries stay a few swings large (at B = 256 all at once they
         were ~2 GB, each fresh page faulted in)."""
         if one_off and self.backend is Backend.COMPILED and self.task.encoding.mode == "spiking":
-            tr = self.encoder.one_off_traces(mossy.to(self.dtype), self.backend, self._one_off_buffers(mossy.shape[:2]))
+            granule, stellate = self.encoder.one_off_spikes(mossy.to(self.dtype))
             state_ab = self.state_ab(mossy).to(self.dtype)                         # (n, T, n_state)
-            return [self._from_events(t_s, state_ab[k], tr.granule[k], tr.stellate[k], (tr.events[0][k], tr.events[1][k]))
-                    for k in range(mossy.shape[0])]
+            return [self._from_events(t_s, state_ab[k], (granule[k], stellate[k])) for k in range(mossy.shape[0])]
         chunk = self.chunk()
         swings = []
         for lo in range(0, mossy.shape[0], chunk):
@@ -121,44 +149,26 @@ class GranuleSwings:
                        for k in range(part.shape[0])]
         return swings
 
-    def _one_off_buffers(self, shape: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
-        """(granule, stellate) trace buffers (n, T, cells) for ``shape`` = (n, T) one-off swings:
-        the memory of the last call's once nothing refers to it any more (a trial's one-off swings
-        live until its learning step, or as long as a caller keeps one or a view of one), else
-        fresh memory. A fresh ~8 MB per swing cost more in page faults than the kernel that fills it.
-
-        The memory is NumPy's: every tensor made from it holds a reference to the array (through
-        its storage, whatever views are taken of it), so the array's reference count says whether
-        anything still uses it."""
-        n, T = shape
-        dims = ((T, self.encoder.n_granule), (T, self.encoder.n_stellate))
-        arrays = self._one_off
-        if (arrays is None or self._one_off_refs() != self._one_off_free or arrays[0].shape[1:] != dims[0]
-                or arrays[0].shape[0] < n or arrays[0].dtype != numpy_dtype(self.dtype)):
-            self._one_off = tuple(np.empty((n,) + d, dtype=numpy_dtype(self.dtype)) for d in dims)
-            self._one_off_free = self._one_off_refs()
-        return tuple(torch.from_numpy(a)[:n] for a in self._one_off)
-
-    def _one_off_refs(self) -> list[int]:
-        """The reference counts of the one-off buffers' arrays (compared with their count when
-        nothing else held them)."""
-        return [sys.getrefcount(a) for a in self._one_off]
-
-    def _from_events(self, t_s, state_ab, granule, stellate, events) -> Swing:
-        """A :class:`Swing` whose sums come from its spike lists: ``G``, ``A`` and the norms are
-        the sums of the (float64) traces the kernel filtered, in closed form per spike
-        (:func:`~cerebtorch.network.traces.trace_sums_from_events`), instead of passes over the
-        (T, n) traces: the same numbers to ~1e-15 in float64, to rounding of the stored traces in
-        float32. ``state_ab`` (T, n_state) in the learner's dtype."""
+    def _from_events(self, t_s, state_ab, events) -> Swing:
+        """A :class:`Swing` known by its spike lists (granule, stellate): ``G``, ``A`` and the norms
+        are the sums of its traces in closed form per spike
+        (:func:`~cerebtorch.network.traces.trace_sums_from_events`), the traces themselves are
+        rebuilt where needed (:func:`~cerebtorch.network.traces.traces_from_events`).
+        ``state_ab`` (T, n_state) in the learner's dtype."""
         dt, tau = self.task.dt_s, self.task.encoding.trace_tau_s
-        G_exc, A_exc, total_exc = trace_sums_from_events(events[0], granule.shape[1], state_ab, tau, dt)
-        G_inh, A_inh, total_inh = trace_sums_from_events(events[1], stellate.shape[1], 1.0 - state_ab, tau, dt)
-        cast = {"dtype": self.dtype, "device": granule.device}
-        return Swing(t_s=t_s, granule=granule, stellate=stellate,
-                     inv_norm_granule=(1.0 / (NORMALISATION_EPS + total_exc)).to(**cast),
-                     inv_norm_stellate=(1.0 / (NORMALISATION_EPS + total_inh)).to(**cast),
-                     state_ab=state_ab, A_exc=A_exc.to(**cast), G_exc=G_exc.to(**cast),
-                     A_inh=A_inh.to(**cast), G_inh=G_inh.to(**cast), events=events)
+        sizes = (self.encoder.n_granule, self.encoder.n_stellate)
+        G_exc, A_exc, total_exc = trace_sums_from_events(events[0], sizes[0], state_ab, tau, dt)
+        G_inh, A_inh, total_inh = trace_sums_from_events(events[1], sizes[1], 1.0 - state_ab, tau, dt)
+        dtype = self.dtype
+
+        def rebuild(population: int, rows):
+            return traces_from_events(events[population], sizes[population], tau, dt, dtype, rows)
+
+        return Swing(t_s=t_s, granule=None, stellate=None,
+                     inv_norm_granule=(1.0 / (NORMALISATION_EPS + total_exc)).to(dtype),
+                     inv_norm_stellate=(1.0 / (NORMALISATION_EPS + total_inh)).to(dtype),
+                     state_ab=state_ab, A_exc=A_exc.to(dtype), G_exc=G_exc.to(dtype),
+                     A_inh=A_inh.to(dtype), G_inh=G_inh.to(dtype), events=events, rebuild=rebuild)
 
     def _from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:
         """A :class:`Swing` from one swing's mossy values (T, n_vars) and its contiguous PF

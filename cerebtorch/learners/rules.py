@@ -213,8 +213,9 @@ def pending_grouped(learner, groups, release_time):
     burst_exc = torch.empty_like(learner.w_exc[..., 0])
     for swing, idx in groups:
         rows, e = release_window(learner, swing, release_time[idx])                # (n_g, L)
-        b_e = dt * torch.einsum("gl,gln->gn", e, swing.granule[rows])             # (n_g, n_gc)
-        b_i = dt * torch.einsum("gl,gln->gn", e, swing.stellate[rows])            # (n_g, n_sc)
+        gran, stel = (x.reshape(rows.shape + (-1,)) for x in swing.trace_rows(rows.reshape(-1)))
+        b_e = dt * torch.einsum("gl,gln->gn", e, gran)                              # (n_g, n_gc)
+        b_i = dt * torch.einsum("gl,gln->gn", e, stel)                              # (n_g, n_sc)
         burst_exc[idx] = b_e
         A_e[idx, :, 0] = a0 * swing.G_exc + (1.0 - a0) * b_e
         A_e[idx, :, 1:] = swing.A_exc
@@ -231,6 +232,11 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
     a0 = learner.purkinje.ab_spontaneous
     for swing, idx in groups:
         rows, e = release_window(learner, swing, release_time[idx])
-        ltp_commit_cpu(swing.granule, swing.stellate, swing.G_exc, swing.A_exc, swing.G_inh,
+        if swing.holds_traces:
+            gran, stel = swing.granule, swing.stellate
+        else:                             # a one-off swing: its traces rebuilt in the windows only
+            gran, stel = swing.trace_rows(rows.reshape(-1))
+            rows = torch.arange(rows.numel(), device=rows.device).reshape(rows.shape)
+        ltp_commit_cpu(gran, stel, swing.G_exc, swing.A_exc, swing.G_inh,
                        swing.A_inh, idx, rows, e, learner.w_exc, learner.w_inh, learner.rate_exc,
                        learner.rate_inh, keep, a0, learner.task_spec.dt_s)

@@ -87,7 +87,7 @@ def _grid_fields(grids, variables, width):
 
 
 ONE_OFF_SWINGS_PER_CALL = 16
-"""one-off swings whose drive factors :meth:`MossyFibreEncoder.one_off_traces` makes at a time
+"""one-off swings whose drive factors :meth:`MossyFibreEncoder.one_off_spikes` makes at a time
 (~9 MB of factors in float32; the kernel runs them in parallel)"""
 
 
@@ -255,35 +255,31 @@ class MossyFibreEncoder(torch.nn.Module):
         return out
 
     @torch.no_grad()
-    def one_off_traces(self, mossy: torch.Tensor, backend: Backend, out: tuple | None = None) -> PFTraces:
-        """:meth:`population_traces` for swings computed once and not kept (noisy swings).
+    def one_off_spikes(self, mossy: torch.Tensor) -> tuple[list[SpikeEvents], list[SpikeEvents]]:
+        """Granule and stellate spikes of swings computed once and not kept (noisy swings), on the
+        CPU in ``spiking`` mode: ``([SpikeEvents] * B, [SpikeEvents] * B)`` for mossy (B, T, n_vars).
 
-        On the ``compiled`` backend in ``spiking`` mode the drive is :meth:`product_factors`'s
-        product, made step by step inside the neuron model's fused kernel
-        (:meth:`~cerebtorch.network.neuron_model.NeuronModel.compiled_product_swing_traces`;
+        The drive is :meth:`product_factors`'s product, made step by step inside the neuron model's
+        kernel (:meth:`~cerebtorch.network.neuron_model.NeuronModel.compiled_product_swing_spikes`;
         materialised by :meth:`product_drive` for a model without one): no ``exp`` per cell-step
-        and no (B, T, n) drive in memory. Elsewhere it is :meth:`population_traces`.
-        ``out``: (granule, stellate) trace buffers (B, T, n), contiguous, to write into.
+        and nothing of size (B, T, n) in memory. The traces follow from the spike lists
+        (:func:`~cerebtorch.network.traces.traces_from_events`).
         """
-        if self.params.mode != "spiking" or backend is not Backend.COMPILED:
-            return self.population_traces(mossy, backend)
-        check_compiled_device(backend, mossy)
-        B, T = mossy.shape[:2]
-        if out is None:
-            out = tuple(torch.empty(B, T, n, dtype=mossy.dtype) for n in (self.n_granule, self.n_stellate))
+        if self.params.mode != "spiking":
+            raise ValueError("one_off_spikes needs encoding.mode 'spiking'")
+        check_compiled_device(Backend.COMPILED, mossy)
         events = ([], [])
-        for lo in range(0, B, ONE_OFF_SWINGS_PER_CALL):
+        for lo in range(0, mossy.shape[0], ONE_OFF_SWINGS_PER_CALL):
             part = mossy[lo:lo + ONE_OFF_SWINGS_PER_CALL]
             for k, (name, neuron) in enumerate(self._populations()):
                 factors = self.product_factors(part, name, reuse_buffer=True)
-                traces = out[k][lo:lo + part.shape[0]]
-                fused = neuron.model.compiled_product_swing_traces(factors, neuron, self.dt_s, self.params.trace_tau_s,
-                                                                   traces)
-                if fused is None:
-                    fused = self._compiled_traces(self.product_drive(factors), neuron)
-                    traces.copy_(fused[0])
-                events[k].extend(fused[1])
-        return PFTraces(out[0], out[1], events)
+                spikes = neuron.model.compiled_product_swing_spikes(factors, neuron, self.dt_s)
+                if spikes is None:
+                    fired = neuron.model.run(self.product_drive(factors), neuron, self.dt_s, None, Backend.COMPILED,
+                                             record_margin=False)[0]
+                    spikes = [spike_events(fired[b]) for b in range(fired.shape[0])]
+                events[k].extend(spikes)
+        return events
 
     def _buffer(self, population: str, numel: int, dtype: torch.dtype) -> torch.Tensor:
         """This encoder's reusable (numel,) CPU buffer for ``population``'s drive, grown as needed."""

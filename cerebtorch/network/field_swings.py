@@ -1,5 +1,5 @@
 r"""A one-off swing's granule (or stellate) layer in one compiled pass: separable field drive ->
-adaptive-threshold neurons -> PF traces and spike lists, with no (B, T, N) drive in memory.
+adaptive-threshold neurons -> spike lists, with nothing of size (B, T, N) in memory.
 
 A grid's field activation is separable: :math:`e^{h_{0i} + h_{1j}} = e^{h_{0i}}\,e^{h_{1j}}`
 with :math:`h_d = -\tfrac12 d^2` along each of the grid's two axes
@@ -15,8 +15,8 @@ float32) below that, where a factor is floored or the encoder cuts the drive to 
 each factor at :math:`e^{c/2}` keeps every product at least :math:`g\,e^{c}`, a normal number for
 :math:`g \ge 1`, which the CPU multiplies at full speed (a sub-normal product costs ~100 cycles).
 
-The neuron step and the trace are :func:`cerebtorch.network.neurons.swing_traces_cpu`'s,
-operation for operation; the constants come from the model (this module knows no parameters).
+The neuron step is :func:`cerebtorch.network.neurons.swing_traces_cpu`'s, operation for
+operation; the constants come from the model (this module knows no parameters).
 """
 
 from __future__ import annotations
@@ -28,17 +28,16 @@ import torch
 from cerebtorch.network.compiled import compile_kernel, kernel_thread_budget, numpy_dtype, pick_kernel
 from cerebtorch.network.events import SpikeEvents
 
-__all__ = ["axis_exponents_cpu", "product_swing_traces_cpu"]
+__all__ = ["axis_exponents_cpu", "product_swing_spikes_cpu"]
 
 
-def _product_swing_kernel_py(f0, f1, gain, off0, off1, n0s, n1s, starts, v, thr, traces, ptr, index,
-                             d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, decay,
-                             one_minus_decay, zero, one):
-    B, T, N = traces.shape
+def _product_swing_kernel_py(f0, f1, gain, off0, off1, n0s, n1s, starts, v, thr, ptr, index,
+                             d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, zero, one):
+    B, N = v.shape
+    T = f0.shape[1]
     words = (N + 7) // 8
     for b in numba.prange(B):
         x = np.empty(N, f0.dtype)                  # this step's drive
-        acc = np.zeros(N)                          # float64 trace state, cast on store
         vb_n = v[b]
         th_n = thr[b]
         fired = np.zeros(8 * words, np.uint8)      # this step's spikes, scanned 8 cells a word
@@ -56,16 +55,12 @@ def _product_swing_kernel_py(f0, f1, gain, off0, off1, n0s, n1s, starts, v, thr,
                     row = x[starts[g] + i * n1:starts[g] + (i + 1) * n1]
                     for j in range(n1):
                         row[j] = a * col[j]
-            y = traces[b, t]
-            for n in range(N):                     # swing_traces_cpu's cell loop, as there
+            for n in range(N):                     # swing_traces_cpu's neuron step, as there
                 vb = vb_n[n] * d_m + x[n] * one_minus_d_m
                 th = rest + (th_n[n] - rest) * d_th
                 spiked = vb >= th
                 th_n[n] = th + jump * (one if spiked else zero)
                 vb_n[n] = v_reset if (reset and spiked) else vb
-                s = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
-                acc[n] = s
-                y[n] = s
                 fired[n] = 1 if spiked else 0
             for w in range(words):                 # spikes are ~0.2 % of cells: skip empty words
                 if fired_words[w] != 0:
@@ -114,30 +109,29 @@ def axis_exponents_cpu(rows: torch.Tensor, segments: np.ndarray, centre: torch.T
     return out
 
 
-def product_swing_traces_cpu(f0: torch.Tensor, f1: torch.Tensor, gain: float, layout, n_cells: int,
-                             constants: tuple, decay: float, threshold_rest: float,
-                             out: torch.Tensor | None = None) -> tuple[torch.Tensor, list[SpikeEvents]]:
+def product_swing_spikes_cpu(f0: torch.Tensor, f1: torch.Tensor, gain: float, layout, n_cells: int,
+                             constants: tuple, threshold_rest: float) -> list[SpikeEvents]:
     """Adaptive-threshold neurons from rest under the product drive of ``f0`` (B, T, sum n0) and
-    ``f1`` (B, T, sum n1) -> their PF traces (B, T, n_cells) and, per swing, their spikes.
+    ``f1`` (B, T, sum n1) -> their spikes, per swing a
+    :class:`~cerebtorch.network.events.SpikeEvents` of ``n_cells`` cells.
 
     ``layout`` lists ``(offset in f0, offset in f1, n0, n1, first cell)`` per grid (cell
     ``first + i n1 + j`` is driven by ``(gain * f0[..., offset0 + i]) * f1[..., offset1 + j]``);
     ``constants`` are the neuron kernels' ``(d_m, 1 - d_m, d_th, rest, jump, reset, v_reset)``
-    (:func:`cerebtorch.network.neurons._kernel_constants`), ``decay`` the trace's per-step decay.
-    ``out`` (B, T, n_cells), contiguous, receives the traces if given: a buffer reused from trial
-    to trial spares the page faults of ~8 MB per swing.
+    (:func:`cerebtorch.network.neurons._kernel_constants`). Nothing of size (B, T, n_cells) is
+    written: the spike lists are all a one-off swing keeps
+    (:func:`cerebtorch.network.traces.traces_from_events` rebuilds traces where they are needed).
     """
     np_dtype = numpy_dtype(f0.dtype)
     B, T = f0.shape[:2]
     g = np.asarray(layout, dtype=np.int64).reshape(-1, 5)
-    traces = torch.empty(B, T, n_cells, dtype=f0.dtype) if out is None else out
     v = np.zeros((B, n_cells), dtype=np_dtype)
     thr = np.full((B, n_cells), threshold_rest, dtype=np_dtype)
     ptr = np.empty((B, T + 1), dtype=np.int64)
     index = np.empty((B, T * n_cells), dtype=np.int64)   # pages are touched only as spikes are written
     with kernel_thread_budget():
         pick_kernel(_product_swing_kernel, B)(
-            f0.contiguous().numpy(), f1.contiguous().numpy(), np_dtype(gain), g[:, 0].copy(), g[:, 1].copy(), g[:, 2].copy(),
-            g[:, 3].copy(), g[:, 4].copy(), v, thr, traces.numpy(), ptr, index, *constants,
-            float(decay), float(1.0 - decay), np_dtype(0.0), np_dtype(1.0))
-    return traces, [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]
+            f0.contiguous().numpy(), f1.contiguous().numpy(), np_dtype(gain), g[:, 0].copy(), g[:, 1].copy(),
+            g[:, 2].copy(), g[:, 3].copy(), g[:, 4].copy(), v, thr, ptr, index, *constants,
+            np_dtype(0.0), np_dtype(1.0))
+    return [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]

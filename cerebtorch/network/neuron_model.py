@@ -8,7 +8,7 @@ A model is, in the functional-core / module-shell style:
 - a ``State``: a ``NamedTuple`` of tensors (..., N);
 - a pure :meth:`NeuronModel.step` ``(drive (..., N), state, params, dt_s) -> (spikes, state)``;
 - optionally a compiled :meth:`NeuronModel.compiled_run` (and the fused
-  :meth:`NeuronModel.compiled_swing_traces` and :meth:`NeuronModel.compiled_product_swing_traces`)
+  :meth:`NeuronModel.compiled_swing_traces` and :meth:`NeuronModel.compiled_product_swing_spikes`)
   beside its reference, used on the ``compiled`` backend; a model without one runs the reference
   loop on every backend.
 
@@ -97,13 +97,12 @@ class NeuronModel(abc.ABC):
         fused kernel (the default; the encoder then runs :meth:`run`, filters and lists)."""
         return None
 
-    def compiled_product_swing_traces(self, factors, params: NeuronParams, dt_s: float, trace_tau_s: float,
-                                      out: torch.Tensor | None = None) -> tuple | None:
-        """:meth:`compiled_swing_traces` under the drive that ``factors``
-        (:class:`~cerebtorch.network.encoding.ProductFactors`, (B, T, ...)) stand for, made in
-        the kernel one step at a time (:mod:`cerebtorch.network.field_swings`), into ``out``
-        (B, T, N) if given; or None where the model has no such kernel (the default; the encoder
-        then materialises the drive and calls :meth:`compiled_swing_traces` or :meth:`run`)."""
+    def compiled_product_swing_spikes(self, factors, params: NeuronParams, dt_s: float) -> list | None:
+        """Neurons from rest on the CPU under the drive that ``factors``
+        (:class:`~cerebtorch.network.encoding.ProductFactors`, (B, T, ...)) stand for, made in the
+        kernel one step at a time (:mod:`cerebtorch.network.field_swings`): their spikes,
+        ``[SpikeEvents] * B``; or None where the model has no such kernel (the default; the
+        encoder then materialises the drive and runs :meth:`run`)."""
         return None
 
     # ------------------------------------------------------------------ time loop

@@ -54,7 +54,7 @@ import torch
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
-from cerebtorch.network.field_swings import product_swing_traces_cpu
+from cerebtorch.network.field_swings import product_swing_spikes_cpu
 from cerebtorch.network.neuron_model import NeuronModel, NeuronParams, NeuronPopulation
 from cerebtorch.validation import ConfigError, check_finite, check_positive
 
@@ -290,11 +290,10 @@ class AdaptiveThresholdModel(NeuronModel):
     def compiled_swing_traces(self, drive, params, dt_s, trace_tau_s):
         return swing_traces_cpu(drive, params, dt_s, trace_tau_s)
 
-    def compiled_product_swing_traces(self, factors, params, dt_s, trace_tau_s, out=None):
+    def compiled_product_swing_spikes(self, factors, params, dt_s):
         cast = numpy_dtype(factors.row.dtype)
-        return product_swing_traces_cpu(factors.row, factors.column, factors.gain, factors.layout, factors.n_cells,
-                                        _kernel_constants(params, dt_s, cast), math.exp(-dt_s / trace_tau_s),
-                                        params.threshold_rest, out)
+        return product_swing_spikes_cpu(factors.row, factors.column, factors.gain, factors.layout, factors.n_cells,
+                                        _kernel_constants(params, dt_s, cast), params.threshold_rest)
 
 
 AdaptiveThresholdParams.model = AdaptiveThresholdModel()

@@ -1,7 +1,10 @@
 r"""The parallel-fibre trace: spikes low-pass filtered, :math:`y_t = d\,y_{t-1} + (1-d)\,x_t`.
 
 Two implementations side by side: :func:`exponential_filter` (torch, any device, the
-reference) and its compiled CPU twin :func:`exponential_filter_cpu` (the recursion itself).
+reference) and its compiled CPU twin :func:`exponential_filter_cpu` (the recursion itself). For
+a swing known only by its spike lists (a one-off swing on the compiled backend), the traces at
+chosen steps (:func:`traces_from_events`) and their sums over the swing
+(:func:`trace_sums_from_events`) in closed form per spike.
 """
 
 from __future__ import annotations
@@ -101,3 +104,43 @@ def trace_sums_from_events(events, n: int, weights: torch.Tensor, tau_s: float, 
                        float(d), total, weighted, per_step)
     return (torch.from_numpy(total).mul_(dt_s), torch.from_numpy(weighted).mul_(dt_s * (1.0 - d)),
             torch.from_numpy(per_step))
+
+
+def _traces_at_kernel_py(ptr, index, rows, decay, one_minus_decay, out):
+    T = ptr.shape[0] - 1
+    weight = np.empty(T)                    # (1 - d) d^k, k steps after a spike
+    w = one_minus_decay
+    for k in range(T):
+        weight[k] = w
+        w *= decay
+    acc = np.zeros(out.shape[1])
+    for r in range(rows.shape[0]):
+        t = rows[r]
+        acc[:] = 0.0
+        for s in range(t + 1):              # every spike up to t, in time order
+            w = weight[t - s]
+            for p in range(ptr[s], ptr[s + 1]):
+                acc[index[p]] += w
+        for n in range(out.shape[1]):
+            out[r, n] = acc[n]
+
+
+_traces_at_kernel = numba.njit(cache=True)(_traces_at_kernel_py)
+
+
+def traces_from_events(events, n: int, tau_s: float, dt_s: float, dtype: torch.dtype,
+                       rows: torch.Tensor | None = None) -> torch.Tensor:
+    r"""A swing's PF traces rebuilt from its spike lists at steps ``rows`` (L,) (default: every
+    step): (L, n) in ``dtype``.
+
+    Each value is :math:`\sum_{s \le t} (1-d) d^{t-s}` over the fibre's spikes, summed in float64
+    in time order and then cast: the trace filter of :func:`exponential_filter` in closed form
+    (its recursion gives the same number to float64 rounding). A row costs the spikes before it,
+    not a pass over all n fibres per step, so a few rows (a release window) are cheap.
+    """
+    T = events.ptr.shape[0] - 1
+    steps = np.arange(T, dtype=np.int64) if rows is None else rows.detach().cpu().to(torch.int64).numpy()
+    d = math.exp(-dt_s / tau_s)
+    out = np.empty((steps.shape[0], n))
+    _traces_at_kernel(events.ptr, events.index, steps, float(d), float(1.0 - d), out)
+    return torch.from_numpy(out).to(dtype)

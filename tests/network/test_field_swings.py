@@ -1,5 +1,5 @@
 """One-off (noisy) swings on the compiled backend: the product drive made inside the neuron kernel,
-the swing sums from the spike lists, and the trace buffers reused from trial to trial."""
+the swing's sums and traces from its spike lists."""
 
 from __future__ import annotations
 
@@ -51,14 +51,13 @@ def test_product_drive_is_the_field_drive_to_rounding(population, dtype):
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_fused_product_kernel_equals_the_materialised_drive_through_the_swing_kernel(dtype):
     """The drive made step by step inside the kernel is the materialised product, bit for bit:
-    same traces and spike lists as :func:`swing_traces_cpu` on :meth:`product_drive`."""
+    the same spike lists as :func:`swing_traces_cpu` on :meth:`product_drive`."""
     enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
     mossy = noisy_mossy(3, seed=5).to(dtype)
-    for k, (name, neuron) in enumerate(enc._populations()):
+    for name, neuron in enc._populations():
         factors = enc.product_factors(mossy, name)
-        traces, events = neuron.model.compiled_product_swing_traces(factors, neuron, 0.001, enc.params.trace_tau_s)
-        ref_traces, ref_events = swing_traces_cpu(enc.product_drive(factors), neuron, 0.001, enc.params.trace_tau_s)
-        assert torch.equal(traces, ref_traces), name
+        events = neuron.model.compiled_product_swing_spikes(factors, neuron, 0.001)
+        _, ref_events = swing_traces_cpu(enc.product_drive(factors), neuron, 0.001, enc.params.trace_tau_s)
         assert sum(int(e.ptr[-1]) for e in events) > 100
         for mine, ref in zip(events, ref_events):
             assert np.array_equal(mine.ptr, ref.ptr) and np.array_equal(mine.index, ref.index)
@@ -93,26 +92,24 @@ def test_trace_sums_from_spike_lists_are_the_sums_of_the_filtered_spikes(dtype):
     torch.testing.assert_close(per_step, traces.sum(1), rtol=1e-12, atol=1e-15)
 
 
-def test_one_off_trace_buffers_are_reused_only_once_free():
-    """A trial's one-off swings write into the last trial's buffers when nothing refers to those
-    swings any more, and into fresh memory while something does."""
-    task = ThrowingTask(ThrowingConfig(noise=NoiseParams(sensory_sd=0.02)), n_learners=2, seed=3)
-
-    def swings():
-        return [s for s, _ in task.learner.groups(task.swing_batch(task._draws()[1]))]
-
-    first = swings()
-    kept = first[1].granule[10:20]                      # a view is enough to keep the memory
-    held = kept.clone()
-    where = first[0].granule.data_ptr()
-    del first
-    second = swings()                                   # `kept` still refers to it: fresh memory
-    assert torch.equal(kept, held)
-    assert second[0].granule.data_ptr() != where
-    where = second[0].granule.data_ptr()
-    del second
-    third = swings()
-    assert third[0].granule.data_ptr() == where          # reused once free
+@pytest.mark.parametrize("dtype,rtol", [("float32", 1e-6), ("float64", 1e-12)])
+def test_one_off_swing_traces_are_its_filtered_spikes(dtype, rtol):
+    """A noisy swing keeps only its spike lists: its traces, rebuilt in full or at a few steps, are
+    the (T, T) kernel filter of its spike array, and the rows are the full traces' rows bit for bit."""
+    task = ThrowingTask(ThrowingConfig(dtype=dtype, noise=NoiseParams(sensory_sd=0.02)), n_learners=2, seed=3)
+    tau, dt = task.config.encoding.trace_tau_s, task.config.dt_s
+    for swing, _ in task.learner.groups(task.swing_batch(task._draws()[1])):
+        assert not swing.holds_traces
+        rows = torch.tensor([0, 7, 250, 251, 499])
+        partial = swing.trace_rows(rows)
+        for k, (full, n) in enumerate(((swing.granule, 3680), (swing.stellate, 600))):
+            spikes = torch.zeros(500, n, dtype=torch.float64)
+            ev = swing.events[k]
+            spikes[np.repeat(np.arange(500), np.diff(ev.ptr)), ev.index] = 1.0
+            ref = exponential_filter(spikes[None], tau, dt)[0]
+            assert full.dtype == getattr(torch, dtype) and ref.sum() > 10
+            torch.testing.assert_close(full.double(), ref, rtol=rtol, atol=rtol * 1e-3)
+            assert torch.equal(partial[k], full[rows])
 
 
 def test_noisy_float32_trials_keep_nearly_every_spike_of_the_exact_drive():
@@ -120,10 +117,10 @@ def test_noisy_float32_trials_keep_nearly_every_spike_of_the_exact_drive():
     each population agree except for a handful of rounding-edge spikes."""
     enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
     mossy = noisy_mossy(4, seed=6).float()
-    one_off = enc.one_off_traces(mossy, Backend.COMPILED)
+    one_off = enc.one_off_spikes(mossy)
     exact = enc.population_traces(mossy, Backend.COMPILED)
     for k in range(2):
-        for mine, ref in zip(one_off.events[k], exact.events[k]):
+        for mine, ref in zip(one_off[k], exact.events[k]):
             a = set(zip(np.repeat(np.arange(len(mine.ptr) - 1), np.diff(mine.ptr)), mine.index))
             b = set(zip(np.repeat(np.arange(len(ref.ptr) - 1), np.diff(ref.ptr)), ref.index))
             assert len(b) > 100 and len(a ^ b) <= 0.01 * len(b)
