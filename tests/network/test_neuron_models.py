@@ -204,6 +204,26 @@ def test_fixture_lif_plugs_into_the_encoder_with_its_closed_form_interval():
     torch.testing.assert_close(compiled.granule, ref.granule, rtol=1e-9, atol=1e-12)
 
 
+def test_fixture_lif_runs_noisy_swings_without_a_product_kernel():
+    """A model without ``compiled_product_swing_spikes`` (the fixture LIF) still runs one-off
+    swings: the encoder materialises the product drive and runs the model, and in float64 its
+    spikes are those of the encoder's own drive."""
+    neuron = lif.FixedThresholdLIFParams(tau_membrane_s=0.008, threshold=1.0)
+    enc = MossyFibreEncoder(EncodingParams(granule_neuron=neuron, stellate_neuron=neuron), DT)
+    T = 300
+    t = torch.arange(T, dtype=torch.float64)[:, None]
+    mossy = (torch.tensor([1.3, 20.0, 100.0, 10.0], dtype=torch.float64)
+             * (1 + 0.3 * torch.sin(t / 40 + torch.arange(4)))).expand(2, T, 4).contiguous()
+    factors = enc.product_factors(mossy, "granule")
+    assert neuron.model.compiled_product_swing_spikes(factors, neuron, DT) is None
+    one_off = enc.one_off_spikes(mossy)
+    exact = enc.population_traces(mossy, Backend.COMPILED).events
+    for k in range(2):
+        assert sum(int(e.ptr[-1]) for e in one_off[k]) > 50
+        for mine, ref in zip(one_off[k], exact[k]):
+            assert np.array_equal(mine.ptr, ref.ptr) and np.array_equal(mine.index, ref.index)
+
+
 def test_fixture_lif_plugs_into_the_purkinje_layer():
     """Release and state PCs as LIFs, constant drive: spikes from step 0 (the trial starts with the
     membrane settled at the first drive) every K steps, on every backend."""
