@@ -201,8 +201,8 @@ class MossyFibreEncoder(torch.nn.Module):
 
     def product_factors(self, mossy: torch.Tensor, population: str, reuse_buffer: bool = False) -> ProductFactors:
         r"""The drive of ``population`` as products of per-axis factors, for mossy (B, T, n_vars):
-        row factors :math:`e^{\max(h_0, c/2)}` (B, T, sum n0), column factors
-        :math:`e^{\max(h_1, c/2)}` (B, T, sum n1), the peak drive g and the grids' layout
+        the factors :math:`e^{\max(h, c/2)}` of every distinct axis (B, T, K), held as both
+        ``row`` and ``column``, the peak drive g and the grids' layout
         (:mod:`cerebtorch.network.field_swings`; :math:`c` = ln of the dtype's smallest normal
         number). Cell ``first + i n1 + j`` of a grid is driven by
         ``(g * row[..., offset0 + i]) * column[..., offset1 + j]``: :meth:`drive_by_pair`'s value to a
@@ -217,32 +217,38 @@ class MossyFibreEncoder(torch.nn.Module):
         half_floor = 0.5 * math.log(torch.finfo(mossy.dtype).tiny)
         rows = mossy.reshape(-1, mossy.shape[-1])
         axes = [a for a in self._axes if first <= a[0] < first + n_cells]
-        n_row = sum(a[3].shape[0] for a in axes)
+        segments, centre, sigma, layout = self._axis_table(axes, first)
+        centre, sigma = centre.to(rows), sigma.to(rows)
         if mossy.device.type == "cpu":
-            segments, centre, sigma = self._axis_table(axes)
             n = rows.shape[0] * centre.shape[0]
             buffer = self._buffer(population + " factors", n, mossy.dtype).view(rows.shape[0], -1) if reuse_buffer else None
-            h = axis_exponents_cpu(rows, segments, centre.to(rows.dtype), sigma.to(rows.dtype), half_floor, buffer)
+            h = axis_exponents_cpu(rows, segments, centre, sigma, half_floor, buffer)
         else:
-            _, halves = self._exponents(rows, first, n_cells)
-            h = torch.cat([h[0] for h in halves] + [h[1] for h in halves], 1).clamp_(min=half_floor)
+            h = torch.cat([-0.5 * torch.square((rows[:, v, None] - centre[lo:hi]) / sigma[lo:hi])
+                           for v, lo, hi in segments.tolist()], 1).clamp_(min=half_floor)
         factors = h.exp_().reshape(mossy.shape[:-1] + (-1,))
-        return ProductFactors(factors[..., :n_row], factors[..., n_row:], gain, self._layout(axes, first), n_cells)
+        return ProductFactors(factors, factors, gain, layout, n_cells)
 
     @staticmethod
-    def _axis_table(axes):
-        """The grids' row axes then column axes side by side, for
-        :func:`~cerebtorch.network.field_swings.axis_exponents_cpu`: (segments (S, 3) int64,
-        centres (K,) f64, sigmas (K,) f64)."""
-        segments, centres, sigmas, k = [], [], [], 0
-        for side in (0, 1):
-            for (_, _, variables, c0, c1, s0, s1) in axes:
-                c, sd = (c0, s0) if side == 0 else (c1, s1)
-                segments.append((variables[side], k, k + c.shape[0]))
-                centres.append(c)
-                sigmas.append(sd.expand(c.shape[0]))
-                k += c.shape[0]
-        return np.asarray(segments, dtype=np.int64), torch.cat(centres), torch.cat(sigmas)
+    def _axis_table(axes, first: int):
+        """The distinct axes of the grids ``axes`` side by side (grids that share a variable at the
+        same resolution share its axis: 170 granule and 56 stellate factors instead of 268 and 110),
+        for :func:`~cerebtorch.network.field_swings.axis_exponents_cpu`: (segments (S, 3) int64 of
+        (variable, first, end), centres (K,) f64, sigmas (K,) f64, the grids' layout into them)."""
+        segments, centres, sigmas, where, layout, k = [], [], [], {}, [], 0
+        for (start, _, variables, c0, c1, s0, s1) in axes:
+            offsets = []
+            for var, c, sd in ((variables[0], c0, s0), (variables[1], c1, s1)):
+                key = (var, c.shape[0], float(sd))
+                if key not in where:
+                    where[key] = k
+                    segments.append((var, k, k + c.shape[0]))
+                    centres.append(c)
+                    sigmas.append(sd.expand(c.shape[0]))
+                    k += c.shape[0]
+                offsets.append(where[key])
+            layout.append((offsets[0], offsets[1], c0.shape[0], c1.shape[0], start - first))
+        return np.asarray(segments, dtype=np.int64), torch.cat(centres), torch.cat(sigmas), layout
 
     def product_drive(self, factors: ProductFactors) -> torch.Tensor:
         """The drive (..., n_cells) that :meth:`product_factors` stand for, materialised (for a
@@ -367,8 +373,8 @@ class MossyFibreEncoder(torch.nn.Module):
 class ProductFactors(NamedTuple):
     """A population's drive as per-axis factors (:meth:`MossyFibreEncoder.product_factors`)."""
 
-    row: torch.Tensor             # (..., sum n0) exp(max(h0, c/2)), the grids' row axes side by side
-    column: torch.Tensor          # (..., sum n1) exp(max(h1, c/2))
+    row: torch.Tensor             # (..., K0) exp(max(h0, c/2)) of the grids' row axes
+    column: torch.Tensor          # (..., K1) exp(max(h1, c/2)) of their column axes (may be ``row``)
     gain: float                   # the population's peak drive g
     layout: list                  # per grid (offset in row, offset in column, n0, n1, first cell)
     n_cells: int

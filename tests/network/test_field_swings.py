@@ -64,18 +64,21 @@ def test_fused_product_kernel_equals_the_materialised_drive_through_the_swing_ke
 
 
 def test_axis_exponents_kernel_is_the_torch_expression():
-    """The compiled exponents are drive_by_pair's -d^2/2 per axis, floored at c/2, bit for bit."""
+    """Each grid's factors are exp of drive_by_pair's -d^2/2 per axis floored at c/2, bit for bit
+    (computed by the compiled kernel, once per distinct axis)."""
     enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
     mossy = noisy_mossy(2, seed=1).float()
     rows = mossy.reshape(-1, mossy.shape[-1])
     half_floor = 0.5 * math.log(torch.finfo(torch.float32).tiny)
-    for population in ("granule", "stellate"):
+    for population, distinct in (("granule", 170), ("stellate", 56)):
         first, n_cells, _ = enc._population(population)
         _, halves = enc._exponents(rows, first, n_cells)
-        ref = torch.cat([h[0] for h in halves] + [h[1] for h in halves], 1).clamp(min=half_floor)
         factors = enc.product_factors(mossy, population)
-        mine = torch.cat([factors.row, factors.column], -1).reshape(rows.shape[0], -1)
-        assert torch.equal(mine, ref.exp())
+        assert factors.row.shape[-1] == distinct
+        row, column = (f.reshape(rows.shape[0], -1) for f in (factors.row, factors.column))
+        for (o0, o1, n0, n1, _), (h0, h1) in zip(factors.layout, halves):
+            assert torch.equal(row[:, o0:o0 + n0], h0.clamp(min=half_floor).exp())
+            assert torch.equal(column[:, o1:o1 + n1], h1.clamp(min=half_floor).exp())
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
