@@ -136,9 +136,8 @@ class GranuleSwings:
         chunk, and the encoder's temporaries stay a few swings large (at B = 256 all at once they
         were ~2 GB, each fresh page faulted in)."""
         if one_off and self.backend is Backend.COMPILED and self.task.encoding.mode == "spiking":
-            granule, stellate = self.encoder.one_off_spikes(mossy.to(self.dtype))
-            state_ab = self.state_ab(mossy).to(self.dtype)                         # (n, T, n_state)
-            return [self._from_events(t_s, state_ab[k], (granule[k], stellate[k])) for k in range(mossy.shape[0])]
+            return self._from_events(t_s, self.state_ab(mossy).to(self.dtype),
+                                     self.encoder.one_off_spikes(mossy.to(self.dtype)))
         chunk = self.chunk()
         swings = []
         for lo in range(0, mossy.shape[0], chunk):
@@ -149,26 +148,29 @@ class GranuleSwings:
                        for k in range(part.shape[0])]
         return swings
 
-    def _from_events(self, t_s, state_ab, events) -> Swing:
-        """A :class:`Swing` known by its spike lists (granule, stellate): ``G``, ``A`` and the norms
-        are the sums of its traces in closed form per spike
-        (:func:`~cerebtorch.network.traces.trace_sums_from_events`), the traces themselves are
-        rebuilt where needed (:func:`~cerebtorch.network.traces.traces_from_events`).
-        ``state_ab`` (T, n_state) in the learner's dtype."""
-        dt, tau = self.task.dt_s, self.task.encoding.trace_tau_s
+    def _from_events(self, t_s, state_ab, events) -> list[Swing]:
+        """:class:`Swing` s known by their spike lists, ``events`` = (granule, stellate) lists of
+        :class:`~cerebtorch.network.events.SpikeEvents`, one per swing, with ``state_ab``
+        (n, T, n_state) in the learner's dtype: ``G``, ``A`` and the norms are the sums of their
+        traces in closed form per spike (:func:`~cerebtorch.network.traces.trace_sums_from_events`,
+        all swings in one call), the traces themselves are rebuilt where needed
+        (:func:`~cerebtorch.network.traces.traces_from_events`)."""
+        dt, tau, dtype = self.task.dt_s, self.task.encoding.trace_tau_s, self.dtype
         sizes = (self.encoder.n_granule, self.encoder.n_stellate)
-        G_exc, A_exc, total_exc = trace_sums_from_events(events[0], sizes[0], state_ab, tau, dt)
-        G_inh, A_inh, total_inh = trace_sums_from_events(events[1], sizes[1], 1.0 - state_ab, tau, dt)
-        dtype = self.dtype
+        sums = [[x.to(dtype) for x in trace_sums_from_events(ev, n, w, tau, dt)]
+                for ev, n, w in zip(events, sizes, (state_ab, 1.0 - state_ab))]
+        (G_exc, A_exc, total_exc), (G_inh, A_inh, total_inh) = sums
+        inv_exc = 1.0 / (NORMALISATION_EPS + total_exc)
+        inv_inh = 1.0 / (NORMALISATION_EPS + total_inh)
 
-        def rebuild(population: int, rows):
-            return traces_from_events(events[population], sizes[population], tau, dt, dtype, rows)
+        def rebuilder(k: int):
+            def rebuild(population: int, rows):
+                return traces_from_events(events[population][k], sizes[population], tau, dt, dtype, rows)
+            return rebuild
 
-        return Swing(t_s=t_s, granule=None, stellate=None,
-                     inv_norm_granule=(1.0 / (NORMALISATION_EPS + total_exc)).to(dtype),
-                     inv_norm_stellate=(1.0 / (NORMALISATION_EPS + total_inh)).to(dtype),
-                     state_ab=state_ab, A_exc=A_exc.to(dtype), G_exc=G_exc.to(dtype),
-                     A_inh=A_inh.to(dtype), G_inh=G_inh.to(dtype), events=events, rebuild=rebuild)
+        return [Swing(t_s=t_s, granule=None, stellate=None, inv_norm_granule=inv_exc[k], inv_norm_stellate=inv_inh[k],
+                      state_ab=state_ab[k], A_exc=A_exc[k], G_exc=G_exc[k], A_inh=A_inh[k], G_inh=G_inh[k],
+                      events=(events[0][k], events[1][k]), rebuild=rebuilder(k)) for k in range(state_ab.shape[0])]
 
     def _from_traces(self, t_s, mossy, granule, stellate, events) -> Swing:
         """A :class:`Swing` from one swing's mossy values (T, n_vars) and its contiguous PF

@@ -199,6 +199,16 @@ def release_window(learner, swing, release_time):
     return rows, torch.where(valid, e, torch.zeros_like(e)).to(learner.w_exc.dtype)
 
 
+def _all_windows(learner, groups, release_time):
+    """Every learner's release window (:func:`release_window`) in one call, (B, L) rows and
+    command, when all swings of the trial share one time grid (each learner's window is computed
+    on its own, so it is the same as per group); None otherwise."""
+    t_s = groups[0][0].t_s
+    if len(groups) < 2 or not all(s.t_s is t_s or torch.equal(s.t_s, t_s) for s, _ in groups):
+        return None
+    return release_window(learner, groups[0][0], release_time)
+
+
 def pending_grouped(learner, groups, release_time):
     """Same change as :func:`pending_reference`, from per-swing sums and a window around the release.
 
@@ -230,8 +240,9 @@ def pending_grouped(learner, groups, release_time):
 def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
     """:func:`pending_grouped` + :func:`commit` in one compiled pass per swing (CPU, AB LTP)."""
     a0 = learner.purkinje.ab_spontaneous
+    windows = _all_windows(learner, groups, release_time)
     for swing, idx in groups:
-        rows, e = release_window(learner, swing, release_time[idx])
+        rows, e = (windows[0][idx], windows[1][idx]) if windows else release_window(learner, swing, release_time[idx])
         if swing.holds_traces:
             gran, stel = swing.granule, swing.stellate
         else:                             # a one-off swing: its traces rebuilt in the windows only

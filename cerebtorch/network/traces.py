@@ -59,35 +59,37 @@ def exponential_filter_cpu(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.
 
 
 def _event_sums_kernel_py(ptr, index, weights, decay, total, weighted, per_step):
-    T, K = weights.shape
-    later = np.zeros((T + 1, K))            # later[s] = sum_{t >= s} d^(t - s) weights[t]
-    for s in range(T - 1, -1, -1):
-        for k in range(K):
-            later[s, k] = weights[s, k] + decay * later[s + 1, k]
-    remaining = 1.0                         # d^(T - s), from s = T down
+    S, T, K = weights.shape
     tail = np.empty(T)
+    remaining = 1.0                         # d^(T - s), from s = T down
     for s in range(T - 1, -1, -1):
         remaining *= decay
         tail[s] = 1.0 - remaining           # sum_{t >= s} (1 - d) d^(t - s)
-    level = 0.0
-    for s in range(T):
-        for p in range(ptr[s], ptr[s + 1]):
-            n = index[p]
-            total[n] += tail[s]
+    later = np.zeros((T + 1, K))            # later[s] = sum_{t >= s} d^(t - s) weights[t]
+    for q in range(S):
+        w = weights[q]
+        for s in range(T - 1, -1, -1):
             for k in range(K):
-                weighted[n, k] += later[s, k]
-        level = decay * level + (1.0 - decay) * (ptr[s + 1] - ptr[s])
-        per_step[s] = level
+                later[s, k] = w[s, k] + decay * later[s + 1, k]
+        level = 0.0
+        for s in range(T):
+            for p in range(ptr[q, s], ptr[q, s + 1]):
+                n = index[p]
+                total[q, n] += tail[s]
+                for k in range(K):
+                    weighted[q, n, k] += later[s, k]
+            level = decay * level + (1.0 - decay) * (ptr[q, s + 1] - ptr[q, s])
+            per_step[q, s] = level
 
 
 _event_sums_kernel = numba.njit(cache=True)(_event_sums_kernel_py)
 
 
-def trace_sums_from_events(events, n: int, weights: torch.Tensor, tau_s: float, dt_s: float
+def trace_sums_from_events(events: list, n: int, weights: torch.Tensor, tau_s: float, dt_s: float
                            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    r"""Sums of the traces of a swing's spikes, from its spike lists alone (no (T, n) pass):
-    ``(dt sum_t y_t (n,), dt y^T w (n, K), sum_n y_t (T,))``, float64, for ``events`` a
-    :class:`~cerebtorch.network.events.SpikeEvents` of ``n`` fibres and ``weights`` (T, K).
+    r"""Sums of the traces of S swings' spikes, from their spike lists alone (no (T, n) pass):
+    ``(dt sum_t y_t (S, n), dt y^T w (S, n, K), sum_n y_t (S, T))``, float64, for ``events`` S
+    :class:`~cerebtorch.network.events.SpikeEvents` of ``n`` fibres and ``weights`` (S, T, K).
 
     A spike at step s adds :math:`(1-d) d^{t-s}` to its fibre's trace at every :math:`t \ge s`
     (:func:`exponential_filter`, spikes in {0, 1}), so over the swing it adds
@@ -97,11 +99,16 @@ def trace_sums_from_events(events, n: int, weights: torch.Tensor, tau_s: float, 
     arithmetic what the sums of the traces give (float64, so to ~1e-15 of them).
     """
     d = math.exp(-dt_s / tau_s)
-    total = np.zeros(n)
-    weighted = np.zeros((n, weights.shape[1]))
-    per_step = np.empty(weights.shape[0])
-    _event_sums_kernel(events.ptr, events.index, weights.detach().to(torch.float64).contiguous().numpy(),
-                       float(d), total, weighted, per_step)
+    S, T, K = weights.shape
+    ptr = np.empty((S, T + 1), dtype=np.int64)
+    offset = 0
+    for q, ev in enumerate(events):
+        ptr[q] = ev.ptr + offset
+        offset += int(ev.ptr[-1])
+    index = np.concatenate([ev.index for ev in events]) if S else np.empty(0, np.int64)
+    total, weighted, per_step = np.zeros((S, n)), np.zeros((S, n, K)), np.empty((S, T))
+    _event_sums_kernel(ptr, index, weights.detach().to(torch.float64).contiguous().numpy(), float(d),
+                       total, weighted, per_step)
     return (torch.from_numpy(total).mul_(dt_s), torch.from_numpy(weighted).mul_(dt_s * (1.0 - d)),
             torch.from_numpy(per_step))
 

@@ -89,7 +89,7 @@ def test_trace_sums_from_spike_lists_are_the_sums_of_the_filtered_spikes(dtype):
     spikes = (torch.rand(T, n, generator=gen) < 0.05).to(dtype)
     weights = torch.rand(T, K, generator=gen, dtype=dtype)
     traces = exponential_filter(spikes[None].double(), tau, dt)[0]                  # (T, n) float64
-    total, weighted, per_step = trace_sums_from_events(spike_events(spikes), n, weights, tau, dt)
+    total, weighted, per_step = (x[0] for x in trace_sums_from_events([spike_events(spikes)], n, weights[None], tau, dt))
     torch.testing.assert_close(total, dt * traces.sum(0), rtol=1e-12, atol=1e-15)
     torch.testing.assert_close(weighted, dt * traces.T @ weights.double(), rtol=1e-12, atol=1e-15)
     torch.testing.assert_close(per_step, traces.sum(1), rtol=1e-12, atol=1e-15)
