@@ -16,6 +16,7 @@ import pandas as pd
 import torch
 
 from cerebtorch.runfiles.run import load_scalars, load_trials
+from cerebtorch.runfiles.safe_load import safe_torch_load
 
 NUMERIC = ("alpha_per_s", "release_time_ms", "release_angle_deg", "release_velocity_deg_s",
            "height_at_wall_m", "window_half_width_m")
@@ -24,7 +25,7 @@ NUMERIC = ("alpha_per_s", "release_time_ms", "release_angle_deg", "release_veloc
 def check_soak(run_dir: str | Path, n_learners: int = 64) -> dict:
     """Assert the soak's guarantees on ``run_dir``; return the measured numbers."""
     run_dir = Path(run_dir)
-    ckpt = torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    ckpt = safe_torch_load(run_dir / "checkpoints" / "last.ckpt", "checkpoint")     # data only, never code
     state = ckpt["state_dict"]
     trials = int(state["task.trial_count"])
     weights = {k: v for k, v in state.items() if k.startswith("task.learner.w_")}
