@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numba
 import numpy as np
 import torch
 
@@ -23,3 +24,18 @@ def spike_events(spikes: torch.Tensor) -> SpikeEvents:
     ptr = torch.zeros(T + 1, dtype=torch.int64)
     ptr[1:] = torch.cumsum(counts, 0)
     return SpikeEvents(ptr.numpy(), nz[:, 1].contiguous().numpy())
+
+
+@numba.njit(inline="always", cache=True)
+def list_fired(fired, fired_words, out, p):
+    """Inside a compiled kernel: append the indices of the cells flagged in ``fired`` (uint8, a
+    multiple of 8 long, the flags past the cells 0; ``fired_words`` its uint64 view) to ``out``
+    from position ``p``, in ascending order; returns the new end. Spikes are ~0.2 % of cells, so
+    a word of 8 silent cells is skipped with one compare."""
+    for w in range(fired_words.shape[0]):
+        if fired_words[w] != 0:
+            for n in range(8 * w, 8 * w + 8):
+                if fired[n]:
+                    out[p] = n
+                    p += 1
+    return p

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from cerebtorch.network.compiled import compile_kernel, kernel_thread_budget, numpy_dtype, pick_kernel
-from cerebtorch.network.events import SpikeEvents
+from cerebtorch.network.events import SpikeEvents, list_fired
 
 __all__ = ["axis_exponents_cpu", "product_swing_spikes_cpu"]
 
@@ -62,12 +62,7 @@ def _product_swing_kernel_py(f0, f1, gain, off0, off1, n0s, n1s, starts, v, thr,
                 th_n[n] = th + jump * (one if spiked else zero)
                 vb_n[n] = v_reset if (reset and spiked) else vb
                 fired[n] = 1 if spiked else 0
-            for w in range(words):                 # spikes are ~0.2 % of cells: skip empty words
-                if fired_words[w] != 0:
-                    for n in range(8 * w, min(8 * w + 8, N)):
-                        if fired[n]:
-                            index[b, p] = n
-                            p += 1
+            p = list_fired(fired, fired_words, index[b], p)
             ptr[b, t + 1] = p
 
 

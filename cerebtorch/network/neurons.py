@@ -53,7 +53,7 @@ import torch
 
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
-from cerebtorch.network.events import SpikeEvents
+from cerebtorch.network.events import SpikeEvents, list_fired
 from cerebtorch.network.field_swings import product_swing_spikes_cpu
 from cerebtorch.network.neuron_model import NeuronModel, NeuronParams, NeuronPopulation
 from cerebtorch.validation import ConfigError, check_finite, check_positive
@@ -221,12 +221,7 @@ def _swing_kernel_py(drive, v, thr, traces, ptr, index, d_m, one_minus_d_m, d_th
                 acc[n] = a
                 y[n] = a
                 fired[n] = 1 if spiked else 0
-            for w in range(words):                 # spikes are ~0.2 % of cells: skip empty words
-                if fired_words[w] != 0:
-                    for n in range(8 * w, min(8 * w + 8, N)):
-                        if fired[n]:
-                            index[b, p] = n
-                            p += 1
+            p = list_fired(fired, fired_words, index[b], p)
             ptr[b, t + 1] = p
 
 
