@@ -201,15 +201,12 @@ def ltp_commit_cpu(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows
 
 def _all_finite_kernel_py(w, out):
     for b in numba.prange(w.shape[0]):
-        ok = True
-        for i in range(w.shape[1]):
-            for j in range(w.shape[2]):
-                if not np.isfinite(w[b, i, j]):
-                    ok = False
-                    break
-            if not ok:
-                break
-        out[b] = out[b] and ok
+        row = w[b]
+        bad = 0
+        for i in range(row.shape[0]):      # no early exit: an integer OR the compiler vectorises
+            x = row[i]
+            bad |= 1 if x - x != 0 else 0   # NaN and +-inf give NaN, which is != 0
+        out[b] = out[b] and bad == 0
 
 
 _all_finite_kernel = compile_kernel(_all_finite_kernel_py)
@@ -220,6 +217,5 @@ def all_finite_cpu(*weights: torch.Tensor) -> torch.Tensor:
     out = np.ones(weights[0].shape[0], dtype=np.bool_)
     with kernel_thread_budget():
         for w in weights:
-            w3 = w.detach().reshape(w.shape[0], -1, 1).numpy()
-            pick_kernel(_all_finite_kernel, w.shape[0])(w3, out)
+            pick_kernel(_all_finite_kernel, w.shape[0])(w.detach().reshape(w.shape[0], -1).numpy(), out)
     return torch.from_numpy(out)

@@ -6,6 +6,8 @@ step capped so that :math:`w` moves at most all the way to the AB average
 (:math:`\kappa = \min(1, \eta G)`), and toward :math:`1 - a` for inhibitory synapses.
 """
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -221,3 +223,20 @@ def test_committed_ltp_raises_drive_to_paired_pattern_only():
     assert after["P"] > before["P"] + 0.5
     assert after["Q"] <= before["Q"]
     assert after["R"] == before["R"]
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_compiled_finite_check_is_torch_isfinite_per_learner(dtype):
+    """all_finite_cpu against torch.isfinite: NaN, +inf and -inf anywhere make a learner non-finite;
+    the largest and smallest finite numbers and signed zeros do not."""
+    from cerebtorch.network.fast import all_finite_cpu
+    gen = torch.Generator().manual_seed(0)
+    w_exc = torch.rand(40, 30, 6, generator=gen, dtype=dtype)
+    w_inh = torch.rand(40, 20, 6, generator=gen, dtype=dtype)
+    info = torch.finfo(dtype)
+    w_exc[0, 0, 0], w_exc[1, -1, -1], w_inh[2, 5, 3] = info.max, -info.max, info.tiny / 4
+    w_exc[3, 0, 1] = -0.0
+    w_exc[10, 7, 2], w_exc[11, 29, 5], w_inh[12, 0, 0], w_inh[39, 19, 5] = math.nan, math.inf, -math.inf, math.nan
+    expected = torch.isfinite(w_exc).flatten(1).all(1) & torch.isfinite(w_inh).flatten(1).all(1)
+    assert int((~expected).sum()) == 4
+    assert torch.equal(all_finite_cpu(w_exc, w_inh), expected)
