@@ -10,6 +10,7 @@ exactly with the torch code they accelerate.
 from __future__ import annotations
 
 import contextlib
+import types
 
 import numba
 import numpy as np
@@ -31,7 +32,22 @@ def compile_kernel(kernel, divides: bool = False):
     vectorising: ~10x slower).
     """
     options = dict(cache=True, fastmath=False, error_model="numpy" if divides else "python")
-    return numba.njit(parallel=True, **options)(kernel), numba.njit(**options)(kernel)
+    return (numba.njit(parallel=True, **options)(_named(kernel, "_parallel")),
+            numba.njit(**options)(_named(kernel, "_serial")))
+
+
+def _named(kernel, suffix: str):
+    """``kernel`` as a function of its own name (``kernel`` + ``suffix``), so that the two compiled
+    versions get separate entries in numba's on-disk cache. numba names a cache entry after the
+    function and its line, not after ``parallel=``: with one function behind both, whichever
+    version compiled first was loaded for the other, and the parallel kernels ran the serial code
+    (a second thread bought nothing, 1.0x, until this)."""
+    named = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__ + suffix,
+                               kernel.__defaults__, kernel.__closure__)
+    named.__qualname__ = kernel.__qualname__ + suffix
+    named.__module__ = kernel.__module__
+    named.__doc__ = kernel.__doc__
+    return named
 
 
 def pick_kernel(kernels, n_items: int):

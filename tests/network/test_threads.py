@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numba
+import numpy as np
 import pytest
 import torch
 
 from cerebtorch.network import threads
+from cerebtorch.network.compiled import compile_kernel
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 from cerebtorch.validation import ConfigError
 
@@ -77,3 +79,31 @@ def test_one_and_two_kernel_threads_give_bit_identical_trials(noise):
         for name in ("release_step", "release_time_s", "release_theta_rad", "outcome", "gain_level"):
             assert torch.equal(getattr(a, name), getattr(b, name)), f"trial {k}: {name} differs"
     assert torch.equal(one[1], two[1]) and torch.equal(one[2], two[2])
+
+
+def _thread_ids_py(out):
+    for b in numba.prange(out.shape[0]):
+        out[b] = numba.get_thread_id()
+
+
+_thread_ids = compile_kernel(_thread_ids_py)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_the_parallel_kernel_runs_on_several_threads_even_when_the_serial_one_was_cached_first():
+    """compile_kernel's two versions have their own entries in numba's on-disk cache: the serial
+    one compiled (and cached) first, the parallel one still spreads its loop over the threads.
+    (With one function behind both, the parallel version loaded the serial code from the cache
+    and a second thread bought nothing.)"""
+    parallel, serial = _thread_ids
+    assert parallel.py_func.__qualname__ != serial.py_func.__qualname__
+    out = np.full(64, -1, dtype=np.int64)
+    serial(out)
+    assert set(out) == {0}
+    saved = numba.get_num_threads()
+    numba.set_num_threads(2)
+    try:
+        parallel(out)
+    finally:
+        numba.set_num_threads(saved)
+    assert set(out) == {0, 1}
