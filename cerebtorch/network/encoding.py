@@ -118,6 +118,7 @@ class MossyFibreEncoder(torch.nn.Module):
                       + _grid_axes(params.stellate_grids, params.variables, params.stellate_width,
                                    offset=params.n_granule))
         self._drive_buffers: dict = {}      # drive buffers of the compiled path (:meth:`drive_by_pair`)
+        self._axis_tables: dict = {}        # :meth:`product_factors`' distinct axes, per population
 
     @property
     def variable_names(self) -> list[str]:
@@ -216,8 +217,10 @@ class MossyFibreEncoder(torch.nn.Module):
         first, n_cells, gain = self._population(population)
         half_floor = 0.5 * math.log(torch.finfo(mossy.dtype).tiny)
         rows = mossy.reshape(-1, mossy.shape[-1])
-        axes = [a for a in self._axes if first <= a[0] < first + n_cells]
-        segments, centre, sigma, layout = self._axis_table(axes, first)
+        if population not in self._axis_tables:       # fixed per encoder: built once, not per call
+            axes = [a for a in self._axes if first <= a[0] < first + n_cells]
+            self._axis_tables[population] = self._axis_table(axes, first)
+        segments, centre, sigma, layout = self._axis_tables[population]
         centre, sigma = centre.to(rows), sigma.to(rows)
         if mossy.device.type == "cpu":
             n = rows.shape[0] * centre.shape[0]
