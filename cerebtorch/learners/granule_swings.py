@@ -32,7 +32,7 @@ class Swing:
     the release window."""
 
     __slots__ = ("t_s", "_granule", "_stellate", "inv_norm_granule", "inv_norm_stellate", "state_ab",
-                 "A_exc", "G_exc", "A_inh", "G_inh", "events", "_rebuild")
+                 "A_exc", "G_exc", "A_inh", "G_inh", "events", "_rebuild", "_active")
 
     def __init__(self, t_s, granule, stellate, inv_norm_granule, inv_norm_stellate, state_ab, A_exc, G_exc,
                  A_inh, G_inh, events=None, rebuild=None):
@@ -49,6 +49,7 @@ class Swing:
         self.events = events                    # (granule, stellate) SpikeEvents on the compiled
         #                                         backend in spiking mode, for the event-driven drive
         self._rebuild = rebuild                 # (population 0/1, rows or None) -> traces, when not held
+        self._active = None                     # :meth:`active_traces` of a held swing, made once
 
     @property
     def holds_traces(self) -> bool:
@@ -74,6 +75,25 @@ class Swing:
         if self._rebuild is None or self._granule is not None:
             return self.granule[rows], self.stellate[rows]
         return self._rebuild(0, rows), self._rebuild(1, rows)
+
+    def active_fibres(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Granule and stellate fibres with a positive summed trace (``G > 0``), ascending (int64):
+        the only ones whose synapses AB-PF LTP changes."""
+        return torch.nonzero(self.G_exc > 0).flatten(), torch.nonzero(self.G_inh > 0).flatten()
+
+    def active_traces(self, rows: torch.Tensor | None = None):
+        """``(active granule, their traces, active stellate, their traces)``: :meth:`active_fibres`
+        and the traces of those fibres only, contiguous, at every step (``rows`` None; computed
+        once for a held swing) or at steps ``rows`` (L,) (rebuilt from the spike lists where the
+        traces are not held). Four fifths of the granule fibres are silent on a swing."""
+        if rows is None and self._active is not None:
+            return self._active
+        act_e, act_i = self.active_fibres()
+        gran, stel = (self.granule, self.stellate) if rows is None else self.trace_rows(rows)
+        out = (act_e, gran.index_select(1, act_e).contiguous(), act_i, stel.index_select(1, act_i).contiguous())
+        if rows is None and self.holds_traces:
+            self._active = out
+        return out
 
 
 class GranuleSwings:

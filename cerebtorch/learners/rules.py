@@ -244,10 +244,10 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
     for swing, idx in groups:
         rows, e = (windows[0][idx], windows[1][idx]) if windows else release_window(learner, swing, release_time[idx])
         if swing.holds_traces:
-            gran, stel = swing.granule, swing.stellate
+            act_e, gran, act_i, stel = swing.active_traces()
         else:                             # a one-off swing: its traces rebuilt in the windows only
-            gran, stel = swing.trace_rows(rows.reshape(-1))
+            act_e, gran, act_i, stel = swing.active_traces(rows.reshape(-1))
             rows = torch.arange(rows.numel(), device=rows.device).reshape(rows.shape)
-        ltp_commit_cpu(gran, stel, swing.G_exc, swing.A_exc, swing.G_inh,
+        ltp_commit_cpu(act_e, gran, act_i, stel, swing.G_exc, swing.A_exc, swing.G_inh,
                        swing.A_inh, idx, rows, e, learner.w_exc, learner.w_inh, learner.rate_exc,
                        learner.rate_inh, keep, a0, learner.task_spec.dt_s)

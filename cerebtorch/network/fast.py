@@ -76,12 +76,14 @@ def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floo
 
 
 # ---------------------------------------------------------------------------- event-driven PC drive
-def _event_drive_kernel_py(ptr_e, idx_e, inv_e, w_e, ptr_i, idx_i, inv_i, w_i, learners, decay,
-                        one_minus_decay, gain_e, gain_i, bias, normalise, out):
+def _event_drive_kernel_py(ptr_e, idx_e, act_e, inv_e, w_e, ptr_i, idx_i, act_i, inv_i, w_i, learners,
+                           decay, one_minus_decay, gain_e, gain_i, bias, normalise, out, touched, lanes):
     T = ptr_e.shape[0] - 1
-    n_pc = out.shape[2]
+    n_pc = len(lanes)                              # a compile-time constant: the cell loops unroll
     for k in numba.prange(learners.shape[0]):
         b = learners[k]
+        wb_e, wb_i, ob = w_e[b], w_i[b], out[b]
+        touched[k] = _touch_rows(wb_e, act_e) + _touch_rows(wb_i, act_i)
         y_e = np.zeros(n_pc)                       # float64 running traces . weights
         y_i = np.zeros(n_pc)
         exc = np.empty(n_pc, out.dtype)
@@ -91,21 +93,36 @@ def _event_drive_kernel_py(ptr_e, idx_e, inv_e, w_e, ptr_i, idx_i, inv_i, w_i, l
                 y_e[j] *= decay
                 y_i[j] *= decay
             for p in range(ptr_e[t], ptr_e[t + 1]):
-                i = idx_e[p]
+                wr = wb_e[idx_e[p]]
                 for j in range(n_pc):
-                    y_e[j] += one_minus_decay * w_e[b, i, j]
+                    y_e[j] += one_minus_decay * wr[j]
             for p in range(ptr_i[t], ptr_i[t + 1]):
-                i = idx_i[p]
+                wr = wb_i[idx_i[p]]
                 for j in range(n_pc):
-                    y_i[j] += one_minus_decay * w_i[b, i, j]
+                    y_i[j] += one_minus_decay * wr[j]
             for j in range(n_pc):
                 exc[j] = y_e[j]                    # cast to the network dtype, as the dense product
                 inh[j] = y_i[j]
                 if normalise:
                     exc[j] = exc[j] * inv_e[t]
                     inh[j] = inh[j] * inv_i[t]
-                out[b, t, j] = gain_e[j] * exc[j] - gain_i[j] * inh[j] + bias[j]
+                ob[t, j] = gain_e[j] * exc[j] - gain_i[j] * inh[j] + bias[j]
 
+
+@numba.njit(inline="always")
+def _touch_rows(w, rows):
+    """Reads the first and last entry of each weight row ``rows`` (ascending) and returns their sum.
+
+    A learner's weights (~100 kB) are out of cache when its turn comes, and the drive then reads
+    the rows of spiking fibres in spike order, one cache miss at a time behind a chain of adds
+    (~half the kernel's time at B = 256). Reading them first, in address order with nothing
+    depending on the loads, lets the core keep many misses in flight and the prefetcher stream;
+    the sum is written out so that the compiler keeps the reads."""
+    s = 0.0
+    last = w.shape[1] - 1
+    for a in range(rows.shape[0]):
+        s += w[rows[a], 0] + w[rows[a], last]
+    return s
 
 
 _event_drive_kernel = compile_kernel(_event_drive_kernel_py)
@@ -124,79 +141,107 @@ def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, inv_norm_granul
     the dense product would round, then normalised and gained as in
     :meth:`cerebtorch.learners.cerebellar.CerebellarLearner.drive`; same value to rounding.
     """
+    learners_np = learners.to(torch.int64).cpu().contiguous().numpy()
+    touched = np.empty(len(learners_np))
     with kernel_thread_budget():
-        pick_kernel(_event_drive_kernel, len(learners))(granule.ptr, granule.index, inv_norm_granule.contiguous().numpy(),
-                            w_exc.numpy(), stellate.ptr, stellate.index,
-                            inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
-                            learners.to(torch.int64).cpu().contiguous().numpy(), float(trace_decay),
-                            float(1.0 - trace_decay), gain_exc.contiguous().numpy(),
-                            gain_inh.contiguous().numpy(), bias.contiguous().numpy(), bool(normalise),
-                            out.numpy())
+        pick_kernel(_event_drive_kernel, len(learners_np))(
+            granule.ptr, granule.index, granule.active, inv_norm_granule.contiguous().numpy(), w_exc.numpy(),
+            stellate.ptr, stellate.index, stellate.active, inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
+            learners_np, float(trace_decay), float(1.0 - trace_decay), gain_exc.contiguous().numpy(),
+            gain_inh.contiguous().numpy(), bias.contiguous().numpy(), bool(normalise), out.numpy(), touched,
+            (0,) * out.shape[2])
 
 
 # ---------------------------------------------------------------------------- fused AB-PF LTP + commit
-def _ltp_commit_kernel_py(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc, w_inh,
-                          rate_exc, rate_inh, keep, a0, one_minus_a0, dt, tiny, zero, one):
-    n_pc = w_exc.shape[2]
+def _ltp_commit_kernel_py(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc,
+                          w_inh, rate_exc, rate_inh, keep, a0, one_minus_a0, dt, tiny, zero, one, touched, lanes):
+    n_pc = len(lanes)                              # a compile-time constant: the cell loops unroll
     L = rows.shape[1]
+    # what every learner of the swing shares, per active fibre: kappa_j = min(rate_j G, 1), the
+    # divisor max(G, tiny) and the state PCs' targets A_j / max(G, tiny)
+    g_e, kap_e, tgt_e = _shared_terms(act_e, G_exc, A_exc, rate_exc, tiny, one, n_pc)
+    g_i, kap_i, tgt_i = _shared_terms(act_i, G_inh, A_inh, rate_inh, tiny, one, n_pc)
     for k in numba.prange(learners.shape[0]):
         b = learners[k]
+        touched[k] = _touch_rows(w_exc[b], act_e) + _touch_rows(w_inh[b], act_i)
         for pop in range(2):
-            traces = granule if pop == 0 else stellate
-            G = G_exc if pop == 0 else G_inh
-            A = A_exc if pop == 0 else A_inh
-            w = w_exc if pop == 0 else w_inh
-            rate = rate_exc if pop == 0 else rate_inh
-            n = traces.shape[1]
-            burst = np.empty(n, traces.dtype)              # sum_l e_l x_i(t_l) over the window
-            for i in range(n):
-                burst[i] = traces[rows[k, 0], i] * e[k, 0]
+            traces = tr_e if pop == 0 else tr_i
+            act = act_e if pop == 0 else act_i
+            gs = g_e if pop == 0 else g_i
+            kap = kap_e if pop == 0 else kap_i
+            tgt = tgt_e if pop == 0 else tgt_i
+            w = w_exc[b] if pop == 0 else w_inh[b]
+            n = act.shape[0]
+            burst = np.empty(n, traces.dtype)      # sum_l e_l x_a(t_l) over the window
+            r, el = traces[rows[k, 0]], e[k, 0]
+            for a in range(n):
+                burst[a] = r[a] * el
             for m in range(1, L):
-                r = rows[k, m]
-                for i in range(n):
-                    burst[i] += e[k, m] * traces[r, i]
-            for i in range(n):
-                g = G[i]
-                if not g > 0:
-                    continue
-                bi = dt * burst[i]
+                r, el = traces[rows[k, m]], e[k, m]
+                for a in range(n):
+                    burst[a] += el * r[a]
+            for a in range(n):
+                g = gs[a]
+                bi = dt * burst[a]
+                release = a0 * g + one_minus_a0 * bi if pop == 0 else one_minus_a0 * (g - bi)
+                first = release / tgt[a, 0]
+                wr, ka, ta = w[act[a]], kap[a], tgt[a]
                 for j in range(n_pc):
-                    if not keep[b, j]:
-                        continue
-                    if j == 0:
-                        a = a0 * g + one_minus_a0 * bi if pop == 0 else one_minus_a0 * (g - bi)
-                    else:
-                        a = A[i, j - 1]
-                    kappa = min(rate[j] * g, one)
-                    dw = kappa * (a / max(g, tiny) - w[b, i, j])
-                    w[b, i, j] = min(max(w[b, i, j] + dw, zero), one)
+                    old = wr[j]
+                    new = min(max(old + ka[j] * ((first if j == 0 else ta[j]) - old), zero), one)
+                    wr[j] = new if keep[b, j] else old
+
+
+@numba.njit(inline="always")
+def _shared_terms(act, G, A, rate, tiny, one, n_pc):
+    """Per active fibre ``act[a]``: G, kappa (n, n_pc) and, column 0 the divisor max(G, tiny),
+    columns 1.. the state PCs' targets A / max(G, tiny)."""
+    n = act.shape[0]
+    g = np.empty(n, G.dtype)
+    kap = np.empty((n, n_pc), G.dtype)
+    tgt = np.empty((n, n_pc), G.dtype)
+    for a in range(n):
+        i = act[a]
+        g[a] = G[i]
+        divisor = max(G[i], tiny)
+        tgt[a, 0] = divisor
+        for j in range(n_pc):
+            kap[a, j] = min(rate[j] * G[i], one)
+        for j in range(1, n_pc):
+            tgt[a, j] = A[i, j - 1] / divisor
+    return g, kap, tgt
 
 
 _ltp_commit_kernel = compile_kernel(_ltp_commit_kernel_py)
 
 
-def ltp_commit_cpu(granule, stellate, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc, w_inh,
+def ltp_commit_cpu(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc, w_inh,
                    rate_exc, rate_inh, keep, a0: float, dt_s: float) -> None:
     r"""The AB-PF instar change of one swing's learners, committed in place where ``keep`` (B, n_pc).
 
     Fuses :meth:`cerebtorch.learners.cerebellar.CerebellarLearner._pending_fast`,
     :func:`cerebtorch.network.plasticity.instar_update` and
     :func:`cerebtorch.network.plasticity.commit` (same arithmetic in the weights' dtype, one pass
-    over the weights instead of a dozen temporaries). ``rows`` (n_g, L) are the swing steps of
-    each learner's release window (clamped) and ``e`` (n_g, L) the release command there (0 off
-    the swing). A synapse whose learner does not keep, or whose PF was silent (``G = 0``), is not
-    written, so a discarded change leaves it bit-for-bit as it was.
+    over the weights instead of a dozen temporaries). Only the active fibres take part: ``act_e``
+    and ``act_i`` (ascending) are the fibres with ``G > 0`` (a silent one's synapses do not
+    change) and ``tr_e`` (R, n_act_e), ``tr_i`` (R, n_act_i) their traces
+    (:meth:`~cerebtorch.learners.granule_swings.Swing.active_traces`). ``rows`` (n_g, L) index
+    the rows of each learner's release window in them and ``e`` (n_g, L) is the release command
+    there (0 off the swing). A synapse whose learner does not keep is written back unchanged, so
+    a discarded change leaves it bit-for-bit as it was. ``G`` and ``A`` are read where they lie
+    (a held swing's ``A`` is a transposed view; copying it cost more than the kernel reads of it).
     """
     np_dtype = w_exc.numpy().dtype.type
+    learners_np = learners.to(torch.int64).contiguous().numpy()
     with kernel_thread_budget():
-        pick_kernel(_ltp_commit_kernel, len(learners))(granule.contiguous().numpy(), stellate.contiguous().numpy(),
-                           G_exc.contiguous().numpy(), A_exc.contiguous().numpy(),
-                           G_inh.contiguous().numpy(), A_inh.contiguous().numpy(),
-                           learners.to(torch.int64).contiguous().numpy(), rows.contiguous().numpy(),
-                           e.contiguous().numpy(), w_exc.numpy(), w_inh.numpy(),
-                           rate_exc.contiguous().numpy(), rate_inh.contiguous().numpy(),
-                           keep.contiguous().numpy(), np_dtype(a0), np_dtype(1.0 - a0), np_dtype(dt_s),
-                           np_dtype(torch.finfo(w_exc.dtype).tiny), np_dtype(0.0), np_dtype(1.0))
+        pick_kernel(_ltp_commit_kernel, len(learners_np))(
+            act_e.contiguous().numpy(), tr_e.contiguous().numpy(), act_i.contiguous().numpy(),
+            tr_i.contiguous().numpy(), G_exc.numpy(), A_exc.numpy(), G_inh.numpy(), A_inh.numpy(),
+            learners_np, rows.contiguous().numpy(),
+            e.contiguous().numpy(), w_exc.numpy(), w_inh.numpy(), rate_exc.contiguous().numpy(),
+            rate_inh.contiguous().numpy(), keep.contiguous().numpy(), np_dtype(a0), np_dtype(1.0 - a0),
+            np_dtype(dt_s), np_dtype(torch.finfo(w_exc.dtype).tiny), np_dtype(0.0), np_dtype(1.0),
+            np.empty(len(learners_np)), (0,) * w_exc.shape[2])
 
 
 def _all_finite_kernel_py(w, out):

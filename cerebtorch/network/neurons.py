@@ -154,17 +154,35 @@ def neuron_step(v, thr, drive, d_m, one_minus_d_m, d_th, rest, jump, reset, v_re
 
 def _run_kernel_py(drive, v, thr, spikes, margin, record, d_m, one_minus_d_m, d_th, rest, jump, reset,
                    v_reset):
-    B, T, N = drive.shape
-    for b in numba.prange(B):
+    for b in numba.prange(drive.shape[0]):
+        _run_learner(drive[b], v[b], thr[b], spikes[b], margin, b, record, d_m, one_minus_d_m, d_th, rest,
+                     jump, reset, v_reset)
+
+
+@numba.njit(inline="always")
+def _run_learner(x, v, thr, spikes, margin, b, record, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset):
+    """One learner's cells over its (T, N) drive ``x``; ``margin`` is the whole (B, T, N) array."""
+    T, N = x.shape
+    if N == 1:                             # one cell (the release PC): its state in registers
+        vb, th = v[0], thr[0]
         for t in range(T):
-            for n in range(N):
-                vb, th, spiked, m = neuron_step(v[b, n], thr[b, n], drive[b, t, n], d_m, one_minus_d_m,
-                                                d_th, rest, jump, reset, v_reset)
-                if record:
-                    margin[b, t, n] = m
-                spikes[b, t, n] = 1.0 if spiked else 0.0
-                v[b, n] = vb
-                thr[b, n] = th
+            vb, th, spiked, m = neuron_step(vb, th, x[t, 0], d_m, one_minus_d_m, d_th, rest, jump, reset,
+                                            v_reset)
+            if record:
+                margin[b, t, 0] = m
+            spikes[t, 0] = 1.0 if spiked else 0.0
+        v[0] = vb
+        thr[0] = th
+        return
+    for t in range(T):
+        for n in range(N):
+            vb, th, spiked, m = neuron_step(v[n], thr[n], x[t, n], d_m, one_minus_d_m, d_th, rest, jump,
+                                            reset, v_reset)
+            if record:
+                margin[b, t, n] = m
+            spikes[t, n] = 1.0 if spiked else 0.0
+            v[n] = vb
+            thr[n] = th
 
 
 _run_kernel = compile_kernel(_run_kernel_py)

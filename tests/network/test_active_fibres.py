@@ -1,0 +1,86 @@
+"""The compiled kernels' restriction to active fibres: which fibres count as active, their traces,
+and that the LTP kernel leaves every synapse it must not change bit-for-bit as it was."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from cerebtorch.learners.rules import release_window
+from cerebtorch.network.events import SpikeEvents, spike_events
+from cerebtorch.network.fast import ltp_commit_cpu
+from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def test_spike_events_active_are_the_distinct_fibres_in_order():
+    rng = np.random.default_rng(0)
+    spikes = torch.from_numpy((rng.random((50, 300)) < 0.01).astype(np.float32))
+    spikes[:, 299] = 0.0                                 # the largest fibre silent: no off-by-one at the end
+    events = spike_events(spikes)
+    expected = np.flatnonzero(spikes.sum(0).numpy() > 0)
+    assert np.array_equal(events.active, expected) and events.active.dtype == np.int64
+    assert events.active is events.active                # computed once
+    empty = SpikeEvents(np.zeros(51, np.int64), np.zeros(0, np.int64))
+    assert empty.active.shape == (0,)
+
+
+def _task_with_learning(n: int = 4) -> ThrowingTask:
+    task = ThrowingTask(ThrowingConfig(), n_learners=n, seed=2)
+    for _ in range(6):
+        task.trial()
+    return task
+
+
+def test_active_traces_are_the_columns_of_fibres_with_positive_sums():
+    task = _task_with_learning(2)
+    swing, _ = task.learner.groups(task.swing_batch())[0]
+    act_e, gran, act_i, stel = swing.active_traces()
+    mask_e, mask_i = swing.G_exc > 0, swing.G_inh > 0
+    assert 0 < len(act_e) < swing.G_exc.numel() and 0 < len(act_i) <= swing.G_inh.numel()
+    assert torch.equal(act_e, torch.arange(mask_e.numel())[mask_e])
+    assert torch.equal(gran, swing.granule[:, mask_e]) and torch.equal(stel, swing.stellate[:, mask_i])
+    # the silent fibres' traces are zero throughout, so nothing is lost by leaving them out
+    assert float(swing.granule[:, ~mask_e].abs().sum()) == 0.0
+    rows = torch.tensor([3, 200, 499])
+    assert torch.equal(swing.active_traces(rows)[1], swing.granule[rows][:, mask_e])
+    assert swing.active_traces()[1] is gran              # a held swing keeps them
+
+
+def test_ltp_kernel_writes_only_kept_synapses_of_active_fibres():
+    """Synapses of silent fibres and of PCs whose change is discarded are left as they were (bit
+    for bit), and the kept ones are the instar update computed here in float64 from its formula."""
+    task = _task_with_learning(4)
+    learner = task.learner
+    swing, idx = learner.groups(task.swing_batch())[0]
+    release = swing.t_s[0] + torch.tensor([0.05, 0.12, 0.2, 0.31], dtype=torch.float64)[: len(idx)]
+    rows, e = release_window(learner, swing, release)
+    keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool)
+    keep[0, 0] = keep[1, 2:] = False
+    w_exc, w_inh = learner.w_exc.clone(), learner.w_inh.clone()
+    before_e, before_i = w_exc.clone(), w_inh.clone()
+    a0, dt = learner.purkinje.ab_spontaneous, task.config.dt_s
+    ltp_commit_cpu(*swing.active_traces(), swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh, idx, rows, e,
+                   w_exc, w_inh, learner.rate_exc, learner.rate_inh, keep, a0, dt)
+    silent_e, silent_i = swing.G_exc <= 0, swing.G_inh <= 0
+    assert torch.equal(w_exc[:, silent_e], before_e[:, silent_e])
+    assert torch.equal(w_inh[:, silent_i], before_i[:, silent_i])
+    for b in idx.tolist():
+        for j in range(learner.n_purkinje):
+            if not keep[b, j]:
+                assert torch.equal(w_exc[b, :, j], before_e[b, :, j]) and torch.equal(w_inh[b, :, j], before_i[b, :, j])
+    # the kept change from the rule's formula, float64: w + min(rate G, 1) (A / G - w), clipped
+    G = swing.G_exc.double()
+    burst = dt * torch.einsum("bl,bln->bn", e.double(), swing.granule.double()[rows])
+    A = torch.cat([(a0 * G + (1 - a0) * burst)[..., None],
+                   swing.A_exc.double()[None].expand(len(idx), -1, -1)], -1)          # (n, n_gc, n_pc)
+    kappa = torch.clamp(learner.rate_exc.double() * G[:, None], max=1.0)
+    want = (before_e.double() + kappa * (A / G.clamp(min=1e-30)[:, None] - before_e.double())).clamp(0, 1)
+    active = ~silent_e
+    for b in idx.tolist():
+        for j in range(learner.n_purkinje):
+            if keep[b, j]:
+                torch.testing.assert_close(w_exc[b, active, j].double(), want[b, active, j], rtol=0, atol=2e-6)
+    assert not torch.equal(w_exc, before_e)                # something was learned
