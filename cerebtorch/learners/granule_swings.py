@@ -248,5 +248,11 @@ class GranuleSwings:
         if len(one_off) > 1 and self.batched:
             rows = torch.tensor(one_off, device=batch.mossy.device)
             computed = dict(zip(one_off, self.compute_many(batch.t_s, batch.mossy[rows])))
-        return [(computed[int(idx[0])] if key is None and int(idx[0]) in computed
-                 else self.get(key, batch.t_s, batch.mossy[int(idx[0])], device), idx) for key, idx in batch.groups]
+        out = []
+        for key, idx in batch.groups:
+            first = int(idx[0])
+            swing = computed.get(first) if key is None else self._cache.get((key, device))
+            if swing is None:              # the mossy values are read only for a swing to compute
+                swing = self.get(key, batch.t_s, batch.mossy[first], device)
+            out.append((swing, idx))
+        return out

@@ -10,6 +10,7 @@ exactly with the torch code they accelerate.
 from __future__ import annotations
 
 import contextlib
+import threading
 import types
 
 import numba
@@ -52,9 +53,15 @@ def _named(kernel, suffix: str):
 
 def pick_kernel(kernels, n_items: int):
     """The parallel version of :func:`compile_kernel`'s pair for ``n_items`` outer iterations
-    when that many are worth the thread pool and numba has more than one thread, else the serial."""
+    when that many are worth the thread pool and the kernels have more than one thread
+    (:func:`kernel_thread_budget`'s count), else the serial."""
     parallel, serial = kernels
-    return parallel if n_items >= PARALLEL_MIN_ITEMS and numba.get_num_threads() > 1 else serial
+    return parallel if n_items >= PARALLEL_MIN_ITEMS and _budget() > 1 else serial
+
+
+def _budget() -> int:
+    """Threads the kernels' parallel loops get: :func:`kernel_threads`, at most numba's pool."""
+    return max(1, min(kernel_threads(), numba.config.NUMBA_NUM_THREADS))
 
 
 def numpy_dtype(dtype: torch.dtype):
@@ -63,6 +70,9 @@ def numpy_dtype(dtype: torch.dtype):
         return {torch.float32: np.float32, torch.float64: np.float64}[dtype]
     except KeyError:
         raise TypeError(f"compiled kernels take float32 or float64 tensors, got {dtype}") from None
+
+
+_applied = threading.local()   # the count this thread last gave numba (set_num_threads is per thread)
 
 
 @contextlib.contextmanager
@@ -74,9 +84,15 @@ def kernel_thread_budget():
     count to its own (all cores). That silently overrode ``torch.set_num_threads`` /
     ``OMP_NUM_THREADS`` for every later torch op, and on a busy machine the extra spinning
     threads made small torch ops (a 0.1 ms ``bmm``) take ~8 ms.
+
+    numba is told the count only when it changes: ``numba.set_num_threads`` costs a few
+    microseconds, and a one-learner trial enters this block five times.
     """
     n_torch = torch.get_num_threads()
-    numba.set_num_threads(max(1, min(kernel_threads(), numba.config.NUMBA_NUM_THREADS)))
+    n = _budget()
+    if getattr(_applied, "n", None) != n:
+        numba.set_num_threads(n)
+        _applied.n = n
     try:
         yield
     finally:

@@ -83,9 +83,9 @@ def classify(
     h = flight.height_at_wall_m
     centre = torch.as_tensor(centre_m, dtype=h.dtype, device=h.device)
     half = torch.as_tensor(half_width_m, dtype=h.dtype, device=h.device)
-    code = torch.full(torch.broadcast_shapes(h.shape, centre.shape, half.shape), int(Outcome.HIT),
-                      dtype=torch.int64, device=h.device)
-    code = torch.where(h > centre + half, int(Outcome.TOO_HIGH), code)
+    # the first comparison has the broadcast shape of all three (torch.broadcast_shapes, in Python,
+    # cost more than the rest of this function)
+    code = torch.where(h > centre + half, int(Outcome.TOO_HIGH), int(Outcome.HIT))
     code = torch.where(h < centre - half, int(Outcome.TOO_LOW), code)
     not_reached = ~flight.reaches_wall
     heading = flight.heading_to_wall

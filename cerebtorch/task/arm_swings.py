@@ -43,18 +43,9 @@ class ArmSwings:
         noise-free swings.
         """
         cfg, device, B = self.config, task.device, task.n_learners
-        t = swing_times(cfg.dt_s, device=device)                                   # (T,)
+        t = self._times(device)                                                     # (T,)
         names = [v.name for v in cfg.encoding.variables]
-        kin_names = cfg.swing.variables()
-        kin_cols = [kin_names.index(n) for n in names if n != "target_height"]
         levels = task.gain_level.tolist()
-        kin = torch.empty(B, t.shape[0], len(kin_cols), dtype=torch.float64, device=device)
-        for level in set(levels):
-            if level not in self._kinematics:
-                alpha = float(cfg.curriculum.alpha(torch.tensor(level)))
-                self._kinematics[level] = self.kinematics(t, alpha)[:, kin_cols]
-            kin[torch.tensor([b for b, lv in enumerate(levels) if lv == level], device=device)] = \
-                self._kinematics[level]
         noisy = noise is not None and cfg.noise.swing_is_noisy
         # a swing is fixed by its gain level, and by the target when the mossy fibres carry it; a
         # noisy swing, or a height drawn from a range, is every learner's own (key None: not cached)
@@ -67,15 +58,48 @@ class ArmSwings:
             for b, key in enumerate(keys):
                 by_key.setdefault(key, []).append(b)
             groups = [(key, torch.tensor(idx, device=device)) for key, idx in by_key.items()]
+        height = task.target_height_m.clone() if sees_height else None   # as it is now, if read later
+
+        def mossy_values() -> torch.Tensor:
+            return with_height(self._desired(t, levels, device), names, height)
+
+        if not noisy:                      # built only if a learner reads it (cached swings do not)
+            return SwingBatch(t_s=t, alpha_per_s=task.alpha_per_s, mossy=mossy_values, groups=groups)
         actual = None
-        if noisy and cfg.noise.motor_sd_nm > 0:
+        if cfg.noise.motor_sd_nm > 0:
             full, actual = self.noisy_swing(t, task.alpha_per_s, cfg.noise.motor_sd_nm * noise[..., :cfg.n_joints])
-            kin = full[..., kin_cols]
-        mossy = with_height(kin, names, task.target_height_m)
-        if noisy and cfg.noise.sensory_sd > 0:
+            mossy = with_height(full[..., self._kin_columns()], names, height)
+        else:
+            mossy = mossy_values()
+        if cfg.noise.sensory_sd > 0:
             span = torch.tensor([v.high - v.low for v in cfg.encoding.variables], dtype=torch.float64, device=device)
             mossy = mossy + cfg.noise.sensory_sd * span * noise[..., cfg.n_joints:]
         return SwingBatch(t_s=t, alpha_per_s=task.alpha_per_s, mossy=mossy, groups=groups, actual=actual)
+
+    def _times(self, device) -> torch.Tensor:
+        """The swing's step times (T,) on ``device``, made once (callers do not write to them)."""
+        key = ("times", str(device))
+        if key not in self._kinematics:
+            self._kinematics[key] = swing_times(self.config.dt_s, device=device)
+        return self._kinematics[key]
+
+    def _kin_columns(self) -> list[int]:
+        """Columns of :meth:`kinematics` that are mossy variables, in the encoder's order."""
+        kin_names = self.config.swing.variables()
+        return [kin_names.index(v.name) for v in self.config.encoding.variables if v.name != "target_height"]
+
+    def _desired(self, t: torch.Tensor, levels: list[int], device) -> torch.Tensor:
+        """(B, T, n_kin) mossy kinematics of the desired swings at gain ``levels`` (cached per level)."""
+        cfg = self.config
+        kin_cols = self._kin_columns()
+        kin = torch.empty(len(levels), t.shape[0], len(kin_cols), dtype=torch.float64, device=device)
+        for level in set(levels):
+            if level not in self._kinematics:
+                alpha = float(cfg.curriculum.alpha(torch.tensor(level)))
+                self._kinematics[level] = self.kinematics(t, alpha)[:, kin_cols]
+            kin[torch.tensor([b for b, lv in enumerate(levels) if lv == level], device=device)] = \
+                self._kinematics[level]
+        return kin
 
     def noisy_swing(self, t_s: torch.Tensor, alpha_per_s: torch.Tensor, torque_noise_nm: torch.Tensor):
         """The swing under a noisy torque: the desired swing's torque at each step's midpoint plus

@@ -12,15 +12,34 @@ from typing import NamedTuple
 import torch
 
 
-class SwingBatch(NamedTuple):
-    """This trial's swings: what a learner may observe of the arm before the release."""
+class SwingBatch:
+    """This trial's swings: what a learner may observe of the arm before the release.
 
-    t_s: torch.Tensor             # (T,) float64, swing times
-    alpha_per_s: torch.Tensor     # (B,) float64, each learner's torque gain
-    mossy: torch.Tensor           # (B, T, n_vars) float64, mossy-fibre values along the swing
-    groups: list                  # [(key, learner indices)]: learners whose swings are identical;
-    #                               key None: a one-off (noisy) swing that must not be cached
-    actual: torch.Tensor | None   # (B, T + 1, 2 J) q, q̇ the arm really followed (motor noise), else None
+    ``mossy`` is built on first access where the task gives a builder instead of a tensor: a
+    learner whose swings are all cached never reads it, and at one learner building it was a
+    tenth of a trial."""
+
+    __slots__ = ("t_s", "alpha_per_s", "_mossy", "groups", "actual")
+
+    def __init__(self, t_s: torch.Tensor, alpha_per_s: torch.Tensor, mossy, groups: list,
+                 actual: torch.Tensor | None = None):
+        self.t_s = t_s                    # (T,) float64, swing times
+        self.alpha_per_s = alpha_per_s    # (B,) float64, each learner's torque gain
+        self._mossy = mossy               # the tensor below, or a function of no arguments making it
+        self.groups = groups              # [(key, learner indices)]: learners whose swings are identical;
+        #                                   key None: a one-off (noisy) swing that must not be cached
+        self.actual = actual              # (B, T + 1, 2 J) q, q̇ the arm really followed (motor noise), else None
+
+    @property
+    def mossy(self) -> torch.Tensor:
+        """(B, T, n_vars) float64, mossy-fibre values along the swing."""
+        if callable(self._mossy):
+            self._mossy = self._mossy()
+        return self._mossy
+
+    def __repr__(self) -> str:
+        return (f"SwingBatch(B={self.alpha_per_s.shape[0]}, T={self.t_s.shape[0]}, groups={len(self.groups)}, "
+                f"motor noise={self.actual is not None})")
 
 
 class Feedback(NamedTuple):
