@@ -165,17 +165,21 @@ class SerialArm:
         return torch.cumsum(q + self._const(q)["offsets"], dim=-1)
 
     # ---------------------------------------------------------------- kinematics
-    def joint_positions(self, q: torch.Tensor) -> torch.Tensor:
-        """World positions (x, y) in m of the pivot, every joint and the tip: (..., n+1, 2)."""
+    def _link_ends(self, q: torch.Tensor) -> torch.Tensor:
+        """World positions (x, y) in m of every joint after the pivot and of the tip: (..., n, 2)."""
         phi = self.absolute_angles(q)  # (..., n)
         lengths = self._const(q)["lengths"]
         steps = torch.stack((-lengths * torch.cos(phi), lengths * torch.sin(phi)), dim=-1)  # (..., n, 2)
-        pivot = torch.zeros_like(steps[..., :1, :])
-        return torch.cat((pivot, torch.cumsum(steps, dim=-2)), dim=-2)
+        return torch.cumsum(steps, dim=-2)
+
+    def joint_positions(self, q: torch.Tensor) -> torch.Tensor:
+        """World positions (x, y) in m of the pivot, every joint and the tip: (..., n+1, 2)."""
+        ends = self._link_ends(q)
+        return torch.cat((torch.zeros_like(ends[..., :1, :]), ends), dim=-2)
 
     def forward_kinematics(self, q: torch.Tensor) -> torch.Tensor:
-        """Tip position (x, y) in m, (..., 2)."""
-        return self.joint_positions(q)[..., -1, :]
+        """Tip position (x, y) in m, (..., 2): the last of :meth:`joint_positions`."""
+        return self._link_ends(q)[..., -1, :]
 
     def jacobian(self, q: torch.Tensor) -> torch.Tensor:
         """Analytic :math:`\\partial p_{tip} / \\partial q_j = \\sum_{i \\ge j} L_i(\\sin\\phi_i, \\cos\\phi_i)`, (..., 2, n)."""

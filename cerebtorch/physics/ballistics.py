@@ -67,7 +67,8 @@ def flight_to_wall(
     gravity_m_s2: float = 9.81,
 ) -> FlightToWall:
     """Closed-form flight from release state ``position``, ``velocity`` (..., 2) to the wall x = D."""
-    position, velocity = torch.broadcast_tensors(position, velocity)
+    if position.shape != velocity.shape:
+        position, velocity = torch.broadcast_tensors(position, velocity)
     x0, y0 = position[..., 0], position[..., 1]
     vx, vy = velocity[..., 0], velocity[..., 1]
     g = gravity_m_s2
