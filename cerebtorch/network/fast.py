@@ -17,8 +17,7 @@ import torch
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
 
-__all__ = ["all_finite_cpu", "event_drive_cpu", "join_last_cpu", "ltp_commit_cpu", "pair_drive_cpu",
-           "split_last_cpu"]
+__all__ = ["all_finite_cpu", "event_drive_cpu", "ltp_commit_cpu", "pair_drive_cpu"]
 
 
 # ---------------------------------------------------------------------------- receptive-field drive
@@ -265,49 +264,3 @@ def all_finite_cpu(*weights: torch.Tensor) -> torch.Tensor:
         for w in weights:
             pick_kernel(_all_finite_kernel, w.shape[0])(w.detach().reshape(w.shape[0], -1).numpy(), out)
     return torch.from_numpy(out)
-
-
-# ---------------------------------------------------------------------------- (B, T, n) column blocks
-def _split_last_kernel_py(x, left, right):
-    k = left.shape[2]
-    for b in numba.prange(x.shape[0]):
-        for t in range(x.shape[1]):
-            for j in range(k):
-                left[b, t, j] = x[b, t, j]
-            for j in range(right.shape[2]):
-                right[b, t, j] = x[b, t, k + j]
-
-
-def _join_last_kernel_py(left, right, out):
-    k = left.shape[2]
-    for b in numba.prange(out.shape[0]):
-        for t in range(out.shape[1]):
-            for j in range(k):
-                out[b, t, j] = left[b, t, j]
-            for j in range(right.shape[2]):
-                out[b, t, k + j] = right[b, t, j]
-
-
-_split_last_kernel = compile_kernel(_split_last_kernel_py)
-_join_last_kernel = compile_kernel(_join_last_kernel_py)
-
-
-def split_last_cpu(x: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """``x[..., :k].contiguous(), x[..., k:].contiguous()`` of a contiguous (B, T, n) CPU tensor, in
-    one pass. torch copies a block of a few columns at ~6 ns per row (0.5 ms at B = 256: the PC
-    populations are 1 and 5 columns of the drive); this runs at memory speed."""
-    left = torch.empty(x.shape[:2] + (k,), dtype=x.dtype)
-    right = torch.empty(x.shape[:2] + (x.shape[2] - k,), dtype=x.dtype)
-    with kernel_thread_budget():
-        pick_kernel(_split_last_kernel, x.shape[0])(x.contiguous().numpy(), left.numpy(), right.numpy())
-    return left, right
-
-
-def join_last_cpu(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
-    """``torch.cat([left, right], -1)`` of two (B, T, .) CPU tensors of one dtype, in one pass
-    (see :func:`split_last_cpu`)."""
-    out = torch.empty(left.shape[:2] + (left.shape[2] + right.shape[2],), dtype=left.dtype)
-    with kernel_thread_budget():
-        pick_kernel(_join_last_kernel, out.shape[0])(left.contiguous().numpy(), right.contiguous().numpy(),
-                                                     out.numpy())
-    return out
