@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import torch
 
 from cerebtorch.network.backend import Backend
+from cerebtorch.network.fast import join_last_cpu, split_last_cpu
 from cerebtorch.network.neuron_model import NeuronParams, as_neuron_params
 from cerebtorch.network.neurons import AdaptiveThresholdParams
 from cerebtorch.validation import ConfigError, check_positive, check_range
@@ -175,13 +176,18 @@ def purkinje_spikes(drive: torch.Tensor, params: PurkinjeParams, dt_s: float, ba
     swing's first drive, adaptation at rest
     (:meth:`~cerebtorch.network.neuron_model.NeuronModel.settled_state`).
     """
+    # on the compiled backend the column blocks are split and joined by a kernel: torch copies a
+    # block of 1 or 5 columns at ~6 ns per row (~2.5 ms of a 256-learner trial; the kernels ~0.9)
+    compiled = (backend is Backend.COMPILED and drive.device.type == "cpu" and drive.shape[-1] > 1
+                and drive.dtype in (torch.float32, torch.float64))
+    parts = split_last_cpu(drive, 1) if compiled else (drive[..., :1].contiguous(), drive[..., 1:].contiguous())
     out = []
-    for neuron, part in ((params.neuron, drive[..., :1]), (params.state_neuron, drive[..., 1:])):
-        part = part.contiguous()
+    for neuron, part in zip((params.neuron, params.state_neuron), parts):
         start = neuron.model.settled_state(neuron, part[:, 0])
         spikes, _, margin = neuron.model.run(part, neuron, dt_s, start, backend, record_margin=True)
         out.append((spikes, margin))
-    return torch.cat([out[0][0], out[1][0]], -1), torch.cat([out[0][1], out[1][1]], -1)
+    return tuple(join_last_cpu(a, b) if compiled and a.dtype == b.dtype and a.device.type == "cpu"
+                 else torch.cat([a, b], -1) for a, b in zip(out[0], out[1]))
 
 
 def release_ab(t_s: torch.Tensor, release_time_s: torch.Tensor, params: PurkinjeParams) -> torch.Tensor:

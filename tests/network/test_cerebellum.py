@@ -190,3 +190,22 @@ def test_purkinje_params_validation():
             PurkinjeParams(**{field: bad})
     with pytest.raises(ValueError, match="lead_s"):
         StateCell("torque", -0.01)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_column_block_kernels_equal_slicing_and_cat(dtype):
+    """The compiled split of the PC drive into its two populations and the join of their outputs
+    are torch's slicing and torch.cat, bit for bit (odd sizes, both dtypes, NaN and inf kept)."""
+    from cerebtorch.network.fast import join_last_cpu, split_last_cpu
+    x = torch.randn(7, 13, 6, dtype=dtype)
+    x[3, 4, 0], x[2, 5, 4] = float("nan"), float("inf")
+    left, right = split_last_cpu(x, 1)
+    assert left.is_contiguous() and right.is_contiguous()
+    assert torch.equal(left.view(torch.int8), x[..., :1].contiguous().view(torch.int8))
+    assert torch.equal(right.view(torch.int8), x[..., 1:].contiguous().view(torch.int8))
+    joined = join_last_cpu(left, right)
+    assert joined.dtype == dtype and torch.equal(joined.view(torch.int8), torch.cat([left, right], -1).view(torch.int8))
+    a, b = split_last_cpu(x, 4)
+    assert a.shape == (7, 13, 4) and torch.equal(join_last_cpu(a, b).view(torch.int8), x.view(torch.int8))
+    strided = torch.randn(13, 7, 6, dtype=dtype).transpose(0, 1)          # not contiguous
+    assert torch.equal(split_last_cpu(strided, 2)[1], strided[..., 2:].contiguous())
