@@ -166,6 +166,10 @@ def purkinje_drive(granule: torch.Tensor, stellate: torch.Tensor, w_exc: torch.T
     return gE * torch.bmm(granule, w_exc) - gI * torch.bmm(stellate, w_inh) + bias
 
 
+BLOCK_KERNEL_ROWS = 8192
+"""(B T) rows from which :func:`purkinje_spikes` splits and joins its populations by kernel"""
+
+
 def purkinje_spikes(drive: torch.Tensor, params: PurkinjeParams, dt_s: float, backend: Backend
                     ) -> tuple[torch.Tensor, torch.Tensor]:
     """PC drive (B, T, n_pc) -> (spikes, margin), both (B, T, n_pc): the release PC (cell 0) runs
@@ -176,10 +180,11 @@ def purkinje_spikes(drive: torch.Tensor, params: PurkinjeParams, dt_s: float, ba
     swing's first drive, adaptation at rest
     (:meth:`~cerebtorch.network.neuron_model.NeuronModel.settled_state`).
     """
-    # on the compiled backend the column blocks are split and joined by a kernel: torch copies a
-    # block of 1 or 5 columns at ~6 ns per row (~2.5 ms of a 256-learner trial; the kernels ~0.9)
+    # on the compiled backend, for many rows, the column blocks are split and joined by a kernel:
+    # torch copies a block of 1 or 5 columns at ~6 ns per row (~2.5 ms of a 256-learner trial; the
+    # kernels ~0.9). For a few learners torch's four ops cost less than three kernel calls.
     compiled = (backend is Backend.COMPILED and drive.device.type == "cpu" and drive.shape[-1] > 1
-                and drive.dtype in (torch.float32, torch.float64))
+                and drive.dtype in (torch.float32, torch.float64) and drive[..., 0].numel() >= BLOCK_KERNEL_ROWS)
     parts = split_last_cpu(drive, 1) if compiled else (drive[..., :1].contiguous(), drive[..., 1:].contiguous())
     out = []
     for neuron, part in zip((params.neuron, params.state_neuron), parts):
