@@ -271,28 +271,23 @@ def all_finite_cpu(*weights: torch.Tensor) -> torch.Tensor:
 # rows of the flattened (B T, n) arrays; the block widths are compile-time constants (tuples of
 # their length), so the per-row loops unroll: a row of 6 floats per iteration instead of two
 # loops of unknown length, ~3x torch's strided copy of a few columns
-def _split_last_kernel_py(x, left, right, left_lanes, right_lanes):
+def _column_blocks_kernel_py(x, left, right, split, left_lanes, right_lanes):
     k, m = len(left_lanes), len(right_lanes)
     for r in numba.prange(x.shape[0]):
         xr, a, b = x[r], left[r], right[r]
-        for j in range(k):
-            a[j] = xr[j]
-        for j in range(m):
-            b[j] = xr[k + j]
+        if split:                          # x -> (left, right)
+            for j in range(k):
+                a[j] = xr[j]
+            for j in range(m):
+                b[j] = xr[k + j]
+        else:                              # (left, right) -> x
+            for j in range(k):
+                xr[j] = a[j]
+            for j in range(m):
+                xr[k + j] = b[j]
 
 
-def _join_last_kernel_py(left, right, out, left_lanes, right_lanes):
-    k, m = len(left_lanes), len(right_lanes)
-    for r in numba.prange(out.shape[0]):
-        o, a, b = out[r], left[r], right[r]
-        for j in range(k):
-            o[j] = a[j]
-        for j in range(m):
-            o[k + j] = b[j]
-
-
-_split_last_kernel = compile_kernel(_split_last_kernel_py)
-_join_last_kernel = compile_kernel(_join_last_kernel_py)
+_column_blocks_kernel = compile_kernel(_column_blocks_kernel_py)
 
 
 def split_last_cpu(x: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -304,8 +299,8 @@ def split_last_cpu(x: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]
     left = torch.empty(x.shape[:-1] + (k,), dtype=x.dtype)
     right = torch.empty(x.shape[:-1] + (n - k,), dtype=x.dtype)
     with kernel_thread_budget():
-        pick_kernel(_split_last_kernel, x.shape[0])(x.view(-1, n).numpy(), left.view(-1, k).numpy(),
-                                                    right.view(-1, n - k).numpy(), (0,) * k, (0,) * (n - k))
+        pick_kernel(_column_blocks_kernel, x.shape[0])(x.view(-1, n).numpy(), left.view(-1, k).numpy(),
+                                                       right.view(-1, n - k).numpy(), True, (0,) * k, (0,) * (n - k))
     return left, right
 
 
@@ -316,6 +311,6 @@ def join_last_cpu(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
     k, m = left.shape[-1], right.shape[-1]
     out = torch.empty(left.shape[:-1] + (k + m,), dtype=left.dtype)
     with kernel_thread_budget():
-        pick_kernel(_join_last_kernel, out.shape[0])(left.view(-1, k).numpy(), right.view(-1, m).numpy(),
-                                                     out.view(-1, k + m).numpy(), (0,) * k, (0,) * m)
+        pick_kernel(_column_blocks_kernel, out.shape[0])(out.view(-1, k + m).numpy(), left.view(-1, k).numpy(),
+                                                         right.view(-1, m).numpy(), False, (0,) * k, (0,) * m)
     return out
