@@ -128,7 +128,7 @@ class CerebellarLearner(Learner):
         if backend is Backend.COMPILED and all(swing.events is not None for swing, _ in groups):
             decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
             for swing, idx in groups:
-                event_drive_cpu(swing.events[0], swing.events[1], swing.inv_norm_granule,
+                event_drive_cpu(swing.events[0], swing.events[1], *swing.active_fibres(), swing.inv_norm_granule,
                                 swing.inv_norm_stellate, self.w_exc, self.w_inh, idx, decay,
                                 self.gain_exc, self.gain_inh, self.bias, normalise, U)
             return U

@@ -32,7 +32,7 @@ class Swing:
     the release window."""
 
     __slots__ = ("t_s", "_granule", "_stellate", "inv_norm_granule", "inv_norm_stellate", "state_ab",
-                 "A_exc", "G_exc", "A_inh", "G_inh", "events", "_rebuild", "_active")
+                 "A_exc", "G_exc", "A_inh", "G_inh", "events", "_rebuild", "_fibres", "_active")
 
     def __init__(self, t_s, granule, stellate, inv_norm_granule, inv_norm_stellate, state_ab, A_exc, G_exc,
                  A_inh, G_inh, events=None, rebuild=None):
@@ -49,6 +49,7 @@ class Swing:
         self.events = events                    # (granule, stellate) SpikeEvents on the compiled
         #                                         backend in spiking mode, for the event-driven drive
         self._rebuild = rebuild                 # (population 0/1, rows or None) -> traces, when not held
+        self._fibres = None                     # :meth:`active_fibres`, made once
         self._active = None                     # :meth:`active_traces` of a held swing, made once
 
     @property
@@ -77,9 +78,12 @@ class Swing:
         return self._rebuild(0, rows), self._rebuild(1, rows)
 
     def active_fibres(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """Granule and stellate fibres with a positive summed trace (``G > 0``), ascending (int64):
-        the only ones whose synapses AB-PF LTP changes."""
-        return torch.nonzero(self.G_exc > 0).flatten(), torch.nonzero(self.G_inh > 0).flatten()
+        """Granule and stellate fibres with a positive summed trace (``G > 0``: those that spike on
+        the swing), ascending (int64; made once): the only ones whose synapses AB-PF LTP changes,
+        and the weight rows the event-driven drive reads."""
+        if self._fibres is None:
+            self._fibres = (torch.nonzero(self.G_exc > 0).flatten(), torch.nonzero(self.G_inh > 0).flatten())
+        return self._fibres
 
     def active_traces(self, rows: torch.Tensor | None = None):
         """``(active granule, their traces, active stellate, their traces)``: :meth:`active_fibres`
@@ -131,10 +135,14 @@ class GranuleSwings:
         """The cached swing for ``key`` from its mossy values (T, n_vars); None: not cached."""
         if key is None:
             return self.compute(t_s, mossy)
-        key = (key, device)
-        if key not in self._cache:
-            self._cache[key] = self.compute_many(t_s, mossy[None], one_off=False)[0]
-        return self._cache[key]
+        swing = self.cached(key, device)
+        if swing is None:
+            swing = self._cache[(key, device)] = self.compute_many(t_s, mossy[None], one_off=False)[0]
+        return swing
+
+    def cached(self, key, device) -> Swing | None:
+        """The cached swing for ``key`` on ``device``, or None where it is not (yet) cached."""
+        return self._cache.get((key, device))
 
     def compute(self, t_s: torch.Tensor, mossy: torch.Tensor) -> Swing:
         """One one-off swing from its mossy values (T, n_vars)."""
@@ -251,7 +259,7 @@ class GranuleSwings:
         out = []
         for key, idx in batch.groups:
             first = int(idx[0])
-            swing = computed.get(first) if key is None else self._cache.get((key, device))
+            swing = computed.get(first) if key is None else self.cached(key, device)
             if swing is None:              # the mossy values are read only for a swing to compute
                 swing = self.get(key, batch.t_s, batch.mossy[first], device)
             out.append((swing, idx))

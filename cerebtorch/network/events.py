@@ -2,39 +2,18 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 import torch
 
 
-class SpikeEvents:
+class SpikeEvents(NamedTuple):
     """A swing's spikes as per-step lists (CSR): fibre ``index[ptr[t]:ptr[t+1]]`` spiked at step t."""
 
-    __slots__ = ("ptr", "index", "_active")
-
-    def __init__(self, ptr: np.ndarray, index: np.ndarray):
-        self.ptr = ptr                # (T + 1,) int64
-        self.index = index            # (n_spikes,) int64, fibre index within its population
-        self._active = None
-
-    @property
-    def active(self) -> np.ndarray:
-        """The fibres that spike at least once, ascending (int64; computed once)."""
-        if self._active is None:
-            self._active = _distinct(self.index)
-        return self._active
-
-
-@numba.njit(cache=True)
-def _distinct(index):
-    """The distinct values of a non-negative int64 array, ascending: O(n + max), no sort."""
-    n = 0
-    for i in index:
-        n = max(n, i + 1)
-    seen = np.zeros(n, np.bool_)
-    for i in index:
-        seen[i] = True
-    return np.flatnonzero(seen).astype(np.int64)
+    ptr: np.ndarray               # (T + 1,) int64
+    index: np.ndarray             # (n_spikes,) int64, fibre index within its population
 
 
 def spike_events(spikes: torch.Tensor) -> SpikeEvents:

@@ -129,7 +129,8 @@ def _touch_rows(w, rows):
 _event_drive_kernel = compile_kernel(_event_drive_kernel_py)
 
 
-def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, inv_norm_granule: torch.Tensor,
+def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, active_granule: torch.Tensor,
+                    active_stellate: torch.Tensor, inv_norm_granule: torch.Tensor,
                     inv_norm_stellate: torch.Tensor, w_exc: torch.Tensor, w_inh: torch.Tensor,
                     learners: torch.Tensor, trace_decay: float, gain_exc: torch.Tensor,
                     gain_inh: torch.Tensor, bias: torch.Tensor, normalise: bool, out: torch.Tensor) -> None:
@@ -141,13 +142,17 @@ def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, inv_norm_granul
     ``n_pf`` multiply-adds per step. ``y`` runs in float64 and is cast to the network dtype where
     the dense product would round, then normalised and gained as in
     :meth:`cerebtorch.learners.cerebellar.CerebellarLearner.drive`; same value to rounding.
+    ``active_granule`` and ``active_stellate`` (ascending int64) are the fibres that spike
+    (:meth:`~cerebtorch.learners.granule_swings.Swing.active_fibres`), whose weight rows are read
+    first (:func:`_touch_rows`).
     """
     learners_np = learners.to(torch.int64).cpu().contiguous().numpy()
     touched = np.empty(len(learners_np))
     with kernel_thread_budget():
         pick_kernel(_event_drive_kernel, len(learners_np))(
-            granule.ptr, granule.index, granule.active, inv_norm_granule.contiguous().numpy(), w_exc.numpy(),
-            stellate.ptr, stellate.index, stellate.active, inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
+            granule.ptr, granule.index, active_granule.contiguous().numpy(), inv_norm_granule.contiguous().numpy(),
+            w_exc.numpy(), stellate.ptr, stellate.index, active_stellate.contiguous().numpy(),
+            inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
             learners_np, float(trace_decay), float(1.0 - trace_decay), gain_exc.contiguous().numpy(),
             gain_inh.contiguous().numpy(), bias.contiguous().numpy(), bool(normalise), out.numpy(), touched,
             (0,) * out.shape[2])

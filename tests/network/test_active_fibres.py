@@ -8,23 +8,22 @@ import pytest
 import torch
 
 from cerebtorch.learners.rules import release_window
-from cerebtorch.network.events import SpikeEvents, spike_events
 from cerebtorch.network.fast import ltp_commit_cpu
-from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
+from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
-def test_spike_events_active_are_the_distinct_fibres_in_order():
-    rng = np.random.default_rng(0)
-    spikes = torch.from_numpy((rng.random((50, 300)) < 0.01).astype(np.float32))
-    spikes[:, 299] = 0.0                                 # the largest fibre silent: no off-by-one at the end
-    events = spike_events(spikes)
-    expected = np.flatnonzero(spikes.sum(0).numpy() > 0)
-    assert np.array_equal(events.active, expected) and events.active.dtype == np.int64
-    assert events.active is events.active                # computed once
-    empty = SpikeEvents(np.zeros(51, np.int64), np.zeros(0, np.int64))
-    assert empty.active.shape == (0,)
+@pytest.mark.parametrize("noise", [NoiseParams(), NoiseParams(sensory_sd=0.01)], ids=["cached", "one-off"])
+def test_active_fibres_are_those_that_spike(noise):
+    """G > 0 exactly for the fibres in the swing's spike lists (both populations), ascending,
+    for a cached swing and for a one-off (noisy) one; made once per swing."""
+    task = ThrowingTask(ThrowingConfig(noise=noise), n_learners=2, seed=4)
+    swing, _ = task.learner.groups(task.swing_batch(task._draws()[1]))[0]
+    for active, events in zip(swing.active_fibres(), swing.events):
+        assert active.dtype == torch.int64
+        assert np.array_equal(active.numpy(), np.unique(events.index)) and len(active) > 0
+    assert swing.active_fibres() is swing.active_fibres()
 
 
 def _task_with_learning(n: int = 4) -> ThrowingTask:
