@@ -18,7 +18,7 @@ import torch
 
 from cerebtorch.bench import reference as ref
 
-PASSES = ("draw the input spikes (gap table, splitmix64)", "drive: one weight row per input spike",
+PASSES = ("draw the input spikes (gap table, splitmix64)", "drive: one weight row per spike, as drawn",
           "cells (adaptive threshold, T steps)", "post-spike filter Q", "Hebbian sums + weight update")
 
 
@@ -29,14 +29,14 @@ def _staged_kernel(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus_
     B, n_in, _ = w.shape
     n_cells = len(cell_lanes)
     for b in range(B):
-        fibres = np.empty(capacity, np.int32)
         times = np.empty(capacity, np.int32)
         starts = np.empty(n_in + 1, np.int64)
-        k = ref.draw_input_spikes(seeds[b], cells, cum, n_in, T, fibres, times, starts)
-        if stop_after == 0:
-            continue
         y = np.zeros((T, n_cells))
-        ref.drive_pass(w[b], fibres, times, k, y, cell_lanes)
+        if stop_after == 0:                                  # the walk alone
+            ref.draw_input_spikes(seeds[b], cells, cum, n_in, T, times[:0], times, starts, w[b, :, :0], y[:, :0],
+                                  ())
+            continue
+        ref.draw_input_spikes(seeds[b], cells, cum, n_in, T, times[:0], times, starts, w[b], y, cell_lanes)
         if stop_after == 1:
             continue
         ref.cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)

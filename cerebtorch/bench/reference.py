@@ -29,10 +29,11 @@ probability rate x dt, in O(spikes) rather than O(inputs x steps) and with no lo
 spike. :func:`run_fast` draws them inside its kernel; :func:`input_spikes` and
 :func:`poisson_events` give the same events to the eager path and to the tests.
 
-Per learner the fast kernel makes three passes over its ~43 000 input spikes, all in cache:
-draw them (fibre-major), add each spike's weight row into the (T, n_cells) drive, and, after the
-cells have run, add each spike's row of the anti-causal post-spike filter into its fibre's
-Hebbian sum, updating the fibre's weight row as soon as its spikes are summed.
+Per learner the fast kernel makes two passes over its ~43 000 input spikes, all in cache: draw
+them (fibre-major), adding each spike's weight row into the (T, n_cells) drive as it is drawn
+(the fibre's row is at hand), and, after the cells have run, add each spike's row of the
+anti-causal post-spike filter into its fibre's Hebbian sum, updating the fibre's weight row as
+soon as its spikes are summed.
 """
 
 from __future__ import annotations
@@ -141,18 +142,6 @@ def run_eager(params: ReferenceParams, w: torch.Tensor, inputs: torch.Tensor) ->
 # ``cell_lanes`` is a tuple of n_cells zeros: numba compiles one kernel per n_cells, with the loops
 # over cells of constant length (unrolled), ~1.6x faster per input spike than a loop of unknown length.
 @numba.njit(inline="always")
-def drive_pass(wb, fibres, times, k, y, cell_lanes):
-    """Adds each input spike's weight row into the (T, n_cells) float64 drive ``y`` (zeroed by the
-    caller): fibre-major spikes read one cache-resident row per fibre, ``y`` (24 kB) stays in cache."""
-    n_cells = len(cell_lanes)
-    for m in range(k):
-        yr = y[times[m]]
-        wr = wb[fibres[m]]
-        for j in range(n_cells):
-            yr[j] += wr[j]
-
-
-@numba.njit(inline="always")
 def cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes_b, cell_lanes):
     """The adaptive-threshold cells on drive ``gain * y`` from rest; spikes into ``spikes_b`` (T, n_cells)."""
     n_cells = len(cell_lanes)
@@ -207,14 +196,11 @@ def _fast_kernel_py(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus
     B, n_in, _ = w.shape
     n_cells = len(cell_lanes)
     for b in numba.prange(B):
-        fibres = np.empty(capacity, np.int32)        # this learner's input spikes, drawn here
-        times = np.empty(capacity, np.int32)
+        times = np.empty(capacity, np.int32)         # this learner's input spikes, drawn here
         starts = np.empty(n_in + 1, np.int64)
-        k = draw_input_spikes(seeds[b], cells, cum, n_in, T, fibres, times, starts)
-        if k < 0:
+        y = np.zeros((T, n_cells))                   # and their drive, added as they are drawn
+        if draw_input_spikes(seeds[b], cells, cum, n_in, T, times[:0], times, starts, w[b], y, cell_lanes) < 0:
             raise RuntimeError("spike buffer too small")
-        y = np.zeros((T, n_cells))
-        drive_pass(w[b], fibres, times, k, y, cell_lanes)
         cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
         q = np.empty((T + 1, n_cells))
         post = np.empty(n_cells)

@@ -80,12 +80,17 @@ _DRAW_BLOCK = 256
 
 
 @numba.njit(cache=True)
-def draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts):
+def draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts, w, y, cell_lanes):
     """One learner's input spikes, fibre-major: spike ``m`` is fibre ``fibres[m]`` at step
     ``times[m]``, sorted by fibre, then step; fibre i's spikes are ``starts[i]:starts[i + 1]``
     (starts (n_in + 1,)). Walks the flattened (n_in, T) grid by silent runs drawn from
     :func:`gap_table`, so each input-step spikes i.i.d. with probability p.
     Returns the spike count (-1: the buffers are too small).
+
+    Each spike also adds its fibre's row of ``w`` (n_in, n_cells) into ``y[step]`` (T, n_cells) as
+    it is drawn: the reference network's drive, in fibre order, while the fibre's row is at hand.
+    ``cell_lanes`` is a tuple of n_cells zeros (the loop over cells unrolls); with ``()`` (and
+    ``w`` (n_in, 0), ``y`` (T, 0)) nothing is added. An empty ``fibres`` is not written.
 
     Uniform n (n = 1, 2, ...) is splitmix64's output for ``seed + n * golden`` (a counter hashed;
     passes BigCrush): one per spike and one per 255 silent input-steps.
@@ -93,12 +98,11 @@ def draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts):
     K = cum.shape[0] - 2
     base = np.uint64(seed)
     uniforms = np.empty(_DRAW_BLOCK, np.uint64)
-    pos, k = -1, 0
-    total = n_in * T
-    inv_T = 1.0 / T
-    starts[:] = 0
-    walking = True
-    while walking:
+    i, t, k = 0, -1, 0                             # fibre, step within it, spikes so far
+    starts[0] = 0
+    record = fibres.shape[0] > 0
+    wr = w[0]
+    while True:
         for m in range(_DRAW_BLOCK):
             z = base + np.uint64(m + 1) * _GOLDEN
             z = (z ^ (z >> np.uint64(30))) * _MIX1
@@ -110,29 +114,27 @@ def draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts):
             r = np.int64(cells[np.int64(u >> _CELL_SHIFT)])
             while r < K and u >= cum[r + 1]:
                 r += 1
-            if r == K:
-                pos += K
+            if r == K:                             # K silent input-steps, then draw again
+                t += K
                 continue
-            pos += r + 1
-            if pos >= total:
-                walking = False
-                break
+            t += r + 1
+            if t >= T:                             # past this fibre's last step: on to the next fibres
+                while t >= T:
+                    t -= T
+                    i += 1
+                    starts[i] = k
+                    if i == n_in:
+                        return k
+                wr = w[i]
             if k == times.shape[0]:
                 return -1
-            i = np.int64(pos * inv_T)              # pos // T without an integer division
-            t = pos - i * T
-            if t >= T:
-                i += 1
-                t -= T
-            elif t < 0:
-                i -= 1
-                t += T
-            fibres[k] = i
+            if record:
+                fibres[k] = i
             times[k] = t
+            yr = y[t]
+            for j in range(len(cell_lanes)):
+                yr[j] += wr[j]
             k += 1
-            starts[i + 1] = k                      # the last write for fibre i is its end
-    for i in range(n_in):                          # fibres without spikes end where the last one did
-        starts[i + 1] = max(starts[i + 1], starts[i])
     return k
 
 
@@ -148,7 +150,8 @@ def input_spikes(params: ReferenceParams, seed: int) -> tuple[np.ndarray, np.nda
     fibres = np.empty(_capacity(params), np.int32)
     times = np.empty(_capacity(params), np.int32)
     starts = np.empty(params.n_inputs + 1, np.int64)
-    k = draw_input_spikes(int(seed), cells, cum, params.n_inputs, params.n_steps, fibres, times, starts)
+    k = draw_input_spikes(int(seed), cells, cum, params.n_inputs, params.n_steps, fibres, times, starts,
+                          np.zeros((params.n_inputs, 0), np.float32), np.zeros((params.n_steps, 0)), ())
     if k < 0:
         raise RuntimeError("input_spikes: spike buffer too small")
     return fibres[:k].copy(), times[:k].copy()
