@@ -13,6 +13,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 import torch
+from numba.cpython.unsafe.tuple import tuple_setitem
 
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
@@ -85,22 +86,22 @@ def _event_drive_kernel_py(ptr_e, idx_e, act_e, inv_e, w_e, ptr_i, idx_i, act_i,
         b = learners[k]
         wb_e, wb_i, ob = w_e[b], w_i[b], out[b]
         touched[k] = _touch_rows(wb_e, act_e) + _touch_rows(wb_i, act_i)
-        y_e = np.zeros(n_pc)                       # float64 running traces . weights
-        y_i = np.zeros(n_pc)
+        y_e = lanes                                # float64 running traces . weights, in registers
+        y_i = lanes
         exc = np.empty(n_pc, out.dtype)
         inh = np.empty(n_pc, out.dtype)
         for t in range(T):
             for j in range(n_pc):
-                y_e[j] *= decay
-                y_i[j] *= decay
+                y_e = tuple_setitem(y_e, j, y_e[j] * decay)
+                y_i = tuple_setitem(y_i, j, y_i[j] * decay)
             for p in range(ptr_e[t], ptr_e[t + 1]):
                 wr = wb_e[idx_e[p]]
                 for j in range(n_pc):
-                    y_e[j] += one_minus_decay * wr[j]
+                    y_e = tuple_setitem(y_e, j, y_e[j] + one_minus_decay * wr[j])
             for p in range(ptr_i[t], ptr_i[t + 1]):
                 wr = wb_i[idx_i[p]]
                 for j in range(n_pc):
-                    y_i[j] += one_minus_decay * wr[j]
+                    y_i = tuple_setitem(y_i, j, y_i[j] + one_minus_decay * wr[j])
             for j in range(n_pc):
                 exc[j] = y_e[j]                    # cast to the network dtype, as the dense product
                 inh[j] = y_i[j]
@@ -155,7 +156,7 @@ def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, active_granule:
             inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
             learners_np, float(trace_decay), float(1.0 - trace_decay), gain_exc.contiguous().numpy(),
             gain_inh.contiguous().numpy(), bias.contiguous().numpy(), bool(normalise), out.numpy(), touched,
-            (0,) * out.shape[2])
+            (0.0,) * out.shape[2])
 
 
 # ---------------------------------------------------------------------------- fused AB-PF LTP + commit
