@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numba  # noqa: F401 - the kernels below are numba code
 import numpy as np
 import torch
+from numba.cpython.unsafe.tuple import tuple_setitem
 
 # the inputs' generator; its public names stay reachable here, where the network's users look
 from cerebtorch.bench.reference_inputs import (GAP_CELLS_LOG2, GAP_OUTCOMES, _capacity,  # noqa: F401
@@ -139,8 +140,9 @@ def run_eager(params: ReferenceParams, w: torch.Tensor, inputs: torch.Tensor) ->
 
 
 # ---------------------------------------------------------------------------- the fast kernel's passes
-# ``cell_lanes`` is a tuple of n_cells zeros: numba compiles one kernel per n_cells, with the loops
-# over cells of constant length (unrolled), ~1.6x faster per input spike than a loop of unknown length.
+# ``cell_lanes`` is a tuple of n_cells float zeros: numba compiles one kernel per n_cells, with the
+# loops over cells of constant length (unrolled), ~1.6x faster per input spike than a loop of unknown
+# length; the Hebbian pass starts its per-fibre sums from it.
 @numba.njit(inline="always")
 def cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes_b, cell_lanes):
     """The adaptive-threshold cells on drive ``gain * y`` from rest; spikes into ``spikes_b`` (T, n_cells)."""
@@ -177,14 +179,12 @@ def hebbian_pass(wb, times, starts, q, post, eta, d_x, cell_lanes):
     \sum_{\text{spikes of } i \text{ at } s} Q_j(s)`, one cache-resident ``q`` row per input
     spike, and a fibre's row updated as soon as its spikes are summed."""
     n_cells = len(cell_lanes)
-    hebb = np.empty(n_cells)
     for i in range(wb.shape[0]):
-        for j in range(n_cells):
-            hebb[j] = 0.0
+        hebb = cell_lanes                          # zeros, in registers (a heap array's adds chain through memory)
         for m in range(starts[i], starts[i + 1]):
             qr = q[times[m]]
             for j in range(n_cells):
-                hebb[j] += qr[j]
+                hebb = tuple_setitem(hebb, j, hebb[j] + qr[j])
         wr = wb[i]
         for j in range(n_cells):
             nw = wr[j] + eta * ((1.0 - d_x) * hebb[j] - post[j] * wr[j])
@@ -238,4 +238,4 @@ def kernel_args(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray, spi
     return (np.asarray(seeds, np.int64), cells, cum, _capacity(params), w.numpy(), params.n_steps,
             float(params.drive_gain), math.exp(-params.dt_s / params.trace_tau_s), cast(d_m), cast(1.0 - d_m),
             cast(d_th), cast(p.threshold_rest), cast(p.threshold_jump), bool(p.reset), cast(p.v_reset),
-            float(params.learning_rate), spikes.numpy(), (0,) * params.n_cells)
+            float(params.learning_rate), spikes.numpy(), (0.0,) * params.n_cells)
