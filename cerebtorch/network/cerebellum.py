@@ -211,7 +211,10 @@ def spike_probability(margin: torch.Tensor, beta: float) -> torch.Tensor:
     threshold it falls off exponentially, so the distribution covers the whole excited stretch of
     the swing (and a little around it) rather than only the first threshold crossing.
     """
-    return torch.exp(torch.clamp(margin / beta, max=0.0))
+    scaled = margin / beta
+    if scaled.requires_grad:
+        return torch.exp(torch.clamp(scaled, max=0.0))
+    return scaled.clamp_(max=0.0).exp_()             # the same arithmetic in place: no (B, T) temporaries
 
 
 def release_distribution(release_spikes: torch.Tensor, floor: float) -> torch.Tensor:
@@ -220,12 +223,15 @@ def release_distribution(release_spikes: torch.Tensor, floor: float) -> torch.Te
     ``p = (1 - floor) * s / sum(s) + floor / T``, and uniform where the PC did not fire. ``s`` may
     also be graded (a firing probability per step); it is normalised by its own total either way.
     """
-    T = release_spikes.shape[-1]
+    uniform = 1.0 / release_spikes.shape[-1]
     total = release_spikes.sum(-1, keepdim=True)
-    uniform = torch.full_like(release_spikes, 1.0 / T)
     # clamp only guards the division where total == 0 (that branch is discarded by the where)
     learned = release_spikes / total.clamp(min=torch.finfo(release_spikes.dtype).tiny)
-    return torch.where(total > 0, (1.0 - floor) * learned + floor * uniform, uniform)
+    if learned.requires_grad:
+        mixed = (1.0 - floor) * learned + floor * uniform
+    else:                                            # the same arithmetic in place
+        mixed = learned.mul_(1.0 - floor).add_(floor * uniform)
+    return torch.where(total > 0, mixed, uniform)
 
 
 def sample_release_step(probabilities: torch.Tensor, uniforms: torch.Tensor) -> torch.Tensor:
