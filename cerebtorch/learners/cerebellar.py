@@ -184,10 +184,43 @@ class CerebellarLearner(Learner):
         self.rule.learn(self, ctx, release_time_s - self.purkinje.release_ab_lead_s, feedback)
 
     def finite(self) -> torch.Tensor:
-        """(B,) True where every weight of the learner is finite."""
+        """(B,) True where every weight of the learner is finite.
+
+        On the compiled backend the full scan (~26 MB at B = 256: ~1 ms of memory traffic every
+        trial, which a second thread barely shortens) runs only when its last verdict may no longer
+        hold: some write to the weights was not checked. Every torch in-place op advances the
+        weights' version counters; the compiled LTP kernel checks the values it writes and hands
+        the verdict on (:meth:`remember_finite`). Code that writes the weights through a NumPy view
+        must advance the counters too (``torch.autograd.graph.increment_version``), as
+        :func:`~cerebtorch.network.fast.ltp_commit_cpu` does.
+        """
         if self.backend is Backend.COMPILED:
-            return all_finite_cpu(self.w_exc, self.w_inh)
+            known = self.finite_known()
+            if known is None:
+                known = all_finite_cpu(self.w_exc, self.w_inh)
+                self.remember_finite(known)
+            return known.clone()
         return torch.isfinite(self.w_exc).flatten(1).all(1) & torch.isfinite(self.w_inh).flatten(1).all(1)
+
+    def finite_known(self) -> torch.Tensor | None:
+        """The (B,) verdict last given to :meth:`remember_finite`, if the weights are the same
+        tensors at the same versions since; else None (a scan is needed)."""
+        memo = getattr(self, "_finite_memo", None)
+        if memo is None or memo[0] != self._weights_key():
+            return None
+        return memo[1]
+
+    def remember_finite(self, verdict: torch.Tensor) -> None:
+        """Record ``verdict`` (B,) as the finiteness of the weights as they are now."""
+        key = self._weights_key()
+        self._finite_memo = None if key is None else (key, verdict)
+
+    def _weights_key(self) -> tuple | None:
+        """Which weight tensors these are and at which versions (no reference held, so the learner
+        still pickles); None for inference-mode tensors, which keep no version counter."""
+        if self.w_exc.is_inference() or self.w_inh.is_inference():
+            return None
+        return tuple((id(w), w.data_ptr(), w._version) for w in (self.w_exc, self.w_inh))
 
     # ------------------------------------------------------------------ what the loggers read
     def trial_spikes(self, context: CerebellarContext) -> torch.Tensor:

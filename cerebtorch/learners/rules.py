@@ -241,6 +241,7 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
     """:func:`pending_grouped` + :func:`commit` in one compiled pass per swing (CPU, AB LTP)."""
     a0 = learner.purkinje.ab_spontaneous
     windows = _all_windows(learner, groups, release_time)
+    known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
     for swing, idx in groups:
         rows, e = (windows[0][idx], windows[1][idx]) if windows else release_window(learner, swing, release_time[idx])
         if swing.holds_traces:
@@ -248,6 +249,10 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
         else:                             # a one-off swing: its traces rebuilt in the windows only
             act_e, gran, act_i, stel = swing.active_traces(rows.reshape(-1))
             rows = torch.arange(rows.numel(), device=rows.device).reshape(rows.shape)
-        ltp_commit_cpu(act_e, gran, act_i, stel, swing.G_exc, swing.A_exc, swing.G_inh,
-                       swing.A_inh, idx, rows, e, learner.w_exc, learner.w_inh, learner.rate_exc,
-                       learner.rate_inh, keep, a0, learner.task_spec.dt_s)
+        wrote_finite = ltp_commit_cpu(act_e, gran, act_i, stel, swing.G_exc, swing.A_exc, swing.G_inh,
+                                      swing.A_inh, idx, rows, e, learner.w_exc, learner.w_inh, learner.rate_exc,
+                                      learner.rate_inh, keep, a0, learner.task_spec.dt_s)
+        if known is not None:
+            known[idx] &= wrote_finite.to(known.device)
+    if known is not None:                 # only the kernel wrote, and it checked what it wrote
+        learner.remember_finite(known)

@@ -161,7 +161,8 @@ def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, active_granule:
 
 # ---------------------------------------------------------------------------- fused AB-PF LTP + commit
 def _ltp_commit_kernel_py(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc,
-                          w_inh, rate_exc, rate_inh, keep, a0, one_minus_a0, dt, tiny, zero, one, touched, lanes):
+                          w_inh, rate_exc, rate_inh, keep, a0, one_minus_a0, dt, tiny, zero, one, touched, finite,
+                          zeros, lanes):
     n_pc = len(lanes)                              # a compile-time constant: the cell loops unroll
     L = rows.shape[1]
     # what every learner of the swing shares, per active fibre: kappa_j = min(rate_j G, 1), the
@@ -171,6 +172,7 @@ def _ltp_commit_kernel_py(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, 
     for k in numba.prange(learners.shape[0]):
         b = learners[k]
         touched[k] = _touch_rows(w_exc[b], act_e) + _touch_rows(w_inh[b], act_i)
+        check = zeros                              # per PC, in registers: x - x over the weights written
         for pop in range(2):
             traces = tr_e if pop == 0 else tr_i
             act = act_e if pop == 0 else act_i
@@ -196,7 +198,12 @@ def _ltp_commit_kernel_py(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, 
                 for j in range(n_pc):
                     old = wr[j]
                     new = min(max(old + ka[j] * ((first if j == 0 else ta[j]) - old), zero), one)
-                    wr[j] = new if keep[b, j] else old
+                    new = new if keep[b, j] else old
+                    wr[j] = new
+                    check = tuple_setitem(check, j, check[j] + (new - new))   # 0, or NaN once one is not finite
+        finite[k] = True
+        for j in range(n_pc):
+            finite[k] = finite[k] and check[j] == 0
 
 
 @numba.njit(inline="always")
@@ -223,7 +230,7 @@ _ltp_commit_kernel = compile_kernel(_ltp_commit_kernel_py)
 
 
 def ltp_commit_cpu(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc, w_inh,
-                   rate_exc, rate_inh, keep, a0: float, dt_s: float) -> None:
+                   rate_exc, rate_inh, keep, a0: float, dt_s: float) -> torch.Tensor:
     r"""The AB-PF instar change of one swing's learners, committed in place where ``keep`` (B, n_pc).
 
     Fuses :meth:`cerebtorch.learners.cerebellar.CerebellarLearner._pending_fast`,
@@ -237,18 +244,30 @@ def ltp_commit_cpu(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, learner
     there (0 off the swing). A synapse whose learner does not keep is written back unchanged, so
     a discarded change leaves it bit-for-bit as it was. ``G`` and ``A`` are read where they lie
     (a held swing's ``A`` is a transposed view; copying it cost more than the kernel reads of it).
+
+    Returns (n_g,) bool: True where every weight the kernel wrote for that learner is finite
+    (checked as it writes them, ~0.5 us per learner, instead of a scan of all ~26 MB at B = 256).
+    The weights are written through NumPy views, so their version counters are advanced here, as
+    a torch op's would be: :meth:`~cerebtorch.learners.cerebellar.CerebellarLearner.finite` keys
+    its memo on them.
     """
     np_dtype = w_exc.numpy().dtype.type
     learners_np = learners.to(torch.int64).contiguous().numpy()
-    with kernel_thread_budget():
-        pick_kernel(_ltp_commit_kernel, len(learners_np))(
-            act_e.contiguous().numpy(), tr_e.contiguous().numpy(), act_i.contiguous().numpy(),
-            tr_i.contiguous().numpy(), G_exc.numpy(), A_exc.numpy(), G_inh.numpy(), A_inh.numpy(),
-            learners_np, rows.contiguous().numpy(),
-            e.contiguous().numpy(), w_exc.numpy(), w_inh.numpy(), rate_exc.contiguous().numpy(),
-            rate_inh.contiguous().numpy(), keep.contiguous().numpy(), np_dtype(a0), np_dtype(1.0 - a0),
-            np_dtype(dt_s), np_dtype(torch.finfo(w_exc.dtype).tiny), np_dtype(0.0), np_dtype(1.0),
-            np.empty(len(learners_np)), (0,) * w_exc.shape[2])
+    finite = np.empty(len(learners_np), np.bool_)
+    try:
+        with kernel_thread_budget():
+            pick_kernel(_ltp_commit_kernel, len(learners_np))(
+                act_e.contiguous().numpy(), tr_e.contiguous().numpy(), act_i.contiguous().numpy(),
+                tr_i.contiguous().numpy(), G_exc.numpy(), A_exc.numpy(), G_inh.numpy(), A_inh.numpy(),
+                learners_np, rows.contiguous().numpy(),
+                e.contiguous().numpy(), w_exc.numpy(), w_inh.numpy(), rate_exc.contiguous().numpy(),
+                rate_inh.contiguous().numpy(), keep.contiguous().numpy(), np_dtype(a0), np_dtype(1.0 - a0),
+                np_dtype(dt_s), np_dtype(torch.finfo(w_exc.dtype).tiny), np_dtype(0.0), np_dtype(1.0),
+                np.empty(len(learners_np)), finite, (np_dtype(0.0),) * w_exc.shape[2], (0,) * w_exc.shape[2])
+    finally:                              # written, or partly written if the kernel raised
+        torch.autograd.graph.increment_version(w_exc)
+        torch.autograd.graph.increment_version(w_inh)
+    return torch.from_numpy(finite)
 
 
 def _all_finite_kernel_py(w, out):

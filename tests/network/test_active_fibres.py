@@ -83,3 +83,27 @@ def test_ltp_kernel_writes_only_kept_synapses_of_active_fibres():
             if keep[b, j]:
                 torch.testing.assert_close(w_exc[b, active, j].double(), want[b, active, j], rtol=0, atol=2e-6)
     assert not torch.equal(w_exc, before_e)                # something was learned
+
+
+def test_ltp_kernel_reports_which_learners_it_wrote_non_finite_and_advances_the_versions():
+    """A NaN release command for one learner makes its kept synapses NaN: the kernel's verdict is
+    False for that learner alone (as torch.isfinite of what it wrote says), and the weights'
+    version counters move as a torch op's would (the learner's finiteness memo keys on them)."""
+    task = _task_with_learning(4)
+    learner = task.learner
+    swing, idx = learner.groups(task.swing_batch())[0]
+    release = swing.t_s[0] + torch.tensor([0.05, 0.12, 0.2, 0.31], dtype=torch.float64)[: len(idx)]
+    rows, e = release_window(learner, swing, release)
+    assert len(idx) >= 2
+    e = e.clone()
+    e[1] = float("nan")
+    keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool)
+    w_exc, w_inh = learner.w_exc.clone(), learner.w_inh.clone()
+    versions = (w_exc._version, w_inh._version)
+    verdict = ltp_commit_cpu(*swing.active_traces(), swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh, idx,
+                             rows, e, w_exc, w_inh, learner.rate_exc, learner.rate_inh, keep,
+                             learner.purkinje.ab_spontaneous, task.config.dt_s)
+    by_torch = torch.isfinite(w_exc[idx]).flatten(1).all(1) & torch.isfinite(w_inh[idx]).flatten(1).all(1)
+    assert verdict.dtype == torch.bool and torch.equal(verdict, by_torch)
+    assert verdict.tolist() == [k != 1 for k in range(len(idx))]
+    assert w_exc._version > versions[0] and w_inh._version > versions[1]

@@ -88,3 +88,31 @@ def test_fit_stops_with_the_message_when_asked(tmp_path):
         _fit(tmp_path, "stop")
     ckpt = torch.load(tmp_path / "nan" / "version_0" / "checkpoints" / "last.ckpt", weights_only=False)
     assert int(ckpt["state_dict"]["task.trial_count"]) == 4          # the last good state, not the NaN one
+
+
+def test_compiled_finiteness_scans_only_after_a_write_the_kernel_did_not_check(monkeypatch):
+    """On the compiled backend the full weight scan runs on the first trial and again only after a
+    write the LTP kernel did not check (a torch op, or a NumPy write that advances the version);
+    at every trial the verdict equals torch.isfinite of the weights."""
+    import cerebtorch.learners.cerebellar as cerebellar
+
+    task = ThrowingTask(ThrowingConfig(), n_learners=3, seed=5)
+    learner = task.learner
+    scans = []
+    real = cerebellar.all_finite_cpu
+    monkeypatch.setattr(cerebellar, "all_finite_cpu", lambda *w: scans.append(1) or real(*w))
+
+    def by_torch():
+        return torch.isfinite(learner.w_exc).flatten(1).all(1) & torch.isfinite(learner.w_inh).flatten(1).all(1)
+
+    for _ in range(4):
+        task.trial()
+        assert torch.equal(learner.finite(), by_torch())
+    assert len(scans) == 1                                   # the first trial's; then the kernel's own checks
+    learner.w_inh[2, 5, 1] = float("inf")                    # a torch write: the next check scans
+    assert learner.finite().tolist() == [True, True, False] and len(scans) == 2
+    learner.w_inh[2, 5, 1] = 0.5
+    assert learner.finite().tolist() == [True, True, True] and len(scans) == 3
+    learner.w_exc.numpy()[0, 7, 3] = float("nan")            # a NumPy write, declared as the kernels do
+    torch.autograd.graph.increment_version(learner.w_exc)
+    assert learner.finite().tolist() == [False, True, True] and len(scans) == 4
