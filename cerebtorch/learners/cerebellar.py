@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
@@ -30,7 +31,7 @@ from cerebtorch.network.backend import Backend, choose_backend
 from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
                                            spike_probability)
 from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.fast import all_finite_cpu, event_drive_cpu
+from cerebtorch.network.fast import SwingEvents, all_finite_cpu, event_drive_cpu, pack_swing_events
 from cerebtorch.validation import ConfigError
 
 MAX_STATE_CELLS = 64
@@ -109,6 +110,7 @@ class CerebellarLearner(Learner):
     def clear_cache(self) -> None:
         self.swings.clear()
         self.rule.clear_cache()
+        self._swing_events_memo = None
 
     def groups(self, batch):
         """[(Swing, learner indices)] of this trial's swings (cached per key)."""
@@ -127,10 +129,10 @@ class CerebellarLearner(Learner):
         normalise = self.purkinje.normalise
         if backend is Backend.COMPILED and all(swing.events is not None for swing, _ in groups):
             decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
-            for swing, idx in groups:
-                event_drive_cpu(swing.events[0], swing.events[1], *swing.active_fibres(), swing.inv_norm_granule,
-                                swing.inv_norm_stellate, self.w_exc, self.w_inh, idx, decay,
-                                self.gain_exc, self.gain_inh, self.bias, normalise, U)
+            learners = np.concatenate([idx.cpu().numpy() for _, idx in groups])
+            swing_of = np.repeat(np.arange(len(groups)), [len(idx) for _, idx in groups])
+            event_drive_cpu(self._swing_events(groups), learners, swing_of, self.w_exc, self.w_inh, decay,
+                            self.gain_exc, self.gain_inh, self.bias, normalise, U)
             return U
         for swing, idx in groups:
             exc = _shared_product(swing.granule, self.w_exc[idx])                  # (n_g, T, n_pc)
@@ -140,6 +142,19 @@ class CerebellarLearner(Learner):
                 inh = inh * swing.inv_norm_stellate[None, :, None]
             U[idx] = self.gain_exc * exc - self.gain_inh * inh + self.bias
         return U
+
+    def _swing_events(self, groups) -> SwingEvents:
+        """The trial's swings laid out for one drive kernel call; kept while the same held swings
+        come back in the same order (most trials: learners move between levels, the levels stay)."""
+        swings = tuple(swing for swing, _ in groups)
+        memo = getattr(self, "_swing_events_memo", None)
+        if memo is not None and len(memo[0]) == len(swings) and all(a is b for a, b in zip(memo[0], swings)):
+            return memo[1]
+        packed = pack_swing_events([(*swing.events, *swing.active_fibres(), swing.inv_norm_granule,
+                                     swing.inv_norm_stellate) for swing in swings])
+        # only swings the cache holds are kept here: a one-off (noisy) swing is not held past its trial
+        self._swing_events_memo = (swings, packed) if all(s.holds_traces for s in swings) else None
+        return packed
 
     def expanded_traces(self, groups) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-learner traces (B, T, n_gc), (B, T, n_sc) for the reference path."""

@@ -10,6 +10,8 @@ reference in the neuron model's module (:mod:`cerebtorch.network.neurons`), the 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 import torch
@@ -18,8 +20,8 @@ from numba.cpython.unsafe.tuple import tuple_setitem
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
 
-__all__ = ["all_finite_cpu", "event_drive_cpu", "join_last_cpu", "ltp_commit_cpu", "pair_drive_cpu",
-           "split_last_cpu"]
+__all__ = ["SwingEvents", "all_finite_cpu", "event_drive_cpu", "join_last_cpu", "ltp_commit_cpu", "pack_swing_events",
+           "pair_drive_cpu", "split_last_cpu"]
 
 
 # ---------------------------------------------------------------------------- receptive-field drive
@@ -78,12 +80,16 @@ def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floo
 
 
 # ---------------------------------------------------------------------------- event-driven PC drive
-def _event_drive_kernel_py(ptr_e, idx_e, act_e, inv_e, w_e, ptr_i, idx_i, act_i, inv_i, w_i, learners,
-                           decay, one_minus_decay, gain_e, gain_i, bias, normalise, out, touched, lanes):
-    T = ptr_e.shape[0] - 1
+def _event_drive_kernel_py(ptr_e_all, idx_e, act_e_all, act_e_at, inv_e_all, w_e, ptr_i_all, idx_i, act_i_all,
+                           act_i_at, inv_i_all, w_i, learners, swing_of, decay, one_minus_decay, gain_e, gain_i,
+                           bias, normalise, out, touched, lanes):
+    T = ptr_e_all.shape[1] - 1
     n_pc = len(lanes)                              # a compile-time constant: the cell loops unroll
     for k in numba.prange(learners.shape[0]):
-        b = learners[k]
+        b, g = learners[k], swing_of[k]
+        ptr_e, ptr_i, inv_e, inv_i = ptr_e_all[g], ptr_i_all[g], inv_e_all[g], inv_i_all[g]
+        act_e = act_e_all[act_e_at[g]:act_e_at[g + 1]]
+        act_i = act_i_all[act_i_at[g]:act_i_at[g + 1]]
         wb_e, wb_i, ob = w_e[b], w_i[b], out[b]
         touched[k] = _touch_rows(wb_e, act_e) + _touch_rows(wb_i, act_i)
         y_e = lanes                                # float64 running traces . weights, in registers
@@ -130,12 +136,48 @@ def _touch_rows(w, rows):
 _event_drive_kernel = compile_kernel(_event_drive_kernel_py)
 
 
-def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, active_granule: torch.Tensor,
-                    active_stellate: torch.Tensor, inv_norm_granule: torch.Tensor,
-                    inv_norm_stellate: torch.Tensor, w_exc: torch.Tensor, w_inh: torch.Tensor,
-                    learners: torch.Tensor, trace_decay: float, gain_exc: torch.Tensor,
-                    gain_inh: torch.Tensor, bias: torch.Tensor, normalise: bool, out: torch.Tensor) -> None:
-    r"""PC drive of the learners ``learners`` on one swing, written into ``out`` (B, T, n_pc).
+class SwingEvents(NamedTuple):
+    """Several swings' spikes, active fibres and normalisers laid end to end, for one kernel call
+    over all their learners (:func:`pack_swing_events`; swing ``g``'s spikes are rows ``g`` of the
+    pointer arrays, which index the concatenated spike lists)."""
+
+    ptr_granule: np.ndarray       # (G, T + 1) int64
+    index_granule: np.ndarray     # (n_spikes,) int64, every swing's, end to end
+    active_granule: np.ndarray    # (n_active,) int64, every swing's, end to end
+    active_granule_at: np.ndarray  # (G + 1,) int64: swing g's are active_granule[at[g]:at[g + 1]]
+    inv_norm_granule: np.ndarray  # (G, T)
+    ptr_stellate: np.ndarray
+    index_stellate: np.ndarray
+    active_stellate: np.ndarray
+    active_stellate_at: np.ndarray
+    inv_norm_stellate: np.ndarray
+
+
+def pack_swing_events(swings) -> SwingEvents:
+    """Lay out ``swings``, a sequence of ``(granule, stellate, active_granule, active_stellate,
+    inv_norm_granule, inv_norm_stellate)`` (:class:`SpikeEvents`, ascending int64 tensors of the
+    fibres that spike, (T,) tensors), for :func:`event_drive_cpu`. All must have the same T."""
+    def population(events, active, inv_norm):
+        sizes = np.array([0] + [len(e.index) for e in events], np.int64)
+        ptr = np.stack([e.ptr for e in events]) + np.cumsum(sizes)[:-1, None]
+        act = [a.contiguous().numpy() for a in active]
+        at = np.cumsum(np.array([0] + [len(a) for a in act], np.int64))
+        return (ptr, np.concatenate([e.index for e in events]).astype(np.int64, copy=False),
+                np.concatenate(act).astype(np.int64, copy=False), at,
+                np.stack([x.contiguous().numpy() for x in inv_norm]))
+
+    granule, stellate, act_g, act_s, inv_g, inv_s = zip(*swings)
+    if len({e.ptr.shape[0] for e in granule + stellate}) != 1:
+        raise ValueError("pack_swing_events: the swings must have the same number of steps")
+    return SwingEvents(*population(granule, act_g, inv_g), *population(stellate, act_s, inv_s))
+
+
+def event_drive_cpu(swings: SwingEvents, learners: np.ndarray, swing_of: np.ndarray, w_exc: torch.Tensor,
+                    w_inh: torch.Tensor, trace_decay: float, gain_exc: torch.Tensor, gain_inh: torch.Tensor,
+                    bias: torch.Tensor, normalise: bool, out: torch.Tensor) -> None:
+    r"""PC drive of the learners ``learners`` (int64), learner ``learners[k]`` on swing
+    ``swing_of[k]`` of ``swings`` (:func:`pack_swing_events`), written into ``out`` (B, T, n_pc):
+    one kernel call for every swing of the trial, its parallel loop over all their learners.
 
     The PF trace is a linear filter of the spikes, :math:`x_t = d x_{t-1} + (1 - d) s_t`, so the
     dense product :math:`\sum_i x_i(t) w_{ij}` equals :math:`y_t = d\,y_{t-1} + (1-d)\sum_{i \in
@@ -143,18 +185,21 @@ def event_drive_cpu(granule: SpikeEvents, stellate: SpikeEvents, active_granule:
     ``n_pf`` multiply-adds per step. ``y`` runs in float64 and is cast to the network dtype where
     the dense product would round, then normalised and gained as in
     :meth:`cerebtorch.learners.cerebellar.CerebellarLearner.drive`; same value to rounding.
-    ``active_granule`` and ``active_stellate`` (ascending int64) are the fibres that spike
-    (:meth:`~cerebtorch.learners.granule_swings.Swing.active_fibres`), whose weight rows are read
-    first (:func:`_touch_rows`).
+    The weight rows of each swing's active fibres (those that spike,
+    :meth:`~cerebtorch.learners.granule_swings.Swing.active_fibres`) are read first
+    (:func:`_touch_rows`).
     """
-    learners_np = learners.to(torch.int64).cpu().contiguous().numpy()
-    touched = np.empty(len(learners_np))
+    learners = np.ascontiguousarray(learners, np.int64)
+    swing_of = np.ascontiguousarray(swing_of, np.int64)
+    if learners.shape != swing_of.shape:
+        raise ValueError(f"event_drive_cpu: one swing per learner, got {learners.shape} and {swing_of.shape}")
+    touched = np.empty(len(learners))
     with kernel_thread_budget():
-        pick_kernel(_event_drive_kernel, len(learners_np))(
-            granule.ptr, granule.index, active_granule.contiguous().numpy(), inv_norm_granule.contiguous().numpy(),
-            w_exc.numpy(), stellate.ptr, stellate.index, active_stellate.contiguous().numpy(),
-            inv_norm_stellate.contiguous().numpy(), w_inh.numpy(),
-            learners_np, float(trace_decay), float(1.0 - trace_decay), gain_exc.contiguous().numpy(),
+        pick_kernel(_event_drive_kernel, len(learners))(
+            swings.ptr_granule, swings.index_granule, swings.active_granule, swings.active_granule_at,
+            swings.inv_norm_granule, w_exc.numpy(), swings.ptr_stellate, swings.index_stellate,
+            swings.active_stellate, swings.active_stellate_at, swings.inv_norm_stellate, w_inh.numpy(),
+            learners, swing_of, float(trace_decay), float(1.0 - trace_decay), gain_exc.contiguous().numpy(),
             gain_inh.contiguous().numpy(), bias.contiguous().numpy(), bool(normalise), out.numpy(), touched,
             (0.0,) * out.shape[2])
 
