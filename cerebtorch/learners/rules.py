@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
 import torch
 
 from cerebtorch.network.backend import Backend
@@ -238,10 +239,10 @@ def pending_grouped(learner, groups, release_time):
 
 
 def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
-    """:func:`pending_grouped` + :func:`commit` in one compiled pass per swing (CPU, AB LTP)."""
-    a0 = learner.purkinje.ab_spontaneous
+    """:func:`pending_grouped` + :func:`commit` in one compiled pass over every swing's learners
+    (CPU, AB LTP)."""
     windows = _all_windows(learner, groups, release_time)
-    known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
+    swings, windows_of = [], []
     for swing, idx in groups:
         rows, e = (windows[0][idx], windows[1][idx]) if windows else release_window(learner, swing, release_time[idx])
         if swing.holds_traces:
@@ -249,10 +250,15 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
         else:                             # a one-off swing: its traces rebuilt in the windows only
             act_e, gran, act_i, stel = swing.active_traces(rows.reshape(-1))
             rows = torch.arange(rows.numel(), device=rows.device).reshape(rows.shape)
-        wrote_finite = ltp_commit_cpu(act_e, gran, act_i, stel, swing.G_exc, swing.A_exc, swing.G_inh,
-                                      swing.A_inh, idx, rows, e, learner.w_exc, learner.w_inh, learner.rate_exc,
-                                      learner.rate_inh, keep, a0, learner.task_spec.dt_s)
-        if known is not None:
-            known[idx] &= wrote_finite.to(known.device)
+        swings.append((act_e, gran, act_i, stel, swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh))
+        windows_of.append((rows, e))
+    learners = torch.cat([idx for _, idx in groups])
+    swing_of = np.repeat(np.arange(len(groups)), [len(idx) for _, idx in groups])
+    rows, e = (torch.cat(x) for x in zip(*windows_of))
+    known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
+    wrote_finite = ltp_commit_cpu(swings, learners.cpu().numpy(), swing_of, rows, e, learner.w_exc, learner.w_inh,
+                                  learner.rate_exc, learner.rate_inh, keep, learner.purkinje.ab_spontaneous,
+                                  learner.task_spec.dt_s)
     if known is not None:                 # only the kernel wrote, and it checked what it wrote
+        known[learners] &= wrote_finite.to(known.device)
         learner.remember_finite(known)

@@ -15,7 +15,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 import torch
+from numba.core import types
 from numba.cpython.unsafe.tuple import tuple_setitem
+from numba.extending import intrinsic
 
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
@@ -205,27 +207,53 @@ def event_drive_cpu(swings: SwingEvents, learners: np.ndarray, swing_of: np.ndar
 
 
 # ---------------------------------------------------------------------------- fused AB-PF LTP + commit
-def _ltp_commit_kernel_py(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc,
-                          w_inh, rate_exc, rate_inh, keep, a0, one_minus_a0, dt, tiny, zero, one, touched, finite,
-                          zeros, lanes):
+@intrinsic
+def _pointer_like(typingctx, address, like):
+    """Inside a kernel: the int64 ``address`` as a pointer to elements of ``like``'s dtype. Lets one
+    call read several swings' arrays of different shapes in place (``numba.carray``), where they
+    lie, instead of copying them end to end; the caller keeps them alive through the call."""
+    pointer = types.CPointer(like.dtype)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(pointer))
+    return pointer(address, like), codegen
+
+
+def _ltp_commit_kernel_py(tr_e_at, tr_i_at, n_rows, act_e_all, act_e_start, act_i_all, act_i_start, G_e_at,
+                          G_e_strides, A_e_at, A_e_strides, G_i_at, G_i_strides, A_i_at, A_i_strides, learners,
+                          swing_of, rows, e, w_exc, w_inh, rate_exc, rate_inh, keep, a0, one_minus_a0, dt, tiny,
+                          zero, one, touched, finite, zeros, lanes):
     n_pc = len(lanes)                              # a compile-time constant: the cell loops unroll
     L = rows.shape[1]
-    # what every learner of the swing shares, per active fibre: kappa_j = min(rate_j G, 1), the
-    # divisor max(G, tiny) and the state PCs' targets A_j / max(G, tiny)
-    g_e, kap_e, tgt_e = _shared_terms(act_e, G_exc, A_exc, rate_exc, tiny, one, n_pc)
-    g_i, kap_i, tgt_i = _shared_terms(act_i, G_inh, A_inh, rate_inh, tiny, one, n_pc)
+    S = n_rows.shape[0]
+    # what every learner of a swing shares, per active fibre: kappa_j = min(rate_j G, 1), the
+    # divisor max(G, tiny) and the state PCs' targets A_j / max(G, tiny); every swing's, end to end
+    g_e, kap_e, tgt_e = _shared_buffers(act_e_start[S], n_pc, w_exc)
+    g_i, kap_i, tgt_i = _shared_buffers(act_i_start[S], n_pc, w_exc)
+    for sw in numba.prange(S):
+        lo, hi = act_e_start[sw], act_e_start[sw + 1]
+        _shared_terms(act_e_all[lo:hi], _strided_view(G_e_at[sw], G_e_strides[sw], w_exc), G_e_strides[sw],
+                      _strided_view(A_e_at[sw], A_e_strides[sw], w_exc), A_e_strides[sw], rate_exc, tiny, one,
+                      n_pc, g_e[lo:hi], kap_e[lo:hi], tgt_e[lo:hi])
+        lo, hi = act_i_start[sw], act_i_start[sw + 1]
+        _shared_terms(act_i_all[lo:hi], _strided_view(G_i_at[sw], G_i_strides[sw], w_exc), G_i_strides[sw],
+                      _strided_view(A_i_at[sw], A_i_strides[sw], w_exc), A_i_strides[sw], rate_inh, tiny, one,
+                      n_pc, g_i[lo:hi], kap_i[lo:hi], tgt_i[lo:hi])
     for k in numba.prange(learners.shape[0]):
-        b = learners[k]
+        b, sw = learners[k], swing_of[k]
+        act_e = act_e_all[act_e_start[sw]:act_e_start[sw + 1]]
+        act_i = act_i_all[act_i_start[sw]:act_i_start[sw + 1]]
         touched[k] = _touch_rows(w_exc[b], act_e) + _touch_rows(w_inh[b], act_i)
         check = zeros                              # per PC, in registers: x - x over the weights written
         for pop in range(2):
-            traces = tr_e if pop == 0 else tr_i
             act = act_e if pop == 0 else act_i
-            gs = g_e if pop == 0 else g_i
-            kap = kap_e if pop == 0 else kap_i
-            tgt = tgt_e if pop == 0 else tgt_i
-            w = w_exc[b] if pop == 0 else w_inh[b]
             n = act.shape[0]
+            lo = act_e_start[sw] if pop == 0 else act_i_start[sw]
+            traces = numba.carray(_pointer_like(tr_e_at[sw] if pop == 0 else tr_i_at[sw], w_exc), (n_rows[sw], n))
+            gs = (g_e if pop == 0 else g_i)[lo:lo + n]
+            kap = (kap_e if pop == 0 else kap_i)[lo:lo + n]
+            tgt = (tgt_e if pop == 0 else tgt_i)[lo:lo + n]
+            w = w_exc[b] if pop == 0 else w_inh[b]
             burst = np.empty(n, traces.dtype)      # sum_l e_l x_a(t_l) over the window
             r, el = traces[rows[k, 0]], e[k, 0]
             for a in range(n):
@@ -252,66 +280,115 @@ def _ltp_commit_kernel_py(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, 
 
 
 @numba.njit(inline="always")
-def _shared_terms(act, G, A, rate, tiny, one, n_pc):
-    """Per active fibre ``act[a]``: G, kappa (n, n_pc) and, column 0 the divisor max(G, tiny),
-    columns 1.. the state PCs' targets A / max(G, tiny)."""
-    n = act.shape[0]
-    g = np.empty(n, G.dtype)
-    kap = np.empty((n, n_pc), G.dtype)
-    tgt = np.empty((n, n_pc), G.dtype)
-    for a in range(n):
+def _shared_buffers(n, n_pc, like):
+    return np.empty(n, like.dtype), np.empty((n, n_pc), like.dtype), np.empty((n, n_pc), like.dtype)
+
+
+@numba.njit(inline="always")
+def _strided_view(address, strides, like):
+    """A 1-D or 2-D array at ``address`` with element strides ``strides`` = (s0, s1, extent), as a
+    flat run of ``extent`` elements: element (i, j) is ``view[i * s0 + j * s1]``."""
+    return numba.carray(_pointer_like(address, like), (strides[2],))
+
+
+@numba.njit(inline="always")
+def _shared_terms(act, G, G_strides, A, A_strides, rate, tiny, one, n_pc, g, kap, tgt):
+    """Per active fibre ``act[a]``, into ``g`` (n,), ``kap`` (n, n_pc), ``tgt`` (n, n_pc): G, kappa
+    and, column 0 the divisor max(G, tiny), columns 1.. the state PCs' targets A / max(G, tiny)."""
+    gs, s0, s1 = G_strides[0], A_strides[0], A_strides[1]
+    for a in range(act.shape[0]):
         i = act[a]
-        g[a] = G[i]
-        divisor = max(G[i], tiny)
+        Gi = G[i * gs]
+        g[a] = Gi
+        divisor = max(Gi, tiny)
         tgt[a, 0] = divisor
         for j in range(n_pc):
-            kap[a, j] = min(rate[j] * G[i], one)
+            kap[a, j] = min(rate[j] * Gi, one)
         for j in range(1, n_pc):
-            tgt[a, j] = A[i, j - 1] / divisor
-    return g, kap, tgt
+            tgt[a, j] = A[i * s0 + (j - 1) * s1] / divisor
 
 
 _ltp_commit_kernel = compile_kernel(_ltp_commit_kernel_py)
 
 
-def ltp_commit_cpu(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh, learners, rows, e, w_exc, w_inh,
-                   rate_exc, rate_inh, keep, a0: float, dt_s: float) -> torch.Tensor:
-    r"""The AB-PF instar change of one swing's learners, committed in place where ``keep`` (B, n_pc).
+def _strides(x: torch.Tensor) -> tuple[int, int, int]:
+    """(s0, s1, extent) of a 1-D or 2-D tensor, in elements, for :func:`_strided_view`."""
+    st = list(x.stride()) + [0] * (2 - x.dim())
+    extent = 0 if x.numel() == 0 else 1 + sum((n - 1) * s for n, s in zip(x.shape, x.stride()))
+    return st[0], st[1], extent
+
+
+def ltp_commit_cpu(swings, learners, swing_of, rows, e, w_exc, w_inh, rate_exc, rate_inh, keep, a0: float,
+                   dt_s: float) -> torch.Tensor:
+    r"""The AB-PF instar change of the learners ``learners`` (n,), learner ``learners[k]`` on swing
+    ``swing_of[k]`` of ``swings``, committed in place where ``keep`` (B, n_pc); one kernel call for
+    all the trial's swings.
 
     Fuses :meth:`cerebtorch.learners.cerebellar.CerebellarLearner._pending_fast`,
     :func:`cerebtorch.network.plasticity.instar_update` and
     :func:`cerebtorch.network.plasticity.commit` (same arithmetic in the weights' dtype, one pass
-    over the weights instead of a dozen temporaries). Only the active fibres take part: ``act_e``
-    and ``act_i`` (ascending) are the fibres with ``G > 0`` (a silent one's synapses do not
+    over the weights instead of a dozen temporaries). ``swings`` is a sequence of ``(act_e, tr_e,
+    act_i, tr_i, G_exc, A_exc, G_inh, A_inh)``. Only the active fibres take part: ``act_e`` and
+    ``act_i`` (ascending int64) are the fibres with ``G > 0`` (a silent one's synapses do not
     change) and ``tr_e`` (R, n_act_e), ``tr_i`` (R, n_act_i) their traces
-    (:meth:`~cerebtorch.learners.granule_swings.Swing.active_traces`). ``rows`` (n_g, L) index
-    the rows of each learner's release window in them and ``e`` (n_g, L) is the release command
-    there (0 off the swing). A synapse whose learner does not keep is written back unchanged, so
-    a discarded change leaves it bit-for-bit as it was. ``G`` and ``A`` are read where they lie
-    (a held swing's ``A`` is a transposed view; copying it cost more than the kernel reads of it).
+    (:meth:`~cerebtorch.learners.granule_swings.Swing.active_traces`). ``rows`` (n, L) index the
+    rows of each learner's release window in its swing's traces and ``e`` (n, L) is the release
+    command there (0 off the swing). A synapse whose learner does not keep is written back
+    unchanged, so a discarded change leaves it bit-for-bit as it was. The swings' arrays are read
+    where they lie, by address (a held swing's ``A`` is a transposed view; copying it, or the
+    traces end to end, cost more than the kernel reads of them); they must have the weights' dtype.
 
-    Returns (n_g,) bool: True where every weight the kernel wrote for that learner is finite
+    Returns (n,) bool: True where every weight the kernel wrote for that learner is finite
     (checked as it writes them, ~0.5 us per learner, instead of a scan of all ~26 MB at B = 256).
     The weights are written through NumPy views, so their version counters are advanced here, as
     a torch op's would be: :meth:`~cerebtorch.learners.cerebellar.CerebellarLearner.finite` keys
     its memo on them.
     """
-    np_dtype = w_exc.numpy().dtype.type
-    learners_np = learners.to(torch.int64).contiguous().numpy()
-    finite = np.empty(len(learners_np), np.bool_)
+    np_dtype = numpy_dtype(w_exc.dtype)
+    learners = np.ascontiguousarray(learners, np.int64)
+    swing_of = np.ascontiguousarray(swing_of, np.int64)
+    if learners.shape != swing_of.shape or rows.shape != e.shape or rows.shape[0] != len(learners):
+        raise ValueError(f"ltp_commit_cpu: one swing and one window per learner, got learners {learners.shape}, "
+                         f"swing_of {swing_of.shape}, rows {tuple(rows.shape)}, e {tuple(e.shape)}")
+    if len(swing_of) and not 0 <= swing_of.min() <= swing_of.max() < len(swings):
+        raise ValueError(f"ltp_commit_cpu: swing_of must index the {len(swings)} swings")
+    held = []                                      # what the kernel reads by address, alive through the call
+    table = {name: [] for name in ("tr_e", "tr_i", "n_rows", "act_e", "act_i", "G_e", "G_e_st", "A_e", "A_e_st",
+                                   "G_i", "G_i_st", "A_i", "A_i_st")}
+    for act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh in swings:
+        tr_e, tr_i = tr_e.contiguous(), tr_i.contiguous()
+        if any(x.dtype != w_exc.dtype or x.device.type != "cpu" for x in (tr_e, tr_i, G_exc, A_exc, G_inh, A_inh)):
+            raise ValueError(f"ltp_commit_cpu: a swing's traces, G and A must be CPU {w_exc.dtype}, like the weights")
+        if tr_e.shape[0] != tr_i.shape[0] or tr_e.shape[1] != len(act_e) or tr_i.shape[1] != len(act_i):
+            raise ValueError("ltp_commit_cpu: traces (R, n_active) must match the active fibres and each other's R")
+        held += [tr_e, tr_i, G_exc, A_exc, G_inh, A_inh]
+        table["tr_e"].append(tr_e.data_ptr())
+        table["tr_i"].append(tr_i.data_ptr())
+        table["n_rows"].append(tr_e.shape[0])
+        table["act_e"].append(act_e.contiguous().numpy().astype(np.int64, copy=False))
+        table["act_i"].append(act_i.contiguous().numpy().astype(np.int64, copy=False))
+        for key, x in (("G_e", G_exc), ("A_e", A_exc), ("G_i", G_inh), ("A_i", A_inh)):
+            table[key].append(x.data_ptr())
+            table[key + "_st"].append(_strides(x))
+    ints = {k: np.array(v, np.int64) for k, v in table.items() if k not in ("act_e", "act_i")}
+    starts = {k: np.cumsum([0] + [len(a) for a in table[k]]).astype(np.int64) for k in ("act_e", "act_i")}
+    acts = {k: np.concatenate(table[k]) if table[k] else np.zeros(0, np.int64) for k in ("act_e", "act_i")}
+    finite = np.empty(len(learners), np.bool_)
     try:
         with kernel_thread_budget():
-            pick_kernel(_ltp_commit_kernel, len(learners_np))(
-                act_e.contiguous().numpy(), tr_e.contiguous().numpy(), act_i.contiguous().numpy(),
-                tr_i.contiguous().numpy(), G_exc.numpy(), A_exc.numpy(), G_inh.numpy(), A_inh.numpy(),
-                learners_np, rows.contiguous().numpy(),
+            pick_kernel(_ltp_commit_kernel, len(learners))(
+                ints["tr_e"], ints["tr_i"], ints["n_rows"], acts["act_e"], starts["act_e"], acts["act_i"],
+                starts["act_i"], ints["G_e"], ints["G_e_st"].reshape(-1, 3), ints["A_e"],
+                ints["A_e_st"].reshape(-1, 3), ints["G_i"], ints["G_i_st"].reshape(-1, 3), ints["A_i"],
+                ints["A_i_st"].reshape(-1, 3), learners, swing_of, rows.contiguous().numpy(),
                 e.contiguous().numpy(), w_exc.numpy(), w_inh.numpy(), rate_exc.contiguous().numpy(),
                 rate_inh.contiguous().numpy(), keep.contiguous().numpy(), np_dtype(a0), np_dtype(1.0 - a0),
                 np_dtype(dt_s), np_dtype(torch.finfo(w_exc.dtype).tiny), np_dtype(0.0), np_dtype(1.0),
-                np.empty(len(learners_np)), finite, (np_dtype(0.0),) * w_exc.shape[2], (0,) * w_exc.shape[2])
+                np.empty(len(learners)), finite, (np_dtype(0.0),) * w_exc.shape[2], (0,) * w_exc.shape[2])
     finally:                              # written, or partly written if the kernel raised
         torch.autograd.graph.increment_version(w_exc)
         torch.autograd.graph.increment_version(w_inh)
+        del held
     return torch.from_numpy(finite)
 
 
