@@ -26,9 +26,11 @@ from cerebtorch.validation import ConfigError
 ENV_VAR = "CEREBTORCH_THREADS"
 """environment variable with the thread count (a positive integer, or ``auto``)"""
 
-LEARNERS_PER_THREAD = 64
-"""learners that make a second thread worth waking: below this a kernel call is ~1 ms or less
-and a parallel region's start-up and barrier cost more than they save on a shared host"""
+LEARNERS_PER_THREAD = 16
+"""learners per kernel thread. Each kernel runs once per trial over all learners (all swings in
+one call), so a second thread pays from ~32 learners on this project's 2-core host (measured with
+``cerebtorch bench --threads 1,2``: 1.29x at B = 32, 1.12x at 16, none at 8); below that a parallel
+region's start-up and barrier cost what they save"""
 
 MAX_THREADS = 1024
 """largest accepted thread count"""
