@@ -21,12 +21,11 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-import numpy as np
 import torch
 
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
 from cerebtorch.learners.granule_swings import GranuleSwings
-from cerebtorch.learners.rules import AbPfLtpParams, RuleParams
+from cerebtorch.learners.rules import AbPfLtpParams, RuleParams, learners_by_swing
 from cerebtorch.network.backend import Backend, choose_backend
 from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
                                            spike_probability)
@@ -80,6 +79,7 @@ class CerebellarLearner(Learner):
         dtype = task.dtype
         self.encoder = MossyFibreEncoder(task.encoding, task.dt_s).to(device)
         self.swings = GranuleSwings(self.encoder, p, task, dtype)
+        self._laid_out: dict = {}         # kernel layouts of the last trial's held swings (laid_out)
         self.rule = params.rule.build()
         n_gc, n_sc, B = task.encoding.n_granule, task.encoding.n_stellate, n_learners
         self.register_buffer("w_exc", torch.zeros(B, n_gc, p.n_purkinje, dtype=dtype, device=device))
@@ -110,7 +110,7 @@ class CerebellarLearner(Learner):
     def clear_cache(self) -> None:
         self.swings.clear()
         self.rule.clear_cache()
-        self._swing_events_memo = None
+        self._laid_out.clear()
 
     def groups(self, batch):
         """[(Swing, learner indices)] of this trial's swings (cached per key)."""
@@ -129,9 +129,7 @@ class CerebellarLearner(Learner):
         normalise = self.purkinje.normalise
         if backend is Backend.COMPILED and all(swing.events is not None for swing, _ in groups):
             decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
-            learners = np.concatenate([idx.cpu().numpy() for _, idx in groups])
-            swing_of = np.repeat(np.arange(len(groups)), [len(idx) for _, idx in groups])
-            event_drive_cpu(self._swing_events(groups), learners, swing_of, self.w_exc, self.w_inh, decay,
+            event_drive_cpu(self._swing_events(groups), *learners_by_swing(groups), self.w_exc, self.w_inh, decay,
                             self.gain_exc, self.gain_inh, self.bias, normalise, U)
             return U
         for swing, idx in groups:
@@ -144,17 +142,24 @@ class CerebellarLearner(Learner):
         return U
 
     def _swing_events(self, groups) -> SwingEvents:
-        """The trial's swings laid out for one drive kernel call; kept while the same held swings
-        come back in the same order (most trials: learners move between levels, the levels stay)."""
+        """The trial's swings laid out for one drive kernel call (:meth:`laid_out`)."""
+        return self.laid_out("drive", groups, lambda swings: pack_swing_events(
+            [(*s.events, *s.active_fibres(), s.inv_norm_granule, s.inv_norm_stellate) for s in swings]))
+
+    def laid_out(self, name: str, groups, build):
+        """``build(swings)`` for the trial's swings, kept under ``name`` while the same held swings
+        come back in the same order (most trials: learners move between levels, the levels stay).
+        Only swings the cache holds are kept: a one-off (noisy) swing is not held past its trial."""
         swings = tuple(swing for swing, _ in groups)
-        memo = getattr(self, "_swing_events_memo", None)
+        memo = self._laid_out.get(name)
         if memo is not None and len(memo[0]) == len(swings) and all(a is b for a, b in zip(memo[0], swings)):
             return memo[1]
-        packed = pack_swing_events([(*swing.events, *swing.active_fibres(), swing.inv_norm_granule,
-                                     swing.inv_norm_stellate) for swing in swings])
-        # only swings the cache holds are kept here: a one-off (noisy) swing is not held past its trial
-        self._swing_events_memo = (swings, packed) if all(s.holds_traces for s in swings) else None
-        return packed
+        value = build(swings)
+        if all(s.holds_traces for s in swings):
+            self._laid_out[name] = (swings, value)
+        else:
+            self._laid_out.pop(name, None)
+        return value
 
     def expanded_traces(self, groups) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-learner traces (B, T, n_gc), (B, T, n_sc) for the reference path."""

@@ -30,7 +30,7 @@ import torch
 
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.cerebellum import release_ab
-from cerebtorch.network.fast import ltp_commit_cpu
+from cerebtorch.network.fast import ltp_commit_cpu, pack_ltp_swings
 from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update
 from cerebtorch.plugins import plugin_base
 from cerebtorch.validation import ConfigError, check_positive
@@ -241,24 +241,47 @@ def pending_grouped(learner, groups, release_time):
 def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
     """:func:`pending_grouped` + :func:`commit` in one compiled pass over every swing's learners
     (CPU, AB LTP)."""
+    dtype = learner.w_exc.dtype
+    learners, swing_of = learners_by_swing(groups)
     windows = _all_windows(learner, groups, release_time)
-    swings, windows_of = [], []
-    for swing, idx in groups:
-        rows, e = (windows[0][idx], windows[1][idx]) if windows else release_window(learner, swing, release_time[idx])
-        if swing.holds_traces:
-            act_e, gran, act_i, stel = swing.active_traces()
-        else:                             # a one-off swing: its traces rebuilt in the windows only
-            act_e, gran, act_i, stel = swing.active_traces(rows.reshape(-1))
-            rows = torch.arange(rows.numel(), device=rows.device).reshape(rows.shape)
-        swings.append((act_e, gran, act_i, stel, swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh))
-        windows_of.append((rows, e))
-    learners = torch.cat([idx for _, idx in groups])
-    swing_of = np.repeat(np.arange(len(groups)), [len(idx) for _, idx in groups])
-    rows, e = (torch.cat(x) for x in zip(*windows_of))
+    if all(swing.holds_traces for swing, _ in groups):
+        # held swings: laid out once while the same swings come back
+        swings = learner.laid_out("ltp", groups, lambda held: pack_ltp_swings(
+            [(*s.active_traces(), s.G_exc, s.A_exc, s.G_inh, s.A_inh) for s in held], dtype))
+        if windows is not None:           # each learner's window in one gather
+            at = torch.from_numpy(learners).to(windows[0].device)
+            rows, e = windows[0][at], windows[1][at]
+        else:
+            per_swing = [release_window(learner, swing, release_time[idx]) for swing, idx in groups]
+            rows, e = per_swing[0] if len(groups) == 1 else (torch.cat(x) for x in zip(*per_swing))
+    else:
+        inputs, windows_of = [], []
+        for swing, idx in groups:
+            rows, e = (windows[0][idx], windows[1][idx]) if windows else release_window(learner, swing,
+                                                                                         release_time[idx])
+            if swing.holds_traces:
+                traces = swing.active_traces()
+            else:                         # a one-off swing: its traces rebuilt in the windows only
+                traces = swing.active_traces(rows.reshape(-1))
+                rows = torch.arange(rows.numel(), device=rows.device).reshape(rows.shape)
+            inputs.append((*traces, swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh))
+            windows_of.append((rows, e))
+        swings = pack_ltp_swings(inputs, dtype)
+        rows, e = (torch.cat(x) for x in zip(*windows_of))
     known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
-    wrote_finite = ltp_commit_cpu(swings, learners.cpu().numpy(), swing_of, rows, e, learner.w_exc, learner.w_inh,
+    wrote_finite = ltp_commit_cpu(swings, learners, swing_of, rows, e, learner.w_exc, learner.w_inh,
                                   learner.rate_exc, learner.rate_inh, keep, learner.purkinje.ab_spontaneous,
                                   learner.task_spec.dt_s)
     if known is not None:                 # only the kernel wrote, and it checked what it wrote
-        known[learners] &= wrote_finite.to(known.device)
+        known.numpy()[learners] &= wrote_finite.numpy()
         learner.remember_finite(known)
+
+
+def learners_by_swing(groups) -> tuple[np.ndarray, np.ndarray]:
+    """The learners of ``groups`` [(swing, learner indices)] end to end and the index of each one's
+    swing, as int64 arrays: the compiled kernels' one-call layout."""
+    if len(groups) == 1:
+        learners = groups[0][1].cpu().numpy().astype(np.int64, copy=False)
+        return learners, np.zeros(len(learners), np.int64)
+    learners = np.concatenate([idx.cpu().numpy() for _, idx in groups]).astype(np.int64, copy=False)
+    return learners, np.repeat(np.arange(len(groups), dtype=np.int64), [len(idx) for _, idx in groups])

@@ -22,8 +22,8 @@ from numba.extending import intrinsic
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
 
-__all__ = ["SwingEvents", "all_finite_cpu", "event_drive_cpu", "join_last_cpu", "ltp_commit_cpu", "pack_swing_events",
-           "pair_drive_cpu", "split_last_cpu"]
+__all__ = ["LtpSwings", "SwingEvents", "all_finite_cpu", "event_drive_cpu", "join_last_cpu", "ltp_commit_cpu",
+           "pack_ltp_swings", "pack_swing_events", "pair_drive_cpu", "split_last_cpu"]
 
 
 # ---------------------------------------------------------------------------- receptive-field drive
@@ -311,6 +311,29 @@ def _shared_terms(act, G, G_strides, A, A_strides, rate, tiny, one, n_pc, g, kap
 _ltp_commit_kernel = compile_kernel(_ltp_commit_kernel_py)
 
 
+class LtpSwings(NamedTuple):
+    """Several swings' LTP inputs for one kernel call (:func:`pack_ltp_swings`): the addresses,
+    row counts and element strides of their traces, G and A, which the kernel reads where they
+    lie, and their active fibres end to end. ``held`` keeps those tensors alive."""
+
+    traces_granule_at: np.ndarray     # (S,) int64 addresses of contiguous (R, n_active) traces
+    traces_stellate_at: np.ndarray
+    n_rows: np.ndarray                # (S,) R
+    active_granule: np.ndarray        # every swing's, end to end, int64
+    active_granule_start: np.ndarray  # (S + 1,)
+    active_stellate: np.ndarray
+    active_stellate_start: np.ndarray
+    G_exc_at: np.ndarray              # (S,) addresses, and (S, 3) element strides and extent
+    G_exc_strides: np.ndarray
+    A_exc_at: np.ndarray
+    A_exc_strides: np.ndarray
+    G_inh_at: np.ndarray
+    G_inh_strides: np.ndarray
+    A_inh_at: np.ndarray
+    A_inh_strides: np.ndarray
+    held: tuple
+
+
 def _strides(x: torch.Tensor) -> tuple[int, int, int]:
     """(s0, s1, extent) of a 1-D or 2-D tensor, in elements, for :func:`_strided_view`."""
     st = list(x.stride()) + [0] * (2 - x.dim())
@@ -318,25 +341,54 @@ def _strides(x: torch.Tensor) -> tuple[int, int, int]:
     return st[0], st[1], extent
 
 
-def ltp_commit_cpu(swings, learners, swing_of, rows, e, w_exc, w_inh, rate_exc, rate_inh, keep, a0: float,
-                   dt_s: float) -> torch.Tensor:
+def pack_ltp_swings(swings, dtype: torch.dtype) -> LtpSwings:
+    """Lay out ``swings``, a sequence of ``(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh)``
+    (see :func:`ltp_commit_cpu`), for one kernel call; their floats must be CPU ``dtype``."""
+    held, cols = [], {name: [] for name in LtpSwings._fields[:-1]}
+    for act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh in swings:
+        tr_e, tr_i = tr_e.contiguous(), tr_i.contiguous()
+        if any(x.dtype != dtype or x.device.type != "cpu" for x in (tr_e, tr_i, G_exc, A_exc, G_inh, A_inh)):
+            raise ValueError(f"ltp_commit_cpu: a swing's traces, G and A must be CPU {dtype}, like the weights")
+        if tr_e.shape[0] != tr_i.shape[0] or tr_e.shape[1] != len(act_e) or tr_i.shape[1] != len(act_i):
+            raise ValueError("ltp_commit_cpu: traces (R, n_active) must match the active fibres and each other's R")
+        held += [tr_e, tr_i, G_exc, A_exc, G_inh, A_inh]
+        cols["traces_granule_at"].append(tr_e.data_ptr())
+        cols["traces_stellate_at"].append(tr_i.data_ptr())
+        cols["n_rows"].append(tr_e.shape[0])
+        cols["active_granule"].append(act_e.contiguous().numpy().astype(np.int64, copy=False))
+        cols["active_stellate"].append(act_i.contiguous().numpy().astype(np.int64, copy=False))
+        for name, x in (("G_exc", G_exc), ("A_exc", A_exc), ("G_inh", G_inh), ("A_inh", A_inh)):
+            cols[name + "_at"].append(x.data_ptr())
+            cols[name + "_strides"].append(_strides(x))
+    out = {}
+    for name, values in cols.items():
+        if name in ("active_granule", "active_stellate"):
+            out[name] = np.concatenate(values) if values else np.zeros(0, np.int64)
+            out[name + "_start"] = np.cumsum([0] + [len(v) for v in values]).astype(np.int64)
+        elif not name.endswith("_start"):
+            out[name] = np.array(values, np.int64).reshape((len(values), 3) if name.endswith("strides") else -1)
+    return LtpSwings(**out, held=tuple(held))
+
+
+def ltp_commit_cpu(swings: LtpSwings, learners, swing_of, rows, e, w_exc, w_inh, rate_exc, rate_inh, keep,
+                   a0: float, dt_s: float) -> torch.Tensor:
     r"""The AB-PF instar change of the learners ``learners`` (n,), learner ``learners[k]`` on swing
-    ``swing_of[k]`` of ``swings``, committed in place where ``keep`` (B, n_pc); one kernel call for
-    all the trial's swings.
+    ``swing_of[k]`` of ``swings`` (:func:`pack_ltp_swings`), committed in place where ``keep``
+    (B, n_pc); one kernel call for all the trial's swings.
 
     Fuses :meth:`cerebtorch.learners.cerebellar.CerebellarLearner._pending_fast`,
     :func:`cerebtorch.network.plasticity.instar_update` and
     :func:`cerebtorch.network.plasticity.commit` (same arithmetic in the weights' dtype, one pass
-    over the weights instead of a dozen temporaries). ``swings`` is a sequence of ``(act_e, tr_e,
-    act_i, tr_i, G_exc, A_exc, G_inh, A_inh)``. Only the active fibres take part: ``act_e`` and
-    ``act_i`` (ascending int64) are the fibres with ``G > 0`` (a silent one's synapses do not
-    change) and ``tr_e`` (R, n_act_e), ``tr_i`` (R, n_act_i) their traces
+    over the weights instead of a dozen temporaries). A swing is ``(act_e, tr_e, act_i, tr_i,
+    G_exc, A_exc, G_inh, A_inh)``. Only the active fibres take part: ``act_e`` and ``act_i``
+    (ascending int64) are the fibres with ``G > 0`` (a silent one's synapses do not change) and
+    ``tr_e`` (R, n_act_e), ``tr_i`` (R, n_act_i) their traces
     (:meth:`~cerebtorch.learners.granule_swings.Swing.active_traces`). ``rows`` (n, L) index the
     rows of each learner's release window in its swing's traces and ``e`` (n, L) is the release
     command there (0 off the swing). A synapse whose learner does not keep is written back
     unchanged, so a discarded change leaves it bit-for-bit as it was. The swings' arrays are read
     where they lie, by address (a held swing's ``A`` is a transposed view; copying it, or the
-    traces end to end, cost more than the kernel reads of them); they must have the weights' dtype.
+    traces end to end, cost more than the kernel reads of them).
 
     Returns (n,) bool: True where every weight the kernel wrote for that learner is finite
     (checked as it writes them, ~0.5 us per learner, instead of a scan of all ~26 MB at B = 256).
@@ -350,37 +402,17 @@ def ltp_commit_cpu(swings, learners, swing_of, rows, e, w_exc, w_inh, rate_exc, 
     if learners.shape != swing_of.shape or rows.shape != e.shape or rows.shape[0] != len(learners):
         raise ValueError(f"ltp_commit_cpu: one swing and one window per learner, got learners {learners.shape}, "
                          f"swing_of {swing_of.shape}, rows {tuple(rows.shape)}, e {tuple(e.shape)}")
-    if len(swing_of) and not 0 <= swing_of.min() <= swing_of.max() < len(swings):
-        raise ValueError(f"ltp_commit_cpu: swing_of must index the {len(swings)} swings")
-    held = []                                      # what the kernel reads by address, alive through the call
-    table = {name: [] for name in ("tr_e", "tr_i", "n_rows", "act_e", "act_i", "G_e", "G_e_st", "A_e", "A_e_st",
-                                   "G_i", "G_i_st", "A_i", "A_i_st")}
-    for act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh in swings:
-        tr_e, tr_i = tr_e.contiguous(), tr_i.contiguous()
-        if any(x.dtype != w_exc.dtype or x.device.type != "cpu" for x in (tr_e, tr_i, G_exc, A_exc, G_inh, A_inh)):
-            raise ValueError(f"ltp_commit_cpu: a swing's traces, G and A must be CPU {w_exc.dtype}, like the weights")
-        if tr_e.shape[0] != tr_i.shape[0] or tr_e.shape[1] != len(act_e) or tr_i.shape[1] != len(act_i):
-            raise ValueError("ltp_commit_cpu: traces (R, n_active) must match the active fibres and each other's R")
-        held += [tr_e, tr_i, G_exc, A_exc, G_inh, A_inh]
-        table["tr_e"].append(tr_e.data_ptr())
-        table["tr_i"].append(tr_i.data_ptr())
-        table["n_rows"].append(tr_e.shape[0])
-        table["act_e"].append(act_e.contiguous().numpy().astype(np.int64, copy=False))
-        table["act_i"].append(act_i.contiguous().numpy().astype(np.int64, copy=False))
-        for key, x in (("G_e", G_exc), ("A_e", A_exc), ("G_i", G_inh), ("A_i", A_inh)):
-            table[key].append(x.data_ptr())
-            table[key + "_st"].append(_strides(x))
-    ints = {k: np.array(v, np.int64) for k, v in table.items() if k not in ("act_e", "act_i")}
-    starts = {k: np.cumsum([0] + [len(a) for a in table[k]]).astype(np.int64) for k in ("act_e", "act_i")}
-    acts = {k: np.concatenate(table[k]) if table[k] else np.zeros(0, np.int64) for k in ("act_e", "act_i")}
+    n_swings = len(swings.n_rows)
+    if len(swing_of) and not 0 <= swing_of.min() <= swing_of.max() < n_swings:
+        raise ValueError(f"ltp_commit_cpu: swing_of must index the {n_swings} swings")
+    if swings.held and swings.held[0].dtype != w_exc.dtype:
+        raise ValueError(f"ltp_commit_cpu: the swings were laid out for {swings.held[0].dtype}, the weights are "
+                         f"{w_exc.dtype}")
     finite = np.empty(len(learners), np.bool_)
     try:
         with kernel_thread_budget():
             pick_kernel(_ltp_commit_kernel, len(learners))(
-                ints["tr_e"], ints["tr_i"], ints["n_rows"], acts["act_e"], starts["act_e"], acts["act_i"],
-                starts["act_i"], ints["G_e"], ints["G_e_st"].reshape(-1, 3), ints["A_e"],
-                ints["A_e_st"].reshape(-1, 3), ints["G_i"], ints["G_i_st"].reshape(-1, 3), ints["A_i"],
-                ints["A_i_st"].reshape(-1, 3), learners, swing_of, rows.contiguous().numpy(),
+                *swings[:-1], learners, swing_of, rows.contiguous().numpy(),
                 e.contiguous().numpy(), w_exc.numpy(), w_inh.numpy(), rate_exc.contiguous().numpy(),
                 rate_inh.contiguous().numpy(), keep.contiguous().numpy(), np_dtype(a0), np_dtype(1.0 - a0),
                 np_dtype(dt_s), np_dtype(torch.finfo(w_exc.dtype).tiny), np_dtype(0.0), np_dtype(1.0),
@@ -388,7 +420,6 @@ def ltp_commit_cpu(swings, learners, swing_of, rows, e, w_exc, w_inh, rate_exc, 
     finally:                              # written, or partly written if the kernel raised
         torch.autograd.graph.increment_version(w_exc)
         torch.autograd.graph.increment_version(w_inh)
-        del held
     return torch.from_numpy(finite)
 
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from cerebtorch.learners.rules import release_window
-from cerebtorch.network.fast import ltp_commit_cpu
+from cerebtorch.network.fast import ltp_commit_cpu, pack_ltp_swings
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -61,8 +61,10 @@ def test_ltp_kernel_writes_only_kept_synapses_of_active_fibres():
     w_exc, w_inh = learner.w_exc.clone(), learner.w_inh.clone()
     before_e, before_i = w_exc.clone(), w_inh.clone()
     a0, dt = learner.purkinje.ab_spontaneous, task.config.dt_s
-    ltp_commit_cpu([(*swing.active_traces(), swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh)], idx.numpy(),
-                   np.zeros(len(idx), np.int64), rows, e, w_exc, w_inh, learner.rate_exc, learner.rate_inh, keep, a0, dt)
+    swings = pack_ltp_swings([(*swing.active_traces(), swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh)],
+                             w_exc.dtype)
+    ltp_commit_cpu(swings, idx.numpy(), np.zeros(len(idx), np.int64), rows, e, w_exc, w_inh, learner.rate_exc,
+                   learner.rate_inh, keep, a0, dt)
     silent_e, silent_i = swing.G_exc <= 0, swing.G_inh <= 0
     assert torch.equal(w_exc[:, silent_e], before_e[:, silent_e])
     assert torch.equal(w_inh[:, silent_i], before_i[:, silent_i])
@@ -100,9 +102,11 @@ def test_ltp_kernel_reports_which_learners_it_wrote_non_finite_and_advances_the_
     keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool)
     w_exc, w_inh = learner.w_exc.clone(), learner.w_inh.clone()
     versions = (w_exc._version, w_inh._version)
-    verdict = ltp_commit_cpu([(*swing.active_traces(), swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh)],
-                             idx.numpy(), np.zeros(len(idx), np.int64), rows, e, w_exc, w_inh, learner.rate_exc,
-                             learner.rate_inh, keep, learner.purkinje.ab_spontaneous, task.config.dt_s)
+    swings = pack_ltp_swings([(*swing.active_traces(), swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh)],
+                             w_exc.dtype)
+    verdict = ltp_commit_cpu(swings, idx.numpy(), np.zeros(len(idx), np.int64), rows, e, w_exc, w_inh,
+                             learner.rate_exc, learner.rate_inh, keep, learner.purkinje.ab_spontaneous,
+                             task.config.dt_s)
     by_torch = torch.isfinite(w_exc[idx]).flatten(1).all(1) & torch.isfinite(w_inh[idx]).flatten(1).all(1)
     assert verdict.dtype == torch.bool and torch.equal(verdict, by_torch)
     assert verdict.tolist() == [k != 1 for k in range(len(idx))]
@@ -121,25 +125,30 @@ def test_ltp_kernel_over_several_swings_is_the_per_swing_kernel():
     keep[1, 0] = keep[3, 2] = False
     a0, dt = learner.purkinje.ab_spontaneous, task.config.dt_s
     inputs = [(*s.active_traces(), s.G_exc, s.A_exc, s.G_inh, s.A_inh) for s, _ in groups]
+    packed = pack_ltp_swings(inputs, learner.w_exc.dtype)
     windows = [release_window(learner, s, s.t_s[0] + 0.05 * (1 + torch.arange(len(idx), dtype=torch.float64)))
                for s, idx in groups]
     together = (learner.w_exc.clone(), learner.w_inh.clone())
     order = [2, 0, 1]                                        # swings in another order than the groups'
     learners = np.concatenate([groups[g][1].numpy() for g in order])
-    ltp_commit_cpu(inputs, learners, np.repeat(order, [len(groups[g][1]) for g in order]),
+    ltp_commit_cpu(packed, learners, np.repeat(order, [len(groups[g][1]) for g in order]),
                    torch.cat([windows[g][0] for g in order]), torch.cat([windows[g][1] for g in order]),
                    *together, learner.rate_exc, learner.rate_inh, keep, a0, dt)
     apart = (learner.w_exc.clone(), learner.w_inh.clone())
     for g, (_, idx) in enumerate(groups):
-        ltp_commit_cpu(inputs[g:g + 1], idx.numpy(), np.zeros(len(idx), np.int64), *windows[g], *apart,
-                       learner.rate_exc, learner.rate_inh, keep, a0, dt)
+        ltp_commit_cpu(pack_ltp_swings(inputs[g:g + 1], learner.w_exc.dtype), idx.numpy(),
+                       np.zeros(len(idx), np.int64), *windows[g], *apart, learner.rate_exc, learner.rate_inh, keep,
+                       a0, dt)
     assert torch.equal(together[0], apart[0]) and torch.equal(together[1], apart[1])
     assert not torch.equal(together[0], learner.w_exc)       # something was learned
     rows, e = windows[0]
     idx = groups[0][1].numpy()
     with pytest.raises(ValueError, match="swing_of must index"):
-        ltp_commit_cpu(inputs[:1], idx, np.ones(len(idx), np.int64), rows, e, *apart, learner.rate_exc,
-                       learner.rate_inh, keep, a0, dt)
+        ltp_commit_cpu(pack_ltp_swings(inputs[:1], learner.w_exc.dtype), idx, np.ones(len(idx), np.int64), rows,
+                       e, *apart, learner.rate_exc, learner.rate_inh, keep, a0, dt)
     with pytest.raises(ValueError, match="like the weights"):
-        ltp_commit_cpu([tuple(x.double() if x.is_floating_point() else x for x in inputs[0])], idx,
-                       np.zeros(len(idx), np.int64), rows, e, *apart, learner.rate_exc, learner.rate_inh, keep, a0, dt)
+        pack_ltp_swings([tuple(x.double() if x.is_floating_point() else x for x in inputs[0])], learner.w_exc.dtype)
+    with pytest.raises(ValueError, match="laid out for torch.float64"):
+        ltp_commit_cpu(pack_ltp_swings([tuple(x.double() if x.is_floating_point() else x for x in inputs[0])],
+                                       torch.float64), idx, np.zeros(len(idx), np.int64), rows, e, *apart,
+                       learner.rate_exc, learner.rate_inh, keep, a0, dt)
