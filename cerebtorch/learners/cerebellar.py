@@ -129,7 +129,8 @@ class CerebellarLearner(Learner):
         normalise = self.purkinje.normalise
         if backend is Backend.COMPILED and all(swing.events is not None for swing, _ in groups):
             decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
-            event_drive_cpu(self._swing_events(groups), *learners_by_swing(groups), self.w_exc, self.w_inh, decay,
+            swings, positions = self._swing_events(groups)
+            event_drive_cpu(swings, *learners_by_swing(groups, positions), self.w_exc, self.w_inh, decay,
                             self.gain_exc, self.gain_inh, self.bias, normalise, U)
             return U
         for swing, idx in groups:
@@ -141,25 +142,30 @@ class CerebellarLearner(Learner):
             U[idx] = self.gain_exc * exc - self.gain_inh * inh + self.bias
         return U
 
-    def _swing_events(self, groups) -> SwingEvents:
+    def _swing_events(self, groups) -> tuple[SwingEvents, list[int]]:
         """The trial's swings laid out for one drive kernel call (:meth:`laid_out`)."""
         return self.laid_out("drive", groups, lambda swings: pack_swing_events(
             [(*s.events, *s.active_fibres(), s.inv_norm_granule, s.inv_norm_stellate) for s in swings]))
 
-    def laid_out(self, name: str, groups, build):
-        """``build(swings)`` for the trial's swings, kept under ``name`` while the same held swings
-        come back in the same order (most trials: learners move between levels, the levels stay).
-        Only swings the cache holds are kept: a one-off (noisy) swing is not held past its trial."""
+    def laid_out(self, name: str, groups, build) -> tuple[object, list[int]]:
+        """``(build(swings), positions)`` for the trial's swings: ``positions[g]`` is where group
+        ``g``'s swing lies in the layout. A layout of held swings is kept under ``name`` and
+        reused while every swing of a trial is in it, in any order (learners move between levels,
+        the levels mostly stay); a trial with a swing it lacks lays out that trial's swings anew.
+        A one-off (noisy) swing is never kept past its trial."""
         swings = tuple(swing for swing, _ in groups)
         memo = self._laid_out.get(name)
-        if memo is not None and len(memo[0]) == len(swings) and all(a is b for a, b in zip(memo[0], swings)):
-            return memo[1]
+        if memo is not None:
+            kept, value, where = memo
+            positions = [where.get(id(s), -1) for s in swings]
+            if all(p >= 0 and kept[p] is s for p, s in zip(positions, swings)):
+                return value, positions
         value = build(swings)
         if all(s.holds_traces for s in swings):
-            self._laid_out[name] = (swings, value)
+            self._laid_out[name] = (swings, value, {id(s): i for i, s in enumerate(swings)})
         else:
             self._laid_out.pop(name, None)
-        return value
+        return value, list(range(len(swings)))
 
     def expanded_traces(self, groups) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-learner traces (B, T, n_gc), (B, T, n_sc) for the reference path."""

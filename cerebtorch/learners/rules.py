@@ -242,12 +242,12 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
     """:func:`pending_grouped` + :func:`commit` in one compiled pass over every swing's learners
     (CPU, AB LTP)."""
     dtype = learner.w_exc.dtype
-    learners, swing_of = learners_by_swing(groups)
     windows = _all_windows(learner, groups, release_time)
     if all(swing.holds_traces for swing, _ in groups):
-        # held swings: laid out once while the same swings come back
-        swings = learner.laid_out("ltp", groups, lambda held: pack_ltp_swings(
+        # held swings: laid out once while the trials' swings are among them
+        swings, positions = learner.laid_out("ltp", groups, lambda held: pack_ltp_swings(
             [(*s.active_traces(), s.G_exc, s.A_exc, s.G_inh, s.A_inh) for s in held], dtype))
+        learners, swing_of = learners_by_swing(groups, positions)
         if windows is not None:           # each learner's window in one gather
             at = torch.from_numpy(learners).to(windows[0].device)
             rows, e = windows[0][at], windows[1][at]
@@ -267,6 +267,7 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
             inputs.append((*traces, swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh))
             windows_of.append((rows, e))
         swings = pack_ltp_swings(inputs, dtype)
+        learners, swing_of = learners_by_swing(groups)
         rows, e = (torch.cat(x) for x in zip(*windows_of))
     known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
     wrote_finite = ltp_commit_cpu(swings, learners, swing_of, rows, e, learner.w_exc, learner.w_inh,
@@ -277,11 +278,13 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
         learner.remember_finite(known)
 
 
-def learners_by_swing(groups) -> tuple[np.ndarray, np.ndarray]:
-    """The learners of ``groups`` [(swing, learner indices)] end to end and the index of each one's
-    swing, as int64 arrays: the compiled kernels' one-call layout."""
+def learners_by_swing(groups, positions=None) -> tuple[np.ndarray, np.ndarray]:
+    """The learners of ``groups`` [(swing, learner indices)] end to end and, for each, where its
+    swing lies in the kernel's layout (``positions[g]`` for group g; default g), as int64 arrays:
+    the compiled kernels' one-call layout."""
+    positions = np.arange(len(groups), dtype=np.int64) if positions is None else np.asarray(positions, np.int64)
     if len(groups) == 1:
         learners = groups[0][1].cpu().numpy().astype(np.int64, copy=False)
-        return learners, np.zeros(len(learners), np.int64)
+        return learners, np.full(len(learners), positions[0], np.int64)
     learners = np.concatenate([idx.cpu().numpy() for _, idx in groups]).astype(np.int64, copy=False)
-    return learners, np.repeat(np.arange(len(groups), dtype=np.int64), [len(idx) for _, idx in groups])
+    return learners, np.repeat(positions, [len(idx) for _, idx in groups])

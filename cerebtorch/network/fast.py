@@ -195,6 +195,9 @@ def event_drive_cpu(swings: SwingEvents, learners: np.ndarray, swing_of: np.ndar
     swing_of = np.ascontiguousarray(swing_of, np.int64)
     if learners.shape != swing_of.shape:
         raise ValueError(f"event_drive_cpu: one swing per learner, got {learners.shape} and {swing_of.shape}")
+    n_swings = swings.ptr_granule.shape[0]
+    if len(swing_of) and not 0 <= swing_of.min() <= swing_of.max() < n_swings:
+        raise ValueError(f"event_drive_cpu: swing_of must index the {n_swings} swings")
     touched = np.empty(len(learners))
     with kernel_thread_budget():
         pick_kernel(_event_drive_kernel, len(learners))(

@@ -81,3 +81,26 @@ def test_pack_rejects_swings_of_different_lengths_and_drive_mismatched_learners(
     with pytest.raises(ValueError, match="one swing per learner"):
         event_drive_cpu(_pack(groups), np.arange(3), np.zeros(2, np.int64), learner.w_exc, learner.w_inh, 0.9,
                         learner.gain_exc, learner.gain_inh, learner.bias, True, torch.empty(5, 500, 6))
+
+
+def test_a_kept_layout_serves_a_later_trial_whose_swings_it_holds():
+    """The learner keeps its swings' layout and reuses it for a trial with a subset of those
+    swings in another order (positions map each group to its swing there); the drive is then
+    what a fresh layout gives, bit for bit."""
+    task, groups = _swings_and_learner()
+    learner = task.learner
+    learner.drive(groups)
+    kept, _ = learner._swing_events(groups)
+    task.gain_level.copy_(torch.tensor([9, 9, 0, 0, 9]))         # two of the three swings, 9's first
+    later = learner.groups(task.swing_batch())
+    layout, positions = learner._swing_events(later)
+    assert layout is kept and len(later) == 2
+    swings_then = [s for s, _ in groups]
+    assert [swings_then[p] for p in positions] == [s for s, _ in later]
+    reused = learner.drive(later).clone()
+    learner.clear_cache()                                         # no kept layout: laid out anew
+    fresh = learner.drive(learner.groups(task.swing_batch()))
+    assert torch.equal(reused, fresh)
+    with pytest.raises(ValueError, match="swing_of must index"):
+        event_drive_cpu(layout, np.arange(2), np.array([0, 3]), learner.w_exc, learner.w_inh, 0.9,
+                        learner.gain_exc, learner.gain_inh, learner.bias, True, torch.empty(5, 500, 6))
