@@ -192,20 +192,22 @@ def hebbian_pass(wb, times, starts, q, post, eta, d_x, cell_lanes):
 
 
 def _fast_kernel_py(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus_d_m, d_th, rest, jump,
-                    reset, v_reset, eta, spikes, cell_lanes):
+                    reset, v_reset, eta, spikes, cell_lanes, drawn):
+    # no raise inside the loop: a second exit from a prange makes numba run it serially (it did,
+    # with a NumbaPerformanceWarning, until the spike count went out through ``drawn``)
     B, n_in, _ = w.shape
     n_cells = len(cell_lanes)
     for b in numba.prange(B):
         times = np.empty(capacity, np.int32)         # this learner's input spikes, drawn here
         starts = np.empty(n_in + 1, np.int64)
         y = np.zeros((T, n_cells))                   # and their drive, added as they are drawn
-        if draw_input_spikes(seeds[b], cells, cum, n_in, T, times[:0], times, starts, w[b], y, cell_lanes) < 0:
-            raise RuntimeError("spike buffer too small")
-        cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
-        q = np.empty((T + 1, n_cells))
-        post = np.empty(n_cells)
-        post_filter(spikes[b], d_x, q, post, cell_lanes)
-        hebbian_pass(w[b], times, starts, q, post, eta, d_x, cell_lanes)
+        drawn[b] = draw_input_spikes(seeds[b], cells, cum, n_in, T, times[:0], times, starts, w[b], y, cell_lanes)
+        if drawn[b] >= 0:                            # -1: the spike buffer was too small
+            cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
+            q = np.empty((T + 1, n_cells))
+            post = np.empty(n_cells)
+            post_filter(spikes[b], d_x, q, post, cell_lanes)
+            hebbian_pass(w[b], times, starts, q, post, eta, d_x, cell_lanes)
 
 
 _fast_kernel = compile_kernel(_fast_kernel_py)
@@ -216,8 +218,12 @@ def run_fast(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray) -> tor
     inside the kernel: same spikes as :func:`run_eager` on those inputs; updates ``w`` in place."""
     spikes = torch.empty(w.shape[0], params.n_steps, params.n_cells, dtype=w.dtype)
     args = kernel_args(params, w, seeds, spikes)
+    drawn = np.empty(w.shape[0], np.int64)
     with kernel_thread_budget():
-        pick_kernel(_fast_kernel, w.shape[0])(*args)
+        pick_kernel(_fast_kernel, w.shape[0])(*args, drawn)
+    if (drawn < 0).any():
+        raise RuntimeError(f"run_fast: the input spike buffer ({_capacity(params)} spikes) was too small for "
+                           f"learner(s) {np.flatnonzero(drawn < 0).tolist()}")
     return spikes
 
 

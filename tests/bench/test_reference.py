@@ -115,6 +115,31 @@ def test_parallel_kernel_equals_serial_kernel():
     assert torch.equal(out[1][0], out[2][0]) and torch.equal(out[1][1], out[2][1])
 
 
+def test_the_parallel_kernel_compiles_to_a_parallel_loop():
+    """numba runs a prange with a second exit (a raise inside it) serially, saying so only in a
+    NumbaPerformanceWarning; the reference kernel's did, so its 'parallel' version was serial."""
+    import warnings
+
+    import numba
+
+    params = ref.ReferenceParams(n_inputs=50, n_steps=40, drive_gain=1.0)
+    w = ref.initial_weights(params, 3)
+    args = ref.kernel_args(params, w, ref.trial_seeds(3, torch.Generator().manual_seed(0)),
+                           torch.empty(3, params.n_steps, params.n_cells))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        numba.njit(parallel=True)(ref._fast_kernel_py)(*args, np.empty(3, np.int64))
+    serial = [str(c.message) for c in caught if "will not be executed in parallel" in str(c.message)]
+    assert serial == []
+
+
+def test_run_fast_refuses_a_spike_buffer_it_overflows(monkeypatch):
+    params = ref.ReferenceParams(n_inputs=50, n_steps=40, drive_gain=1.0)
+    monkeypatch.setattr(ref, "_capacity", lambda p: 3)           # far fewer than ~40 spikes
+    with pytest.raises(RuntimeError, match=r"spike buffer \(3 spikes\) was too small for learner\(s\) \[0, 1\]"):
+        ref.run_fast(params, ref.initial_weights(params, 2), ref.trial_seeds(2, torch.Generator().manual_seed(0)))
+
+
 @pytest.mark.parametrize("field, value", [("n_inputs", 0), ("n_cells", 65), ("rate_hz", 600.0),
                                           ("rate_hz", -1.0), ("dt_s", 0.0), ("learning_rate", 2.0),
                                           ("trace_tau_s", math.nan), ("n_steps", 1.5),
