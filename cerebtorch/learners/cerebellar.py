@@ -25,12 +25,13 @@ import torch
 
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
 from cerebtorch.learners.granule_swings import GranuleSwings
-from cerebtorch.learners.rules import AbPfLtpParams, RuleParams, learners_by_swing
+from cerebtorch.learners.rules import AbPfLtpParams, RuleParams
 from cerebtorch.network.backend import Backend, choose_backend
 from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
                                            spike_probability)
 from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.fast import SwingEvents, all_finite_cpu, event_drive_cpu, pack_swing_events
+from cerebtorch.network.fast import (SwingEvents, all_finite_cpu, event_drive_cpu, learners_by_swing,
+                                     pack_swing_events)
 from cerebtorch.validation import ConfigError
 
 MAX_STATE_CELLS = 64

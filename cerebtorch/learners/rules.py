@@ -25,12 +25,11 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numpy as np
 import torch
 
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.cerebellum import release_ab
-from cerebtorch.network.fast import ltp_commit_cpu, pack_ltp_swings
+from cerebtorch.network.fast import learners_by_swing, ltp_commit_cpu, pack_ltp_swings
 from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update
 from cerebtorch.plugins import plugin_base
 from cerebtorch.validation import ConfigError, check_positive
@@ -243,19 +242,17 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
     (CPU, AB LTP)."""
     dtype = learner.w_exc.dtype
     windows = _all_windows(learner, groups, release_time)
-    if all(swing.holds_traces for swing, _ in groups):
-        # held swings: laid out once while the trials' swings are among them
-        swings, positions = learner.laid_out("ltp", groups, lambda held: pack_ltp_swings(
-            [(*s.active_traces(), s.G_exc, s.A_exc, s.G_inh, s.A_inh) for s in held], dtype))
-        learners, swing_of = learners_by_swing(groups, positions)
-        if windows is not None:           # each learner's window in one gather
-            at = torch.from_numpy(learners).to(windows[0].device)
-            rows, e = windows[0][at], windows[1][at]
-        else:
-            per_swing = [release_window(learner, swing, release_time[idx]) for swing, idx in groups]
-            rows, e = per_swing[0] if len(groups) == 1 else (torch.cat(x) for x in zip(*per_swing))
+    held = all(swing.holds_traces for swing, _ in groups)
+    swings, positions = None, None
+    if held:                              # laid out once while the trials' swings are among them
+        swings, positions = learner.laid_out("ltp", groups, lambda kept: pack_ltp_swings(
+            [(*s.active_traces(), s.G_exc, s.A_exc, s.G_inh, s.A_inh) for s in kept], dtype))
+    learners, swing_of = learners_by_swing(groups, positions)
+    if held and windows is not None:      # each learner's window in one gather
+        at = torch.from_numpy(learners).to(windows[0].device)
+        rows, e = windows[0][at], windows[1][at]
     else:
-        inputs, windows_of = [], []
+        inputs, per_group = [], []
         for swing, idx in groups:
             rows, e = (windows[0][idx], windows[1][idx]) if windows else release_window(learner, swing,
                                                                                          release_time[idx])
@@ -265,10 +262,10 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
                 traces = swing.active_traces(rows.reshape(-1))
                 rows = torch.arange(rows.numel(), device=rows.device).reshape(rows.shape)
             inputs.append((*traces, swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh))
-            windows_of.append((rows, e))
-        swings = pack_ltp_swings(inputs, dtype)
-        learners, swing_of = learners_by_swing(groups)
-        rows, e = (torch.cat(x) for x in zip(*windows_of))
+            per_group.append((rows, e))
+        if not held:
+            swings = pack_ltp_swings(inputs, dtype)
+        rows, e = per_group[0] if len(groups) == 1 else (torch.cat(x) for x in zip(*per_group))
     known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
     wrote_finite = ltp_commit_cpu(swings, learners, swing_of, rows, e, learner.w_exc, learner.w_inh,
                                   learner.rate_exc, learner.rate_inh, keep, learner.purkinje.ab_spontaneous,
@@ -276,15 +273,3 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
     if known is not None:                 # only the kernel wrote, and it checked what it wrote
         known.numpy()[learners] &= wrote_finite.numpy()
         learner.remember_finite(known)
-
-
-def learners_by_swing(groups, positions=None) -> tuple[np.ndarray, np.ndarray]:
-    """The learners of ``groups`` [(swing, learner indices)] end to end and, for each, where its
-    swing lies in the kernel's layout (``positions[g]`` for group g; default g), as int64 arrays:
-    the compiled kernels' one-call layout."""
-    positions = np.arange(len(groups), dtype=np.int64) if positions is None else np.asarray(positions, np.int64)
-    if len(groups) == 1:
-        learners = groups[0][1].cpu().numpy().astype(np.int64, copy=False)
-        return learners, np.full(len(learners), positions[0], np.int64)
-    learners = np.concatenate([idx.cpu().numpy() for _, idx in groups]).astype(np.int64, copy=False)
-    return learners, np.repeat(positions, [len(idx) for _, idx in groups])

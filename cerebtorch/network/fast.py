@@ -22,8 +22,8 @@ from numba.extending import intrinsic
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
 from cerebtorch.network.events import SpikeEvents
 
-__all__ = ["LtpSwings", "SwingEvents", "all_finite_cpu", "event_drive_cpu", "join_last_cpu", "ltp_commit_cpu",
-           "pack_ltp_swings", "pack_swing_events", "pair_drive_cpu", "split_last_cpu"]
+__all__ = ["LtpSwings", "SwingEvents", "all_finite_cpu", "event_drive_cpu", "join_last_cpu", "learners_by_swing",
+           "ltp_commit_cpu", "pack_ltp_swings", "pack_swing_events", "pair_drive_cpu", "split_last_cpu"]
 
 
 # ---------------------------------------------------------------------------- receptive-field drive
@@ -82,16 +82,16 @@ def pair_drive_cpu(h0: torch.Tensor, h1: torch.Tensor, grids, n_cells: int, floo
 
 
 # ---------------------------------------------------------------------------- event-driven PC drive
-def _event_drive_kernel_py(ptr_e_all, idx_e, act_e_all, act_e_at, inv_e_all, w_e, ptr_i_all, idx_i, act_i_all,
-                           act_i_at, inv_i_all, w_i, learners, swing_of, decay, one_minus_decay, gain_e, gain_i,
+def _event_drive_kernel_py(ptr_e_all, idx_e, act_e_all, act_e_start, inv_e_all, w_e, ptr_i_all, idx_i, act_i_all,
+                           act_i_start, inv_i_all, w_i, learners, swing_of, decay, one_minus_decay, gain_e, gain_i,
                            bias, normalise, out, touched, lanes):
     T = ptr_e_all.shape[1] - 1
     n_pc = len(lanes)                              # a compile-time constant: the cell loops unroll
     for k in numba.prange(learners.shape[0]):
         b, g = learners[k], swing_of[k]
         ptr_e, ptr_i, inv_e, inv_i = ptr_e_all[g], ptr_i_all[g], inv_e_all[g], inv_i_all[g]
-        act_e = act_e_all[act_e_at[g]:act_e_at[g + 1]]
-        act_i = act_i_all[act_i_at[g]:act_i_at[g + 1]]
+        act_e = act_e_all[act_e_start[g]:act_e_start[g + 1]]
+        act_i = act_i_all[act_i_start[g]:act_i_start[g + 1]]
         wb_e, wb_i, ob = w_e[b], w_i[b], out[b]
         touched[k] = _touch_rows(wb_e, act_e) + _touch_rows(wb_i, act_i)
         y_e = lanes                                # float64 running traces . weights, in registers
@@ -146,13 +146,45 @@ class SwingEvents(NamedTuple):
     ptr_granule: np.ndarray       # (G, T + 1) int64
     index_granule: np.ndarray     # (n_spikes,) int64, every swing's, end to end
     active_granule: np.ndarray    # (n_active,) int64, every swing's, end to end
-    active_granule_at: np.ndarray  # (G + 1,) int64: swing g's are active_granule[at[g]:at[g + 1]]
+    active_granule_start: np.ndarray  # (G + 1,) int64: swing g's are active_granule[start[g]:start[g + 1]]
     inv_norm_granule: np.ndarray  # (G, T)
     ptr_stellate: np.ndarray
     index_stellate: np.ndarray
     active_stellate: np.ndarray
-    active_stellate_at: np.ndarray
+    active_stellate_start: np.ndarray
     inv_norm_stellate: np.ndarray
+
+
+def _end_to_end(arrays) -> tuple[np.ndarray, np.ndarray]:
+    """Per-swing int64 arrays (or tensors) laid end to end, and where each starts: (n + 1,), swing
+    g's are ``out[start[g]:start[g + 1]]``."""
+    arrays = [a.contiguous().numpy() if isinstance(a, torch.Tensor) else a for a in arrays]
+    start = np.cumsum([0] + [len(a) for a in arrays]).astype(np.int64)
+    return (np.concatenate(arrays).astype(np.int64, copy=False) if arrays else np.zeros(0, np.int64)), start
+
+
+def _learner_swings(learners, swing_of, n_swings: int, who: str) -> tuple[np.ndarray, np.ndarray]:
+    """``learners`` and ``swing_of`` as int64 arrays, checked: one swing per learner, each one of
+    the ``n_swings`` laid out (the kernels index with them unchecked)."""
+    learners = np.ascontiguousarray(learners, np.int64)
+    swing_of = np.ascontiguousarray(swing_of, np.int64)
+    if learners.shape != swing_of.shape:
+        raise ValueError(f"{who}: one swing per learner, got {learners.shape} and {swing_of.shape}")
+    if len(swing_of) and not 0 <= swing_of.min() <= swing_of.max() < n_swings:
+        raise ValueError(f"{who}: swing_of must index the {n_swings} swings")
+    return learners, swing_of
+
+
+def learners_by_swing(groups, positions=None) -> tuple[np.ndarray, np.ndarray]:
+    """The learners of ``groups`` [(swing, learner indices)] end to end and, for each, where its
+    swing lies in the kernel's layout (``positions[g]`` for group g; default g), as int64 arrays:
+    the compiled kernels' one-call layout."""
+    positions = np.arange(len(groups), dtype=np.int64) if positions is None else np.asarray(positions, np.int64)
+    if len(groups) == 1:
+        learners = groups[0][1].cpu().numpy().astype(np.int64, copy=False)
+        return learners, np.full(len(learners), positions[0], np.int64)
+    learners = np.concatenate([idx.cpu().numpy() for _, idx in groups]).astype(np.int64, copy=False)
+    return learners, np.repeat(positions, [len(idx) for _, idx in groups])
 
 
 def pack_swing_events(swings) -> SwingEvents:
@@ -160,12 +192,8 @@ def pack_swing_events(swings) -> SwingEvents:
     inv_norm_granule, inv_norm_stellate)`` (:class:`SpikeEvents`, ascending int64 tensors of the
     fibres that spike, (T,) tensors), for :func:`event_drive_cpu`. All must have the same T."""
     def population(events, active, inv_norm):
-        sizes = np.array([0] + [len(e.index) for e in events], np.int64)
-        ptr = np.stack([e.ptr for e in events]) + np.cumsum(sizes)[:-1, None]
-        act = [a.contiguous().numpy() for a in active]
-        at = np.cumsum(np.array([0] + [len(a) for a in act], np.int64))
-        return (ptr, np.concatenate([e.index for e in events]).astype(np.int64, copy=False),
-                np.concatenate(act).astype(np.int64, copy=False), at,
+        index, start = _end_to_end([e.index for e in events])
+        return (np.stack([e.ptr for e in events]) + start[:-1, None], index, *_end_to_end(active),
                 np.stack([x.contiguous().numpy() for x in inv_norm]))
 
     granule, stellate, act_g, act_s, inv_g, inv_s = zip(*swings)
@@ -191,19 +219,13 @@ def event_drive_cpu(swings: SwingEvents, learners: np.ndarray, swing_of: np.ndar
     :meth:`~cerebtorch.learners.granule_swings.Swing.active_fibres`) are read first
     (:func:`_touch_rows`).
     """
-    learners = np.ascontiguousarray(learners, np.int64)
-    swing_of = np.ascontiguousarray(swing_of, np.int64)
-    if learners.shape != swing_of.shape:
-        raise ValueError(f"event_drive_cpu: one swing per learner, got {learners.shape} and {swing_of.shape}")
-    n_swings = swings.ptr_granule.shape[0]
-    if len(swing_of) and not 0 <= swing_of.min() <= swing_of.max() < n_swings:
-        raise ValueError(f"event_drive_cpu: swing_of must index the {n_swings} swings")
+    learners, swing_of = _learner_swings(learners, swing_of, swings.ptr_granule.shape[0], "event_drive_cpu")
     touched = np.empty(len(learners))
     with kernel_thread_budget():
         pick_kernel(_event_drive_kernel, len(learners))(
-            swings.ptr_granule, swings.index_granule, swings.active_granule, swings.active_granule_at,
+            swings.ptr_granule, swings.index_granule, swings.active_granule, swings.active_granule_start,
             swings.inv_norm_granule, w_exc.numpy(), swings.ptr_stellate, swings.index_stellate,
-            swings.active_stellate, swings.active_stellate_at, swings.inv_norm_stellate, w_inh.numpy(),
+            swings.active_stellate, swings.active_stellate_start, swings.inv_norm_stellate, w_inh.numpy(),
             learners, swing_of, float(trace_decay), float(1.0 - trace_decay), gain_exc.contiguous().numpy(),
             gain_inh.contiguous().numpy(), bias.contiguous().numpy(), bool(normalise), out.numpy(), touched,
             (0.0,) * out.shape[2])
@@ -358,16 +380,15 @@ def pack_ltp_swings(swings, dtype: torch.dtype) -> LtpSwings:
         cols["traces_granule_at"].append(tr_e.data_ptr())
         cols["traces_stellate_at"].append(tr_i.data_ptr())
         cols["n_rows"].append(tr_e.shape[0])
-        cols["active_granule"].append(act_e.contiguous().numpy().astype(np.int64, copy=False))
-        cols["active_stellate"].append(act_i.contiguous().numpy().astype(np.int64, copy=False))
+        cols["active_granule"].append(act_e)
+        cols["active_stellate"].append(act_i)
         for name, x in (("G_exc", G_exc), ("A_exc", A_exc), ("G_inh", G_inh), ("A_inh", A_inh)):
             cols[name + "_at"].append(x.data_ptr())
             cols[name + "_strides"].append(_strides(x))
     out = {}
     for name, values in cols.items():
         if name in ("active_granule", "active_stellate"):
-            out[name] = np.concatenate(values) if values else np.zeros(0, np.int64)
-            out[name + "_start"] = np.cumsum([0] + [len(v) for v in values]).astype(np.int64)
+            out[name], out[name + "_start"] = _end_to_end(values)
         elif not name.endswith("_start"):
             out[name] = np.array(values, np.int64).reshape((len(values), 3) if name.endswith("strides") else -1)
     return LtpSwings(**out, held=tuple(held))
@@ -400,14 +421,10 @@ def ltp_commit_cpu(swings: LtpSwings, learners, swing_of, rows, e, w_exc, w_inh,
     its memo on them.
     """
     np_dtype = numpy_dtype(w_exc.dtype)
-    learners = np.ascontiguousarray(learners, np.int64)
-    swing_of = np.ascontiguousarray(swing_of, np.int64)
-    if learners.shape != swing_of.shape or rows.shape != e.shape or rows.shape[0] != len(learners):
-        raise ValueError(f"ltp_commit_cpu: one swing and one window per learner, got learners {learners.shape}, "
-                         f"swing_of {swing_of.shape}, rows {tuple(rows.shape)}, e {tuple(e.shape)}")
-    n_swings = len(swings.n_rows)
-    if len(swing_of) and not 0 <= swing_of.min() <= swing_of.max() < n_swings:
-        raise ValueError(f"ltp_commit_cpu: swing_of must index the {n_swings} swings")
+    learners, swing_of = _learner_swings(learners, swing_of, len(swings.n_rows), "ltp_commit_cpu")
+    if rows.shape != e.shape or rows.shape[0] != len(learners):
+        raise ValueError(f"ltp_commit_cpu: one window per learner, got {len(learners)} learners, rows "
+                         f"{tuple(rows.shape)}, e {tuple(e.shape)}")
     if swings.held and swings.held[0].dtype != w_exc.dtype:
         raise ValueError(f"ltp_commit_cpu: the swings were laid out for {swings.held[0].dtype}, the weights are "
                          f"{w_exc.dtype}")
