@@ -27,6 +27,7 @@ from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
 from cerebtorch.learners.granule_swings import GranuleSwings
 from cerebtorch.learners.rules import AbPfLtpParams, RuleParams
 from cerebtorch.network.backend import Backend, choose_backend
+from cerebtorch.network.compiled import row_threads
 from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
                                            spike_probability)
 from cerebtorch.network.encoding import MossyFibreEncoder
@@ -191,8 +192,9 @@ class CerebellarLearner(Learner):
     def release_from_margin(self, margin: torch.Tensor) -> torch.Tensor:
         """Release-time distribution over the swing's steps, (B, T) float64, from (B, T, n_pc) margins."""
         p = self.purkinje
-        return release_distribution(spike_probability(margin[..., 0].to(torch.float64), p.release_noise_beta),
-                                    p.release_floor)
+        with row_threads(margin.shape[0]):      # row-wise ops: the same bits on any thread count
+            return release_distribution(spike_probability(margin[..., 0].to(torch.float64), p.release_noise_beta),
+                                        p.release_floor)
 
     @torch.no_grad()
     def release_probability(self, batch) -> tuple[torch.Tensor, CerebellarContext]:

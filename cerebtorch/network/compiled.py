@@ -98,3 +98,28 @@ def kernel_thread_budget():
     finally:
         if torch.get_num_threads() != n_torch:
             torch.set_num_threads(n_torch)
+
+
+@contextlib.contextmanager
+def row_threads(n_rows: int):
+    """Run a block of torch ops over ``n_rows`` independent rows on the kernels' thread budget
+    (:func:`kernel_thread_budget`'s count), then put torch's count back.
+
+    Only for ops whose every output element is computed the same whichever thread computes it:
+    elementwise arithmetic and ``exp`` (torch's scalar and vector paths agree, and a chunk boundary
+    only moves elements between them), and reductions and scans along the last dimension of two
+    or more rows (torch splits those over the rows, never within one). Not for matrix products
+    (BLAS splits the sums between threads: the bits change) nor for a reduction of one row (torch
+    sums its halves on two threads). torch parallelises an op only above ~32k elements, so small
+    blocks run as before.
+    """
+    n_torch = torch.get_num_threads()
+    n = _budget() if n_rows >= 2 else 1
+    if n == n_torch:
+        yield
+        return
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(n_torch)

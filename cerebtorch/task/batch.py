@@ -11,6 +11,8 @@ from typing import NamedTuple
 
 import torch
 
+from cerebtorch.network.compiled import row_threads
+
 
 class SwingBatch:
     """This trial's swings: what a learner may observe of the arm before the release.
@@ -78,6 +80,17 @@ class TrialResult(NamedTuple):
 NONFINITE_CHECKS = ("release probability", "state")
 """what the task checks for NaN/inf after each trial, in the order it checks them (an event's
 ``what``): the learner's release distribution, then its state and the throw"""
+
+
+def rows_finite(x: torch.Tensor) -> torch.Tensor:
+    """(..., n) -> (...,) bool: True where every element of the last dimension is finite.
+
+    The same verdict as ``torch.isfinite(x).all(-1)`` in one pass instead of five (the
+    largest magnitude is finite exactly when every element is: ``amax`` propagates NaN), which at
+    B = 256 is ~0.2 ms of a trial's serial time less.
+    """
+    with row_threads(x.numel() // max(1, x.shape[-1])):    # elementwise, then along the rows
+        return torch.isfinite(x.abs().amax(-1))
 
 
 def active_mask(result: TrialResult) -> torch.Tensor:

@@ -32,10 +32,11 @@ import torch
 
 from cerebtorch.learners.base import Learner, check_checkpointable
 from cerebtorch.network.cerebellum import sample_release_step
+from cerebtorch.network.compiled import row_threads
 from cerebtorch.physics.target import Outcome, classify
 from cerebtorch.task.arm_swings import ArmSwings
 from cerebtorch.task.batch import (NONFINITE_CHECKS, Feedback, NonFiniteError, NonFiniteWarning, SwingBatch,
-                                   TrialResult, UnreachableTargetWarning)
+                                   TrialResult, UnreachableTargetWarning, rows_finite)
 from cerebtorch.task.checkpoint_upgrades import upgrade_task_state_dict
 from cerebtorch.physics.swings import swing_steps
 from cerebtorch.task.config import NoiseParams, ThrowingConfig
@@ -204,17 +205,22 @@ class ThrowingTask(torch.nn.Module):
         """This trial's random numbers from each learner's own stream: (B, 2 or 3) for the release
         (bin, position in the bin, jitter), and (B, T, J + n_vars) normals for a noisy swing (J joints)."""
         noise, T = self.config.noise, swing_steps(self.config.dt_s)
-        uniforms, normals = [], []
-        for g in self.generators:
-            u = torch.rand(N_UNIFORMS, generator=g, dtype=torch.float64)
-            if noise.release_jitter_s > 0:
-                u = torch.cat([u, torch.randn(1, generator=g, dtype=torch.float64)])
-            uniforms.append(u)
-            if noise.swing_is_noisy:
-                normals.append(torch.randn(T, self.config.n_joints + len(self.config.encoding.variables), generator=g,
-                                           dtype=torch.float64))
-        normals = torch.stack(normals).to(self.device) if normals else None
-        return torch.stack(uniforms).to(self.device), normals
+        jitter = noise.release_jitter_s > 0
+        # each learner's draws in the order torch.rand(2), torch.randn(1), torch.randn(T, width) would
+        # make them (the same kernels on the same sizes: the same numbers), written in place into
+        # rows of one tensor: half the time of a tensor per draw and a stack
+        uniforms = torch.empty(self.n_learners, N_UNIFORMS + int(jitter), dtype=torch.float64)
+        normals = torch.empty(self.n_learners, T, self.config.n_joints + len(self.config.encoding.variables),
+                              dtype=torch.float64) if noise.swing_is_noisy else None
+        for b, (row, g) in enumerate(zip(uniforms.unbind(0), self.generators)):
+            if jitter:
+                row[:N_UNIFORMS].uniform_(generator=g)
+                row[N_UNIFORMS:].normal_(generator=g)
+            else:
+                row.uniform_(generator=g)
+            if normals is not None:
+                normals[b].normal_(generator=g)
+        return uniforms.to(self.device), None if normals is None else normals.to(self.device)
 
     # ------------------------------------------------------------------ trial
     @torch.no_grad()
@@ -227,10 +233,11 @@ class ThrowingTask(torch.nn.Module):
         batch = self.swing_batch(normals)
         probs, context = self.learner.release_probability(batch)                 # (B, T)
         trial = int(self.trial_count)
-        self._guard(torch.isfinite(probs).all(-1), trial, NONFINITE_CHECKS[0])
+        self._guard(rows_finite(probs), trial, NONFINITE_CHECKS[0])
         if not bool(self.active.all()):     # dropped learners draw as before, from a harmless uniform
             probs = torch.where(self.active[:, None], probs, torch.ones_like(probs))
-        step = sample_release_step(probs, uniforms[:, 0])                          # (B,)
+        with row_threads(probs.shape[0]):  # a scan and a search per row: the same bits on any thread count
+            step = sample_release_step(probs, uniforms[:, 0])                      # (B,)
         release_time = batch.t_s[step] + uniforms[:, 1] * cfg.dt_s                 # (B,) s
         if cfg.noise.release_jitter_s > 0:
             release_time = (release_time + cfg.noise.release_jitter_s * uniforms[:, 2]).clamp(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 import pytest
@@ -107,3 +109,37 @@ def test_the_parallel_kernel_runs_on_several_threads_even_when_the_serial_one_wa
     finally:
         numba.set_num_threads(saved)
     assert set(out) == {0, 1}
+
+
+def test_row_thread_blocks_give_the_same_bits_on_two_torch_threads():
+    """The torch blocks run on the kernels' threads (the release distribution, its sampling, the
+    finite check) are split over rows, never within one: the same bits as on one thread. The size
+    is above torch's parallel grain (32,768 elements) and splits unevenly, so a chunk boundary
+    falls mid-row and off the vector width."""
+    from cerebtorch.network.cerebellum import release_distribution, sample_release_step, spike_probability
+    from cerebtorch.network.compiled import row_threads
+    from cerebtorch.task.batch import rows_finite
+
+    B, T = 67, 501
+    assert B * T > 32768
+    g = torch.Generator().manual_seed(0)
+    margin = 0.3 * torch.randn(B, T, generator=g, dtype=torch.float64) - 0.2
+    margin[3] = -5.0                                                           # a row that never fires
+    margin[5, 7] = math.nan
+    u = torch.rand(B, generator=g, dtype=torch.float64)
+
+    def block():
+        probs = release_distribution(spike_probability(margin.clone(), 0.05), 0.01)
+        return probs, sample_release_step(probs, u), rows_finite(probs), rows_finite(margin)
+
+    one = block()
+    threads.set_kernel_threads(2)
+    with row_threads(B):
+        assert torch.get_num_threads() == 2
+        two = block()
+    assert torch.get_num_threads() == 1                                         # put back
+    with row_threads(1):                                                       # one row: never split
+        assert torch.get_num_threads() == 1
+    for a, b in zip(one, two):
+        assert torch.equal(a, b)
+    assert not bool(one[3][5]) and bool(one[3][0]) and int(one[1].unique().numel()) > 10   # not vacuous

@@ -160,3 +160,46 @@ def test_noise_is_per_learner_reproducible_and_finite(noise):
         assert torch.isfinite(ra.height_at_wall_m).all()
     assert any(not torch.equal(ra.release_time_s, rq.release_time_s) or
                not torch.equal(ra.height_at_wall_m, rq.height_at_wall_m) for ra, rq in zip(a, quiet))
+
+
+@pytest.mark.parametrize("noise", [dict(), dict(release_jitter_s=0.002), dict(sensory_sd=0.02),
+                                   dict(release_jitter_s=0.002, motor_sd_nm=0.5)],
+                         ids=["quiet", "jitter", "sensory", "jitter+motor"])
+def test_each_learners_draws_are_its_own_streams_rand_then_randn(noise):
+    """A trial's random numbers are, per learner and in this order, torch.rand(2), torch.randn(1)
+    (release jitter) and torch.randn(T, width) (a noisy swing) from that learner's generator, as
+    the streams' documented order has them: checkpoints and earlier runs depend on it."""
+    from cerebtorch.physics.swings import swing_steps
+    from cerebtorch.task.throwing import N_UNIFORMS, NoiseParams
+
+    cfg = ThrowingConfig(noise=NoiseParams(**noise))
+    task = ThrowingTask(cfg, n_learners=3, seed=7)
+    twins = [torch.Generator().set_state(g.get_state()) for g in task.generators]
+    width = cfg.n_joints + len(cfg.encoding.variables)
+    for _ in range(2):
+        uniforms, normals = task._draws()
+        for b, g in enumerate(twins):
+            expected = torch.rand(N_UNIFORMS, generator=g, dtype=torch.float64)
+            if cfg.noise.release_jitter_s > 0:
+                expected = torch.cat([expected, torch.randn(1, generator=g, dtype=torch.float64)])
+            assert torch.equal(uniforms[b], expected)
+            if cfg.noise.swing_is_noisy:
+                assert torch.equal(normals[b], torch.randn(swing_steps(cfg.dt_s), width, generator=g,
+                                                           dtype=torch.float64))
+            else:
+                assert normals is None
+    assert all(torch.equal(g.get_state(), t.get_state()) for g, t in zip(task.generators, twins))
+
+
+def test_rows_finite_is_isfinite_all_along_the_last_dimension():
+    from cerebtorch.task.batch import rows_finite
+
+    g = torch.Generator().manual_seed(0)
+    for dtype in (torch.float64, torch.float32):
+        for _ in range(300):
+            B, n = (int(v) for v in torch.randint(1, 600, (2,), generator=g))
+            x = (10 * torch.randn(B % 9 + 1, n, generator=g, dtype=torch.float64)).to(dtype)
+            for _ in range(int(torch.randint(0, 4, (), generator=g))):
+                b, j = int(torch.randint(0, x.shape[0], (), generator=g)), int(torch.randint(0, n, (), generator=g))
+                x[b, j] = (math.nan, math.inf, -math.inf)[int(torch.randint(0, 3, (), generator=g))]
+            assert torch.equal(rows_finite(x), torch.isfinite(x).all(-1))
