@@ -7,7 +7,10 @@ them to it). torch's own intra-op threads are another matter: a trial is ~130 sm
 and on a 2-core host torch's default pool made a one-learner trial 13x slower (each op waits at an
 OpenMP barrier for a worker the scheduler has parked). So the plan here is:
 
-- torch runs on **one** intra-op thread (:func:`apply_threads` sets it on the CPU);
+- torch runs on **one** intra-op thread (:func:`apply_threads` sets it on the CPU), except in
+  blocks of row-wise ops over the learners (the release distribution, its sampling, the finite
+  check), which run on the kernels' count (:func:`cerebtorch.network.compiled.row_threads`):
+  torch splits those over rows, so their bits do not depend on it, and only above ~32k elements;
 - the compiled kernels run on :func:`default_threads` threads: one per
   :data:`LEARNERS_PER_THREAD` learners, at most the cores this process may run on, at least one.
 
