@@ -103,15 +103,23 @@ def kernel_thread_budget():
 @contextlib.contextmanager
 def row_threads(n_rows: int):
     """Run a block of torch ops over ``n_rows`` independent rows on the kernels' thread budget
-    (:func:`kernel_thread_budget`'s count), then put torch's count back.
+    (:func:`kernel_thread_budget`'s count), then put torch's count back (also on an exception).
 
-    Only for ops whose every output element is computed the same whichever thread computes it:
-    elementwise arithmetic and ``exp`` (torch's scalar and vector paths agree, and a chunk boundary
-    only moves elements between them), and reductions and scans along the last dimension of two
-    or more rows (torch splits those over the rows, never within one). Not for matrix products
-    (BLAS splits the sums between threads: the bits change) nor for a reduction of one row (torch
-    sums its halves on two threads). torch parallelises an op only above ~32k elements, so small
-    blocks run as before.
+    Only for ops whose every output element comes out the same whichever thread computes it, and
+    wherever a thread's chunk starts. Checked for (tests/network/test_threads.py, and by hand from
+    2 x 100,003 to 256 x 501 elements on 1-16 threads):
+
+    - exact IEEE arithmetic, comparisons, ``abs``, ``clamp``, ``where``, dtype casts;
+    - ``exp``: torch's CPU kernel gives each element the same bits at any offset (it does not
+      agree with libm's ``exp``, nor need it);
+    - reductions (``sum``, ``amax``) and scans (``cumsum``) along the last dimension of two or more
+      rows, which torch splits over the rows and never within one; ``searchsorted`` (per query).
+
+    Not for matrix products (BLAS splits the sums between threads), a reduction of one row (torch
+    sums its halves on two threads), nor other transcendental ops without a test of their own:
+    ``sigmoid``, ``softplus``, ``exp2`` and ``pow`` do change bits with the thread count, from
+    their vectorised main loop against the scalar tail at each chunk's end. torch's own grain
+    sizes decide whether an op is split at all (32,768 elements for most, fewer for some).
     """
     n_torch = torch.get_num_threads()
     n = _budget() if n_rows >= 2 else 1

@@ -10,7 +10,7 @@ OpenMP barrier for a worker the scheduler has parked). So the plan here is:
 - torch runs on **one** intra-op thread (:func:`apply_threads` sets it on the CPU), except in
   blocks of row-wise ops over the learners (the release distribution, its sampling, the finite
   check), which run on the kernels' count (:func:`cerebtorch.network.compiled.row_threads`):
-  torch splits those over rows, so their bits do not depend on it, and only above ~32k elements;
+  torch splits those over rows, so their bits do not depend on it (and small ops not at all);
 - the compiled kernels run on :func:`default_threads` threads: one per
   :data:`LEARNERS_PER_THREAD` learners, at most the cores this process may run on, at least one.
 

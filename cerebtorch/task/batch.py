@@ -85,11 +85,14 @@ NONFINITE_CHECKS = ("release probability", "state")
 def rows_finite(x: torch.Tensor) -> torch.Tensor:
     """(..., n) -> (...,) bool: True where every element of the last dimension is finite.
 
-    The same verdict as ``torch.isfinite(x).all(-1)`` in one pass instead of five (the
-    largest magnitude is finite exactly when every element is: ``amax`` propagates NaN), which at
-    B = 256 is ~0.2 ms of a trial's serial time less.
+    The same verdict as ``torch.isfinite(x).all(-1)``, for a real floating tensor in one pass
+    instead of five (the largest magnitude is finite exactly when every element is: ``amax``
+    propagates NaN), which at B = 256 is ~0.2 ms of a trial's serial time less. Other tensors
+    (integer, complex, 0-d, empty rows) take ``isfinite().all(-1)`` itself.
     """
-    with row_threads(x.numel() // max(1, x.shape[-1])):    # elementwise, then along the rows
+    if not x.is_floating_point() or x.dim() == 0 or x.shape[-1] == 0:
+        return torch.isfinite(x).all(-1)
+    with row_threads(x.numel() // x.shape[-1]):              # elementwise, then along the rows
         return torch.isfinite(x.abs().amax(-1))
 
 

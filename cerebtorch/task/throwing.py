@@ -212,7 +212,7 @@ class ThrowingTask(torch.nn.Module):
         uniforms = torch.empty(self.n_learners, N_UNIFORMS + int(jitter), dtype=torch.float64)
         normals = torch.empty(self.n_learners, T, self.config.n_joints + len(self.config.encoding.variables),
                               dtype=torch.float64) if noise.swing_is_noisy else None
-        for b, (row, g) in enumerate(zip(uniforms.unbind(0), self.generators)):
+        for b, (row, g) in enumerate(zip(uniforms.unbind(0), self.generators, strict=True)):
             if jitter:
                 row[:N_UNIFORMS].uniform_(generator=g)
                 row[N_UNIFORMS:].normal_(generator=g)

@@ -124,8 +124,9 @@ def test_row_thread_blocks_give_the_same_bits_on_two_torch_threads():
     assert B * T > 32768
     g = torch.Generator().manual_seed(0)
     margin = 0.3 * torch.randn(B, T, generator=g, dtype=torch.float64) - 0.2
-    margin[3] = -5.0                                                           # a row that never fires
+    margin[3] = -1e4                                                          # never fires: uniform
     margin[5, 7] = math.nan
+    margin[9, 400] = -math.inf
     u = torch.rand(B, generator=g, dtype=torch.float64)
 
     def block():
@@ -138,8 +139,63 @@ def test_row_thread_blocks_give_the_same_bits_on_two_torch_threads():
         assert torch.get_num_threads() == 2
         two = block()
     assert torch.get_num_threads() == 1                                         # put back
-    with row_threads(1):                                                       # one row: never split
-        assert torch.get_num_threads() == 1
     for a, b in zip(one, two):
         assert torch.equal(a, b)
-    assert not bool(one[3][5]) and bool(one[3][0]) and int(one[1].unique().numel()) > 10   # not vacuous
+    probs, steps, finite_probs, finite_margin = two
+    assert torch.equal(probs[3], torch.full((T,), 1.0 / T, dtype=torch.float64))  # the uniform branch
+    assert int(steps.unique().numel()) > 10                                     # not vacuous
+    assert torch.equal(finite_margin, torch.isfinite(margin).all(-1)) and not bool(finite_margin[5])
+    assert not bool(finite_margin[9]) and bool(finite_probs.all())
+
+
+def test_a_one_row_block_runs_on_one_thread_and_the_count_is_put_back():
+    from cerebtorch.network.compiled import row_threads
+
+    threads.set_kernel_threads(2)
+    torch.set_num_threads(2)
+    try:
+        with row_threads(1):                      # a one-row reduction would be split within the row
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == 2
+        with pytest.raises(RuntimeError), row_threads(1):
+            raise RuntimeError("inside the block")
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(1)
+
+
+@pytest.mark.parametrize("kernel_threads", [1, 2])
+def test_the_trial_runs_its_release_blocks_on_the_kernels_threads(monkeypatch, kernel_threads):
+    """The wiring: a trial's release distribution and its sampling run inside ``row_threads``
+    (torch at the kernel count), the rest of the trial on one torch thread."""
+    import cerebtorch.learners.cerebellar as cerebellar
+    import cerebtorch.task.throwing as throwing
+
+    seen = {}
+
+    def spy(name, fn):
+        def run(*args, **kwargs):
+            seen.setdefault(name, []).append(torch.get_num_threads())
+            return fn(*args, **kwargs)
+        return run
+
+    monkeypatch.setattr(cerebellar, "release_distribution", spy("distribution", cerebellar.release_distribution))
+    monkeypatch.setattr(throwing, "sample_release_step", spy("sampling", throwing.sample_release_step))
+    threads.set_kernel_threads(kernel_threads)
+    task = ThrowingTask(ThrowingConfig(), n_learners=4, seed=0)
+    task.trial()
+    assert seen == {"distribution": [kernel_threads], "sampling": [kernel_threads]}
+    assert torch.get_num_threads() == 1
+
+
+def test_the_learners_release_distribution_has_the_same_bits_on_two_threads():
+    """``release_from_margin`` end to end, from a float32 (B, T, n_pc) margin (a strided select
+    cast to float64), at a size torch splits."""
+    task = ThrowingTask(ThrowingConfig(), n_learners=2, seed=0)
+    g = torch.Generator().manual_seed(1)
+    margin = (0.3 * torch.randn(67, 501, 3, generator=g) - 0.2).to(torch.float32)
+    threads.set_kernel_threads(1)
+    one = task.learner.release_from_margin(margin)
+    threads.set_kernel_threads(2)
+    two = task.learner.release_from_margin(margin)
+    assert torch.equal(one, two) and not torch.equal(one[0], one[1])

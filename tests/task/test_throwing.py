@@ -203,3 +203,6 @@ def test_rows_finite_is_isfinite_all_along_the_last_dimension():
                 b, j = int(torch.randint(0, x.shape[0], (), generator=g)), int(torch.randint(0, n, (), generator=g))
                 x[b, j] = (math.nan, math.inf, -math.inf)[int(torch.randint(0, 3, (), generator=g))]
             assert torch.equal(rows_finite(x), torch.isfinite(x).all(-1))
+    for other in (torch.zeros(3, 0), torch.tensor(math.nan), torch.arange(6).reshape(2, 3),
+                  torch.tensor([[3e38 + 3e38j, 1j]], dtype=torch.complex64)):     # isfinite's own answer
+        assert torch.equal(rows_finite(other), torch.isfinite(other).all(-1))
