@@ -260,7 +260,7 @@ class ThrowingTask(torch.nn.Module):
         slot = self.target_slot[:, None]
         self.half_widths_m = self.half_widths_m.scatter(1, slot, new_window[:, None])
         self.gain_levels = self.gain_levels.scatter(1, slot, new_level[:, None])
-        self._guard(self.learner_finite() & torch.isfinite(release_time) & torch.isfinite(state).all(-1)
+        self._guard(self.learner_finite() & torch.isfinite(release_time) & rows_finite(state)
                     & torch.isfinite(flight.height_at_wall_m), trial, NONFINITE_CHECKS[1])
         self.trial_count += 1
         return TrialResult(
