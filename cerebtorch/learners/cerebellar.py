@@ -106,8 +106,13 @@ class CerebellarLearner(Learner):
 
     @property
     def backend(self) -> Backend:
-        """The execution path, chosen in one place from the device and the config."""
-        return choose_backend(self.device, self.task_spec.fast, self.task_spec.compiled_kernels)
+        """The execution path, chosen in one place from the device and the config (remembered
+        per device: a trial asks several times)."""
+        device, memo = self.w_exc.device, self.__dict__.get("_backend_memo")
+        if memo is None or memo[0] != device:
+            memo = self._backend_memo = (device, choose_backend(device, self.task_spec.fast,
+                                                                self.task_spec.compiled_kernels))
+        return memo[1]
 
     def clear_cache(self) -> None:
         self.swings.clear()

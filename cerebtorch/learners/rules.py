@@ -21,6 +21,7 @@ hold them to the same weights.
 from __future__ import annotations
 
 import abc
+import functools
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -184,12 +185,17 @@ def pending_reference(learner, groups, release_time):
             ab_pf_ltp(stel, ab, learner.w_inh, learner.rate_inh, dt, complement=True), burst_exc)
 
 
+@functools.lru_cache(maxsize=16)
+def _window_offsets(half: int, device: torch.device) -> torch.Tensor:
+    """``arange(-half, half + 1)`` on ``device``, made once (callers only read it)."""
+    return torch.arange(-half, half + 1, device=device)
+
+
 def release_window(learner, swing, release_time):
     """Each learner's release window on its swing: rows (n_g, L) clamped to the swing and the
     release command e (n_g, L) there, 0 off the swing (the Gaussian is negligible past 8 sigma)."""
     p, dt = learner.purkinje, learner.task_spec.dt_s
-    half = int(math.ceil(8 * p.release_ab_sigma_s / dt))
-    offsets = torch.arange(-half, half + 1, device=learner.device)              # (L,)
+    offsets = _window_offsets(int(math.ceil(8 * p.release_ab_sigma_s / dt)), learner.device)  # (L,)
     T = swing.t_s.shape[0]
     steps = torch.round((release_time - swing.t_s[0]) / dt).long()              # (n_g,)
     rows = steps[:, None] + offsets                                               # (n_g, L)

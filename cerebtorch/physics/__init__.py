@@ -18,7 +18,7 @@ from cerebtorch.physics.swings import (
     swing_steps,
     swing_times,
 )
-from cerebtorch.physics.target import Outcome, TargetParams, classify, outcome_names
+from cerebtorch.physics.target import Outcome, TargetParams, classify, hits, outcome_names
 from cerebtorch.physics.two_link import two_link_arm
 from cerebtorch.physics.window import (
     GoodWindow,
@@ -38,7 +38,7 @@ __all__ = [
     "FlightToWall", "flight_to_wall",
     "SWING_END_S", "SWING_START_S", "DesiredSwing", "PaperSwing", "TwoLinkSwing", "paper_torque",
     "paper_trajectory", "swing_steps", "swing_times",
-    "Outcome", "TargetParams", "classify", "outcome_names",
+    "Outcome", "TargetParams", "classify", "hits", "outcome_names",
     "two_link_arm",
     "GoodWindow", "good_window", "max_height_at_wall", "release_max_height", "release_state",
     "release_window", "state_space_good_region", "throw_from_release", "tip_release_state", "window_sweep",

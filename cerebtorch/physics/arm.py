@@ -193,6 +193,17 @@ class SerialArm:
         """Tip velocity :math:`J(q)\\dot q` in m/s, (..., 2)."""
         return (self.jacobian(q) @ qd.unsqueeze(-1)).squeeze(-1)
 
+    def tip_state(self, q: torch.Tensor, qd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(:meth:`forward_kinematics`, :meth:`tip_velocity`) of one state, both (..., 2), from one
+        set of angles and their sines and cosines (the same arithmetic: the same values)."""
+        phi = self.absolute_angles(q)
+        lengths = self._const(q)["lengths"]
+        cos, sin = torch.cos(phi), torch.sin(phi)
+        ends = torch.cumsum(torch.stack((-lengths * cos, lengths * sin), dim=-1), dim=-2)
+        cols = torch.stack((lengths * sin, lengths * cos), dim=-2)
+        jac = torch.flip(torch.cumsum(torch.flip(cols, dims=(-1,)), dim=-1), dims=(-1,))
+        return ends[..., -1, :], (jac @ qd.unsqueeze(-1)).squeeze(-1)
+
     def com_jacobians(self, q: torch.Tensor) -> torch.Tensor:
         """Jacobians of every link's centre of mass, (..., n_links, 2, n_joints), mirrored frame.
 

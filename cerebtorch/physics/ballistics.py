@@ -72,28 +72,27 @@ def flight_to_wall(
     x0, y0 = position[..., 0], position[..., 1]
     vx, vy = velocity[..., 0], velocity[..., 1]
     g = gravity_m_s2
-    zero = torch.zeros_like(x0)
-    one = torch.ones_like(x0)
 
     # time to the ground: positive root of y0 + vy t - g t^2 / 2 = 0
     disc = vy * vy + 2.0 * g * torch.clamp(y0, min=0.0)
     has_root = disc > 0
-    sqrt_disc = torch.where(has_root, torch.sqrt(torch.where(has_root, disc, one)), zero)
+    sqrt_disc = torch.where(has_root, torch.sqrt(torch.where(has_root, disc, 1.0)), 0.0)
     time_to_ground = torch.clamp((vy + sqrt_disc) / g, min=0.0)
     landing_x = x0 + vx * time_to_ground
 
     moving_on = vx > 0
     # floor v_x so that neither t_w nor its gradient overflows (float32 included) before the clamp
-    vx_safe = torch.where(moving_on, torch.clamp(vx, min=MIN_VX_M_S), one)
+    vx_safe = torch.where(moving_on, torch.clamp(vx, min=MIN_VX_M_S), 1.0)
     t_wall = torch.clamp((wall_distance_m - x0) / vx_safe, max=MAX_FLIGHT_S)
     parabola = y0 + vy * t_wall - 0.5 * g * t_wall * t_wall
-    reaches = moving_on & (x0 <= wall_distance_m) & (landing_x >= wall_distance_m)
+    heading = moving_on & (x0 <= wall_distance_m)
+    reaches = heading & (landing_x >= wall_distance_m)
 
     return FlightToWall(
         reaches_wall=reaches,
         time_to_wall_s=torch.where(reaches, t_wall, time_to_ground),
-        height_at_wall_m=torch.where(reaches, parabola, zero),
-        parabola_height_at_wall_m=torch.where(moving_on, parabola, zero),
+        height_at_wall_m=torch.where(reaches, parabola, 0.0),
+        parabola_height_at_wall_m=torch.where(moving_on, parabola, 0.0),
         landing_x_m=landing_x,
-        heading_to_wall=moving_on & (x0 <= wall_distance_m),
+        heading_to_wall=heading,
     )

@@ -3,7 +3,7 @@
 The wall stands at ``distance_m`` (5 m) from the pivot on the +x side; the target is a disc of
 diameter 0.5 m centred at 3 m height, so a hit is
 :math:`c - r \\le h_{wall} \\le c + r` (2.75 m to 3.25 m, both edges included).
-:func:`classify` judges against any centre and half-width: the real target uses
+:func:`classify` judges against any centre and half-width (:func:`hits` asks only whether it hit): the real target uses
 ``TargetParams.radius_m``, a learner's (larger) *target window* its own half-width.
 """
 
@@ -92,3 +92,13 @@ def classify(
     code = torch.where(not_reached & heading, int(Outcome.SHORT), code)
     code = torch.where(not_reached & ~heading, int(Outcome.AWAY), code)
     return code
+
+
+def hits(flight: FlightToWall, centre_m: torch.Tensor | float, half_width_m: torch.Tensor | float) -> torch.Tensor:
+    """``classify(flight, centre_m, half_width_m) == Outcome.HIT`` (bool), from the same comparisons
+    in half the ops: reached the wall, neither above :math:`c + w` nor below :math:`c - w` (so a
+    NaN height that reached the wall counts as a hit here exactly as it does there)."""
+    h = flight.height_at_wall_m
+    centre = torch.as_tensor(centre_m, dtype=h.dtype, device=h.device)
+    half = torch.as_tensor(half_width_m, dtype=h.dtype, device=h.device)
+    return flight.reaches_wall & ~((h > centre + half) | (h < centre - half))

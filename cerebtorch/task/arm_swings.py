@@ -121,8 +121,9 @@ class ArmSwings:
 
     def state_at(self, batch: SwingBatch, release_time_s: torch.Tensor) -> torch.Tensor:
         """(q, q̇) (B, 2 J) at the release, J joints: the ideal swing, or the real one interpolated."""
-        if batch.actual is None:
-            return joint_state(self.kinematics(release_time_s[:, None], batch.alpha_per_s[:, None])[:, 0])
+        if batch.actual is None:        # the desired swing's q and q̇ (its kinematics' first two of each four)
+            q, qd, _ = self.config.swing.joints(release_time_s, batch.alpha_per_s)
+            return torch.cat([q, qd], dim=-1)
         dt = self.config.dt_s
         x = ((release_time_s - batch.t_s[0]) / dt).clamp(0, batch.t_s.shape[0] - 1e-9)
         k = x.floor().long()
@@ -135,8 +136,7 @@ class ArmSwings:
         cfg = self.config
         J = cfg.n_joints
         theta, theta_dot = state[:, :J], state[:, J:]
-        return flight_to_wall(self.arm.forward_kinematics(theta), self.arm.tip_velocity(theta, theta_dot),
-                              cfg.target.distance_m, cfg.arm.gravity_m_s2)
+        return flight_to_wall(*self.arm.tip_state(theta, theta_dot), cfg.target.distance_m, cfg.arm.gravity_m_s2)
 
 
 def with_height(kin: torch.Tensor, names: list[str], target_height_m: torch.Tensor) -> torch.Tensor:

@@ -17,6 +17,7 @@ precomputed granule-cell activity).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -74,8 +75,14 @@ class CurriculumParams:
 
     def alpha(self, level: torch.Tensor) -> torch.Tensor:
         """Gain (1/s, float64) for integer levels (B,)."""
-        return self.alpha0_per_s * torch.pow(torch.tensor(self.gain_factor, dtype=torch.float64),
-                                             level.to(torch.float64))
+        return self.alpha0_per_s * torch.pow(_float64_scalar(self.gain_factor), level.to(torch.float64))
+
+
+@functools.lru_cache(maxsize=64)
+def _float64_scalar(value: float) -> torch.Tensor:
+    """A 0-d float64 CPU tensor of ``value``, made once (``torch.tensor`` costs more than the
+    ``pow`` it feeds; callers only read it)."""
+    return torch.tensor(value, dtype=torch.float64)
 
 
 def update_curriculum(params: CurriculumParams, half_width_m: torch.Tensor, gain_level: torch.Tensor,
@@ -83,10 +90,9 @@ def update_curriculum(params: CurriculumParams, half_width_m: torch.Tensor, gain
                       ) -> tuple[torch.Tensor, torch.Tensor]:
     """New (half_width_m, gain_level) for each learner, (B,) each; inputs are not modified."""
     lo = params.min_half_width_m if params.min_half_width_m is not None else floor_m
-    shrink = torch.tensor(params.shrink_factor, dtype=half_width_m.dtype, device=half_width_m.device)
-    grow = torch.tensor(params.growth_factor, dtype=half_width_m.dtype, device=half_width_m.device)
-    factor = torch.where(window_hit, shrink, grow)           # in the window's own dtype, not float32
-    new_width = (half_width_m * factor).clamp(min=lo, max=params.max_half_width_m)
+    # both products in the window's own dtype (a Python float takes the tensor's), then the one wanted
+    new_width = torch.where(window_hit, half_width_m * params.shrink_factor,
+                            half_width_m * params.growth_factor).clamp(min=lo, max=params.max_half_width_m)
     new_level = torch.where(too_high, (gain_level + 1).clamp(max=params.max_level), gain_level)
     return new_width, new_level
 

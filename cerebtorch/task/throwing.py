@@ -33,7 +33,7 @@ import torch
 from cerebtorch.learners.base import Learner, check_checkpointable
 from cerebtorch.network.cerebellum import sample_release_step
 from cerebtorch.network.compiled import row_threads
-from cerebtorch.physics.target import Outcome, classify
+from cerebtorch.physics.target import Outcome, classify, hits
 from cerebtorch.task.arm_swings import ArmSwings
 from cerebtorch.task.batch import (NONFINITE_CHECKS, Feedback, NonFiniteError, NonFiniteWarning, SwingBatch,
                                    TrialResult, UnreachableTargetWarning, rows_finite)
@@ -148,11 +148,12 @@ class ThrowingTask(torch.nn.Module):
         """(B,) True where the learner's state and the task's own per-learner state are finite."""
         return self.learner.finite().to(self.device) & torch.isfinite(self.half_width_m)
 
-    def _guard(self, finite: torch.Tensor, trial: int, what: str) -> None:
-        """Report learners that are active but no longer ``finite`` (B,); drop them or raise."""
+    def _guard(self, finite: torch.Tensor, trial: int, what: str) -> bool:
+        """Report learners that are active but no longer ``finite`` (B,); drop them (and return
+        True) or raise. False: nobody was dropped."""
         bad = self.active & ~finite
         if not bool(bad.any()):
-            return
+            return False
         idx = bad.nonzero().flatten().tolist()
         who = ", ".join(f"{b} (seed {self.seed + b})" for b in idx)
         message = (f"learner{'s' if len(idx) > 1 else ''} {who}: {what} became non-finite (NaN or inf) "
@@ -166,6 +167,7 @@ class ThrowingTask(torch.nn.Module):
         self.nonfinite_events.extend((b, trial, what) for b in idx)
         warnings.warn(message + f"; dropped, {int(self.active.sum())} learner(s) go on", NonFiniteWarning,
                       stacklevel=3)
+        return True
 
     def clear_cache(self) -> None:
         """Forget cached swings (after moving to another device)."""
@@ -234,7 +236,8 @@ class ThrowingTask(torch.nn.Module):
         probs, context = self.learner.release_probability(batch)                 # (B, T)
         trial = int(self.trial_count)
         self._guard(rows_finite(probs), trial, NONFINITE_CHECKS[0])
-        if not bool(self.active.all()):     # dropped learners draw as before, from a harmless uniform
+        everyone = bool(self.active.all())  # only a guard drops a learner
+        if not everyone:                    # dropped learners draw as before, from a harmless uniform
             probs = torch.where(self.active[:, None], probs, torch.ones_like(probs))
         with row_threads(probs.shape[0]):  # a scan and a search per row: the same bits on any thread count
             step = sample_release_step(probs, uniforms[:, 0])                      # (B,)
@@ -248,7 +251,7 @@ class ThrowingTask(torch.nn.Module):
         centre = self.target_height_m.clone()
         outcome = classify(flight, centre, cfg.target.radius_m)
         window, level = self.half_width_m.clone(), self.gain_level.clone()
-        window_hit = classify(flight, centre, window) == int(Outcome.HIT)
+        window_hit = hits(flight, centre, window)
         too_high = outcome == int(Outcome.TOO_HIGH)
         feedback = self.feedback(cf_error=~window_hit, too_high=too_high,
                                  height_at_wall_m=flight.height_at_wall_m,
@@ -257,12 +260,16 @@ class ThrowingTask(torch.nn.Module):
             self.learner.learn(batch, context, release_time, feedback)
         new_window, new_level = update_curriculum(cfg.curriculum, window, level, window_hit, too_high,
                                                   cfg.target.radius_m)
-        slot = self.target_slot[:, None]
-        self.half_widths_m = self.half_widths_m.scatter(1, slot, new_window[:, None])
-        self.gain_levels = self.gain_levels.scatter(1, slot, new_level[:, None])
-        self._guard(self.learner_finite() & torch.isfinite(release_time) & rows_finite(state)
-                    & torch.isfinite(flight.height_at_wall_m), trial, NONFINITE_CHECKS[1])
-        self.trial_count += 1
+        if self.half_widths_m.shape[1] == 1:            # one slot: the new values are the tables
+            self.half_widths_m, self.gain_levels = new_window[:, None], new_level[:, None]
+        else:
+            slot = self.target_slot[:, None]
+            self.half_widths_m = self.half_widths_m.scatter(1, slot, new_window[:, None])
+            self.gain_levels = self.gain_levels.scatter(1, slot, new_level[:, None])
+        # learner_finite(), and the throw: one finite check of the task's numbers, row by row
+        throw = torch.cat([state, torch.stack([release_time, flight.height_at_wall_m, self.half_width_m], -1)], -1)
+        dropped = self._guard(self.learner.finite().to(self.device) & rows_finite(throw), trial, NONFINITE_CHECKS[1])
+        self.trial_count.add_(1)                       # in place, as += is (without Module.__setattr__)
         return TrialResult(
             trial=trial, alpha_per_s=alpha, gain_level=level, release_step=step,
             release_time_s=release_time, release_theta_rad=state[:, 0],
@@ -270,7 +277,7 @@ class ThrowingTask(torch.nn.Module):
             height_at_wall_m=flight.height_at_wall_m, outcome=outcome,
             hit=outcome == int(Outcome.HIT), too_high=too_high, window_hit=window_hit,
             window_half_width_m=window, spikes=self.learner.trial_spikes(context),
-            active=None if bool(self.active.all()) else self.active.clone(), target_height_m=centre,
+            active=None if everyone and not dropped else self.active.clone(), target_height_m=centre,
             release_probability=probs)
 
 

@@ -210,3 +210,16 @@ def test_cuda_matches_cpu():
     for c, g in zip(cpu, gpu):
         assert g.device.type == "cuda"
         torch.testing.assert_close(g.cpu(), c, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("params", [ArmParams(), TWO_LINK, THREE_LINK], ids=["1link", "2link", "3link"])
+def test_tip_state_is_forward_kinematics_and_tip_velocity_bit_for_bit(params, dtype):
+    """The throw's one-pass tip state equals the two methods it stands in for, bit for bit."""
+    gen = torch.Generator().manual_seed(5)
+    arm = SerialArm(params)
+    for batch in ((1,), (37,), (3, 4)):
+        q, qd, _ = _random_state(arm.n_joints, batch, gen, dtype)
+        position, velocity = arm.tip_state(q, qd)
+        assert torch.equal(position, arm.forward_kinematics(q)) and torch.equal(velocity, arm.tip_velocity(q, qd))
+        assert position.dtype == velocity.dtype == dtype

@@ -148,3 +148,31 @@ def test_height_at_wall_lies_on_the_trajectory(x0, y0, speed, angle):
         assert y_t >= -1e-9
     else:  # time to the ground: the ball is on the ground there, in front of the wall or going away
         assert y_t == pytest.approx(0.0, abs=1e-7) and f.height_at_wall_m.item() == 0.0
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_hits_is_classify_equal_to_hit(dtype):
+    """``hits`` answers ``classify(...) == HIT`` from the same comparisons: on the window's edges
+    (one ulp inside and outside), NaN and infinite heights, throws that did not reach the wall,
+    Python-float and per-learner tensor windows, both dtypes."""
+    from cerebtorch.physics import hits
+    g = torch.Generator().manual_seed(11)
+    n = 4000
+    centre, half = 3.0, 0.25
+    top, bottom = torch.tensor(centre + half, dtype=dtype), torch.tensor(centre - half, dtype=dtype)
+    edges = torch.stack([top, bottom, torch.nextafter(top, top + 1), torch.nextafter(top, top - 1),
+                         torch.nextafter(bottom, bottom + 1), torch.nextafter(bottom, bottom - 1)])
+    h = torch.cat([2.0 + 2.0 * torch.rand(n, generator=g, dtype=dtype), edges,
+                   torch.tensor([float("nan"), float("inf"), -float("inf")], dtype=dtype)])
+    m = h.numel()
+    reaches = torch.rand(m, generator=g) < 0.8
+    reaches[-9:] = True
+    flight = FlightToWall(reaches_wall=reaches, time_to_wall_s=torch.ones(m, dtype=dtype), height_at_wall_m=h,
+                          parabola_height_at_wall_m=h, landing_x_m=torch.full((m,), 9.0, dtype=dtype),
+                          heading_to_wall=torch.rand(m, generator=g) < 0.5)
+    windows = (0.5 * torch.rand(m, generator=g, dtype=torch.float64)).to(dtype)
+    for c, w in ((centre, half), (torch.full((m,), centre, dtype=dtype), windows), (centre, windows[:, None])):
+        expected = classify(flight, c, w) == int(Outcome.HIT)
+        got = hits(flight, c, w)
+        assert got.dtype == torch.bool and got.shape == expected.shape and torch.equal(got, expected)
+    assert hits(flight, centre, half)[-3].item()     # NaN height that reached the wall: a hit in classify too

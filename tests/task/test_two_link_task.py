@@ -141,3 +141,19 @@ def test_a_two_link_fit_writes_its_run_and_only_the_arm_agnostic_figures(tmp_pat
     df = pd.read_csv(run / "trials.csv")
     assert len(df) == 12 and set(df.target_height_m) == {3.0}
     assert sorted(p.name for p in (run / "figures").iterdir()) == ["fig_3d.png", "fig_3e.png", "fig_3f.png"]
+
+
+@pytest.mark.parametrize("arm", ["paper", "two_link"])
+def test_release_state_is_the_swings_q_and_q_dot_bit_for_bit(arm):
+    """A noise-free release state (q, q̇) is the desired swing's own kinematics at the release time,
+    its q and q̇ columns (the swing's torque is not needed to throw), for learners at several gains."""
+    from cerebtorch.task.arm_swings import joint_state
+    cfg = ThrowingConfig() if arm == "paper" else two_link_config()
+    task = ThrowingTask(cfg, n_learners=6, seed=1)
+    task.gain_level.copy_(torch.tensor([0, 0, 3, 7, 11, 2]))
+    batch = task.swing_batch()
+    release = torch.linspace(-0.2, 0.2, 6, dtype=torch.float64)
+    expected = torch.stack([joint_state(task.kinematics(release[b:b + 1], float(batch.alpha_per_s[b]))[0])
+                            for b in range(6)])
+    state = task.swings.state_at(batch, release)
+    assert state.shape == (6, 2 * cfg.n_joints) and torch.equal(state, expected)
