@@ -178,8 +178,20 @@ def purkinje_spikes(drive: torch.Tensor, params: PurkinjeParams, dt_s: float, ba
 
     Each trial starts from rest (the arm rests between throws): the membrane settled at the
     swing's first drive, adaptation at rest
-    (:meth:`~cerebtorch.network.neuron_model.NeuronModel.settled_state`).
+    (:meth:`~cerebtorch.network.neuron_model.NeuronModel.settled_state`). On the compiled backend,
+    two populations of one model that has a
+    :meth:`~cerebtorch.network.neuron_model.NeuronModel.compiled_settled_blocks` kernel run in one
+    call on the drive as it lies (no split, no join); the same values.
     """
+    neuron, state_neuron = params.neuron, params.state_neuron
+    if (backend is Backend.COMPILED and drive.device.type == "cpu" and drive.dtype in (torch.float32, torch.float64)
+            and neuron.model is state_neuron.model):
+        # both populations of one model: one kernel call over the drive's column blocks, where the model has one
+        neuron.check_dt(dt_s)
+        state_neuron.check_dt(dt_s)
+        out = neuron.model.compiled_settled_blocks(drive, [(neuron, 0, 1), (state_neuron, 1, drive.shape[-1])], dt_s)
+        if out is not None:
+            return out
     # on the compiled backend, for many rows, the column blocks are split and joined by a kernel:
     # torch copies a block of 1 or 5 columns at ~6 ns per row (~2.5 ms of a 256-learner trial; the
     # kernels ~0.9). For a few learners torch's four ops cost less than three kernel calls.

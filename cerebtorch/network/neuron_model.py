@@ -90,6 +90,14 @@ class NeuronModel(abc.ABC):
         none (the default): then :meth:`run` loops :meth:`step` on every backend."""
         return None
 
+    def compiled_settled_blocks(self, drive: torch.Tensor, blocks, dt_s: float) -> tuple | None:
+        """Column blocks of one drive (B, T, N) on the CPU, each a population of this model with
+        its own params (``blocks``: ``[(params, first column, end column)]``, end to end over N),
+        each from :meth:`settled_state` at its first step, run in one compiled call:
+        ``(spikes, margin)``, both (B, T, N), equal to :meth:`compiled_run` of each block; or None
+        where the model has no such kernel (the default: the caller runs the blocks one by one)."""
+        return None
+
     def compiled_swing_traces(self, drive: torch.Tensor, params: NeuronParams, dt_s: float,
                               trace_tau_s: float) -> tuple | None:
         """Neurons from rest under ``drive`` (B, T, N) on the CPU, filtered into PF traces in one

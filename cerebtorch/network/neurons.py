@@ -43,6 +43,7 @@ same spikes bit for bit.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
@@ -188,6 +189,75 @@ def _run_learner(x, v, thr, spikes, margin, b, record, d_m, one_minus_d_m, d_th,
 _run_kernel = compile_kernel(_run_kernel_py)
 
 
+def _settled_blocks_kernel_py(drive, spikes, margin, starts, constants, resets):
+    B, T, N = drive.shape
+    for b in numba.prange(B):
+        x, s, m = drive[b], spikes[b], margin[b]
+        for k in range(starts.shape[0] - 1):
+            d_m, one_minus_d_m, d_th, rest, jump, v_reset = (constants[k, 0], constants[k, 1], constants[k, 2],
+                                                             constants[k, 3], constants[k, 4], constants[k, 5])
+            reset = resets[k]
+            n0, n1 = starts[k], starts[k + 1]
+            if n1 - n0 == 1:                  # one cell (the release PC): its state in registers
+                vb, th = x[0, n0], rest       # settled: the membrane at the first drive, threshold at rest
+                for t in range(T):
+                    vb, th, spiked, margin_t = neuron_step(vb, th, x[t, n0], d_m, one_minus_d_m, d_th, rest, jump,
+                                                           reset, v_reset)
+                    m[t, n0] = margin_t
+                    s[t, n0] = 1.0 if spiked else 0.0
+                continue
+            v = x[0, n0:n1].copy()            # several cells: step them together (independent chains)
+            thr = np.empty_like(v)
+            thr[:] = rest
+            for t in range(T):
+                for n in range(n1 - n0):
+                    vb, th, spiked, margin_t = neuron_step(v[n], thr[n], x[t, n0 + n], d_m, one_minus_d_m, d_th,
+                                                           rest, jump, reset, v_reset)
+                    m[t, n0 + n] = margin_t
+                    s[t, n0 + n] = 1.0 if spiked else 0.0
+                    v[n] = vb
+                    thr[n] = th
+
+
+_settled_blocks_kernel = compile_kernel(_settled_blocks_kernel_py)
+
+
+def settled_blocks_run_cpu(drive: torch.Tensor, blocks, dt_s: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """:meth:`AdaptiveThresholdModel.compiled_settled_blocks`: each block's cells from the settled
+    state, in one pass over the (B, T, N) drive. A cell's steps are :func:`neuron_step`'s, in the
+    drive's dtype, as :func:`adaptive_threshold_run_cpu` takes them; only the order in which cells
+    are visited differs, and cells do not interact."""
+    x = drive.detach().contiguous()
+    key = (tuple(tuple(b) for b in blocks), x.shape[-1], float(dt_s), numpy_dtype(drive.dtype))
+    try:
+        starts, constants, resets = _block_layout(*key)
+    except TypeError:                   # params that do not hash: laid out for this call only
+        starts, constants, resets = _block_layout.__wrapped__(*key)
+    spikes, margin = torch.empty_like(x), torch.empty_like(x)
+    with kernel_thread_budget():
+        pick_kernel(_settled_blocks_kernel, x.shape[0])(x.numpy(), spikes.numpy(), margin.numpy(), starts,
+                                                        constants, resets)
+    return spikes, margin
+
+
+@functools.lru_cache(maxsize=64)
+def _block_layout(blocks: tuple, n_columns: int, dt_s: float, cast) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`settled_blocks_run_cpu`'s kernel arguments for ``blocks``, checked, made once per
+    layout: column starts (n_blocks + 1,), constants (n_blocks, 6) in the kernel's dtype (the
+    :func:`_kernel_constants` but ``reset``), ``reset`` per block. Read-only arrays."""
+    starts = np.array([blocks[0][1]] + [end for _, _, end in blocks], np.int64)
+    if (starts[0] != 0 or starts[-1] != n_columns or np.any(np.diff(starts) < 0)
+            or any(start != starts[k] for k, (_, start, _) in enumerate(blocks))):
+        raise ValueError(f"settled_blocks_run_cpu: blocks must cover the {n_columns} columns end to end, got "
+                         f"{[(start, end) for _, start, end in blocks]}")
+    consts = [_kernel_constants(params, dt_s, cast) for params, _, _ in blocks]
+    constants = np.array([c[:5] + c[6:] for c in consts], dtype=cast).reshape(len(blocks), 6)
+    resets = np.array([c[5] for c in consts], np.bool_)
+    for a in (starts, constants, resets):
+        a.flags.writeable = False
+    return starts, constants, resets
+
+
 def _kernel_constants(params: AdaptiveThresholdParams, dt_s: float, cast) -> tuple:
     """(d_m, 1 - d_m, d_th, rest, jump, reset, v_reset) cast to the kernel's dtype."""
     d_m, d_th = params.decays(dt_s)
@@ -299,6 +369,9 @@ class AdaptiveThresholdModel(NeuronModel):
     def compiled_run(self, drive, params, dt_s, state, record_margin):
         out = adaptive_threshold_run_cpu(drive, params, dt_s, state, record_margin)
         return out if record_margin else (*out, None)
+
+    def compiled_settled_blocks(self, drive, blocks, dt_s):
+        return settled_blocks_run_cpu(drive, blocks, dt_s)
 
     def compiled_swing_traces(self, drive, params, dt_s, trace_tau_s):
         return swing_traces_cpu(drive, params, dt_s, trace_tau_s)

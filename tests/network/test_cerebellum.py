@@ -209,3 +209,69 @@ def test_column_block_kernels_equal_slicing_and_cat(dtype):
     assert a.shape == (7, 13, 4) and torch.equal(join_last_cpu(a, b).view(torch.int8), x.view(torch.int8))
     strided = torch.randn(13, 7, 6, dtype=dtype).transpose(0, 1)          # not contiguous
     assert torch.equal(split_last_cpu(strided, 2)[1], strided[..., 2:].contiguous())
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("threads", [1, 2])
+def test_settled_blocks_kernel_equals_each_population_run_on_its_own(dtype, threads):
+    """The one-call run of a drive's column blocks (each its own params, each from the settled
+    state) equals running each block by itself through the model's compiled run and its torch
+    reference loop: spikes and margins bit for bit, with reset on and off, a one-cell block, an
+    empty block, NaN and inf in the drive, serial (B = 1) and parallel batches."""
+    from cerebtorch.network.backend import Backend
+    from cerebtorch.network.compiled import kernel_thread_budget
+    from cerebtorch.network.neurons import AdaptiveThresholdParams, settled_blocks_run_cpu
+    from cerebtorch.network.threads import kernel_threads, set_kernel_threads
+    p1 = AdaptiveThresholdParams(tau_membrane_s=0.012, tau_threshold_s=0.02, threshold_rest=0.3,
+                                 threshold_jump=0.5, reset=False)
+    p2 = AdaptiveThresholdParams(tau_membrane_s=0.004, tau_threshold_s=0.05, threshold_rest=0.5,
+                                 threshold_jump=2.0, reset=True, v_reset=-0.2)
+    p3 = AdaptiveThresholdParams()
+    g = torch.Generator().manual_seed(2)
+    layouts = ([(p1, 0, 1), (p2, 1, 6)], [(p2, 0, 3), (p1, 3, 3), (p3, 3, 7)], [(p3, 0, 4)])
+    saved = kernel_threads()
+    set_kernel_threads(threads)
+    try:
+        for blocks in layouts:
+            for B in (1, 9):
+                n = blocks[-1][2]
+                drive = (torch.rand(B, 120, n, generator=g, dtype=torch.float64) * 2.0 - 0.3).to(dtype)
+                drive[-1, 7, 0], drive[0, 50, n - 1] = float("nan"), float("inf")
+                with kernel_thread_budget():
+                    spikes, margin = settled_blocks_run_cpu(drive, blocks, DT)
+                assert spikes.shape == margin.shape == drive.shape and spikes.dtype == margin.dtype == dtype
+                for params, k0, k1 in blocks:
+                    part = drive[..., k0:k1].contiguous()
+                    for backend in (Backend.COMPILED, Backend.REFERENCE):
+                        start = params.model.settled_state(params, part[:, 0])
+                        ref_spikes, _, ref_margin = params.model.run(part, params, DT, start, backend, True)
+                        assert torch.equal(spikes[..., k0:k1], ref_spikes), (blocks, B, backend)
+                        bits = torch.int64 if dtype == torch.float64 else torch.int32      # NaN compares too
+                        assert torch.equal(margin[..., k0:k1].contiguous().view(bits), ref_margin.view(bits)), \
+                            (blocks, B, backend)
+        assert spikes.sum() > 0
+        with pytest.raises(ValueError, match="end to end"):
+            settled_blocks_run_cpu(drive, [(p1, 0, 1), (p2, 2, 4)], DT)       # a gap
+        with pytest.raises(ValueError, match="end to end"):
+            settled_blocks_run_cpu(drive, [(p1, 0, 3)], DT)                   # short of the 4 columns
+    finally:
+        set_kernel_threads(saved)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_paper_pc_layer_runs_in_one_block_call_and_equals_the_reference(dtype, monkeypatch):
+    """On the compiled backend the paper's PC layer (release PC and state PCs, one neuron model)
+    takes the one-call block kernel, and gives the torch reference's spikes and margins bit for bit."""
+    from cerebtorch.network import neurons
+    from cerebtorch.network.backend import Backend
+    from cerebtorch.network.cerebellum import purkinje_spikes
+    calls = []
+    real = neurons.settled_blocks_run_cpu
+    monkeypatch.setattr(neurons, "settled_blocks_run_cpu", lambda *a: calls.append(1) or real(*a))
+    p = PurkinjeParams()
+    g = torch.Generator().manual_seed(8)
+    drive = (torch.rand(3, T, p.n_purkinje, generator=g, dtype=torch.float64) * 2.5).to(dtype)
+    spikes, margin = purkinje_spikes(drive, p, DT, Backend.COMPILED)
+    assert calls == [1]
+    ref_spikes, ref_margin = purkinje_spikes(drive, p, DT, Backend.REFERENCE)
+    assert spikes.sum() > 0 and torch.equal(spikes, ref_spikes) and torch.equal(margin, ref_margin)
