@@ -190,33 +190,16 @@ _run_kernel = compile_kernel(_run_kernel_py)
 
 
 def _settled_blocks_kernel_py(drive, spikes, margin, starts, constants, resets):
-    B, T, N = drive.shape
-    for b in numba.prange(B):
-        x, s, m = drive[b], spikes[b], margin[b]
+    for b in numba.prange(drive.shape[0]):
         for k in range(starts.shape[0] - 1):
-            d_m, one_minus_d_m, d_th, rest, jump, v_reset = (constants[k, 0], constants[k, 1], constants[k, 2],
-                                                             constants[k, 3], constants[k, 4], constants[k, 5])
-            reset = resets[k]
             n0, n1 = starts[k], starts[k + 1]
-            if n1 - n0 == 1:                  # one cell (the release PC): its state in registers
-                vb, th = x[0, n0], rest       # settled: the membrane at the first drive, threshold at rest
-                for t in range(T):
-                    vb, th, spiked, margin_t = neuron_step(vb, th, x[t, n0], d_m, one_minus_d_m, d_th, rest, jump,
-                                                           reset, v_reset)
-                    m[t, n0] = margin_t
-                    s[t, n0] = 1.0 if spiked else 0.0
-                continue
-            v = x[0, n0:n1].copy()            # several cells: step them together (independent chains)
+            x = drive[b, :, n0:n1]
+            v = x[0].copy()                   # settled: the membrane at the first drive, threshold at rest
             thr = np.empty_like(v)
-            thr[:] = rest
-            for t in range(T):
-                for n in range(n1 - n0):
-                    vb, th, spiked, margin_t = neuron_step(v[n], thr[n], x[t, n0 + n], d_m, one_minus_d_m, d_th,
-                                                           rest, jump, reset, v_reset)
-                    m[t, n0 + n] = margin_t
-                    s[t, n0 + n] = 1.0 if spiked else 0.0
-                    v[n] = vb
-                    thr[n] = th
+            thr[:] = constants[k, 3]
+            _run_learner(x, v, thr, spikes[b, :, n0:n1], margin[:, :, n0:n1], b, True, constants[k, 0],
+                         constants[k, 1], constants[k, 2], constants[k, 3], constants[k, 4], resets[k],
+                         constants[k, 5])
 
 
 _settled_blocks_kernel = compile_kernel(_settled_blocks_kernel_py)

@@ -165,12 +165,25 @@ class SerialArm:
         return torch.cumsum(q + self._const(q)["offsets"], dim=-1)
 
     # ---------------------------------------------------------------- kinematics
+    def _trig(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Link lengths (n,) and :math:`\\cos\\phi_i`, :math:`\\sin\\phi_i` (..., n) of :meth:`absolute_angles`."""
+        phi = self.absolute_angles(q)
+        return self._const(q)["lengths"], torch.cos(phi), torch.sin(phi)
+
+    @staticmethod
+    def _ends(lengths: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
+        """:meth:`_link_ends` from :meth:`_trig`."""
+        return torch.cumsum(torch.stack((-lengths * cos, lengths * sin), dim=-1), dim=-2)  # (..., n, 2)
+
+    @staticmethod
+    def _jacobian(lengths: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
+        """:meth:`jacobian` from :meth:`_trig`: the reverse cumulative sum over links i >= j."""
+        cols = torch.stack((lengths * sin, lengths * cos), dim=-2)                       # (..., 2, n)
+        return torch.flip(torch.cumsum(torch.flip(cols, dims=(-1,)), dim=-1), dims=(-1,))
+
     def _link_ends(self, q: torch.Tensor) -> torch.Tensor:
         """World positions (x, y) in m of every joint after the pivot and of the tip: (..., n, 2)."""
-        phi = self.absolute_angles(q)  # (..., n)
-        lengths = self._const(q)["lengths"]
-        steps = torch.stack((-lengths * torch.cos(phi), lengths * torch.sin(phi)), dim=-1)  # (..., n, 2)
-        return torch.cumsum(steps, dim=-2)
+        return self._ends(*self._trig(q))
 
     def joint_positions(self, q: torch.Tensor) -> torch.Tensor:
         """World positions (x, y) in m of the pivot, every joint and the tip: (..., n+1, 2)."""
@@ -183,11 +196,7 @@ class SerialArm:
 
     def jacobian(self, q: torch.Tensor) -> torch.Tensor:
         """Analytic :math:`\\partial p_{tip} / \\partial q_j = \\sum_{i \\ge j} L_i(\\sin\\phi_i, \\cos\\phi_i)`, (..., 2, n)."""
-        phi = self.absolute_angles(q)
-        lengths = self._const(q)["lengths"]
-        cols = torch.stack((lengths * torch.sin(phi), lengths * torch.cos(phi)), dim=-2)  # (..., 2, n)
-        # reverse cumulative sum over links i >= j
-        return torch.flip(torch.cumsum(torch.flip(cols, dims=(-1,)), dim=-1), dims=(-1,))
+        return self._jacobian(*self._trig(q))
 
     def tip_velocity(self, q: torch.Tensor, qd: torch.Tensor) -> torch.Tensor:
         """Tip velocity :math:`J(q)\\dot q` in m/s, (..., 2)."""
@@ -196,13 +205,8 @@ class SerialArm:
     def tip_state(self, q: torch.Tensor, qd: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(:meth:`forward_kinematics`, :meth:`tip_velocity`) of one state, both (..., 2), from one
         set of angles and their sines and cosines (the same arithmetic: the same values)."""
-        phi = self.absolute_angles(q)
-        lengths = self._const(q)["lengths"]
-        cos, sin = torch.cos(phi), torch.sin(phi)
-        ends = torch.cumsum(torch.stack((-lengths * cos, lengths * sin), dim=-1), dim=-2)
-        cols = torch.stack((lengths * sin, lengths * cos), dim=-2)
-        jac = torch.flip(torch.cumsum(torch.flip(cols, dims=(-1,)), dim=-1), dims=(-1,))
-        return ends[..., -1, :], (jac @ qd.unsqueeze(-1)).squeeze(-1)
+        trig = self._trig(q)
+        return self._ends(*trig)[..., -1, :], (self._jacobian(*trig) @ qd.unsqueeze(-1)).squeeze(-1)
 
     def com_jacobians(self, q: torch.Tensor) -> torch.Tensor:
         """Jacobians of every link's centre of mass, (..., n_links, 2, n_joints), mirrored frame.

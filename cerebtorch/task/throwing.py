@@ -260,15 +260,11 @@ class ThrowingTask(torch.nn.Module):
             self.learner.learn(batch, context, release_time, feedback)
         new_window, new_level = update_curriculum(cfg.curriculum, window, level, window_hit, too_high,
                                                   cfg.target.radius_m)
-        if self.half_widths_m.shape[1] == 1:            # one slot: the new values are the tables
-            self.half_widths_m, self.gain_levels = new_window[:, None], new_level[:, None]
-        else:
-            slot = self.target_slot[:, None]
-            self.half_widths_m = self.half_widths_m.scatter(1, slot, new_window[:, None])
-            self.gain_levels = self.gain_levels.scatter(1, slot, new_level[:, None])
-        # learner_finite(), and the throw: one finite check of the task's numbers, row by row
-        throw = torch.cat([state, torch.stack([release_time, flight.height_at_wall_m, self.half_width_m], -1)], -1)
-        dropped = self._guard(self.learner.finite().to(self.device) & rows_finite(throw), trial, NONFINITE_CHECKS[1])
+        slot = self.target_slot[:, None]
+        self.half_widths_m = self.half_widths_m.scatter(1, slot, new_window[:, None])
+        self.gain_levels = self.gain_levels.scatter(1, slot, new_level[:, None])
+        thrown = torch.cat([state, torch.stack([release_time, flight.height_at_wall_m], -1)], -1)   # one check, by rows
+        dropped = self._guard(self.learner_finite() & rows_finite(thrown), trial, NONFINITE_CHECKS[1])
         self.trial_count.add_(1)                       # in place, as += is (without Module.__setattr__)
         return TrialResult(
             trial=trial, alpha_per_s=alpha, gain_level=level, release_step=step,
