@@ -44,13 +44,13 @@ from dataclasses import dataclass, field
 import numba  # noqa: F401 - the kernels below are numba code
 import numpy as np
 import torch
-from numba.cpython.unsafe.tuple import tuple_setitem
 
 # the inputs' generator; its public names stay reachable here, where the network's users look
 from cerebtorch.bench.reference_inputs import (GAP_CELLS_LOG2, GAP_OUTCOMES, _capacity,  # noqa: F401
                                               dense_inputs, draw_input_spikes, gap_table, input_spikes,
                                               poisson_events, trial_seeds)
 from cerebtorch.network.compiled import compile_kernel, pick_kernel, kernel_thread_budget
+from cerebtorch.network.lanes import sum_rows
 from cerebtorch.network.neurons import (AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_step,
                                         neuron_step)
 from cerebtorch.validation import ConfigError, check_int, check_positive, check_range
@@ -180,11 +180,7 @@ def hebbian_pass(wb, times, starts, q, post, eta, d_x, cell_lanes):
     spike, and a fibre's row updated as soon as its spikes are summed."""
     n_cells = len(cell_lanes)
     for i in range(wb.shape[0]):
-        hebb = cell_lanes                          # zeros, in registers (a heap array's adds chain through memory)
-        for m in range(starts[i], starts[i + 1]):
-            qr = q[times[m]]
-            for j in range(n_cells):
-                hebb = tuple_setitem(hebb, j, hebb[j] + qr[j])
+        hebb = sum_rows(q, times, starts[i], starts[i + 1], cell_lanes)   # in vector registers, lane by lane in order
         wr = wb[i]
         for j in range(n_cells):
             nw = wr[j] + eta * ((1.0 - d_x) * hebb[j] - post[j] * wr[j])

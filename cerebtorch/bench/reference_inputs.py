@@ -13,6 +13,8 @@ import numba
 import numpy as np
 import torch
 
+from cerebtorch.network.lanes import add_row
+
 
 def trial_seeds(n_learners: int, generator: torch.Generator) -> np.ndarray:
     """One seed per learner for this trial's inputs, drawn from ``generator``."""
@@ -101,7 +103,6 @@ def draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts, w, y, ce
     i, t, k = 0, -1, 0                             # fibre, step within it, spikes so far
     starts[0] = 0
     record = fibres.shape[0] > 0
-    wr = w[0]
     while True:
         for m in range(_DRAW_BLOCK):
             z = base + np.uint64(m + 1) * _GOLDEN
@@ -125,15 +126,12 @@ def draw_input_spikes(seed, cells, cum, n_in, T, fibres, times, starts, w, y, ce
                     starts[i] = k
                     if i == n_in:
                         return k
-                wr = w[i]
             if k == times.shape[0]:
                 return -1
             if record:
                 fibres[k] = i
             times[k] = t
-            yr = y[t]
-            for j in range(len(cell_lanes)):
-                yr[j] += wr[j]
+            add_row(y, t, w, i, cell_lanes)        # y[t] += w[i], as one vector op per 4 cells
             k += 1
     return k
 
