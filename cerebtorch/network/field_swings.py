@@ -25,6 +25,7 @@ import numba
 import numpy as np
 import torch
 
+from cerebtorch.network.cell_step import cells_step
 from cerebtorch.network.compiled import compile_kernel, kernel_thread_budget, numpy_dtype, pick_kernel
 from cerebtorch.network.events import SpikeEvents, list_fired
 
@@ -55,13 +56,7 @@ def _product_swing_kernel_py(f0, f1, gain, off0, off1, n0s, n1s, starts, v, thr,
                     row = x[starts[g] + i * n1:starts[g] + (i + 1) * n1]
                     for j in range(n1):
                         row[j] = a * col[j]
-            for n in range(N):                     # swing_traces_cpu's neuron step, as there
-                vb = vb_n[n] * d_m + x[n] * one_minus_d_m
-                th = rest + (th_n[n] - rest) * d_th
-                spiked = vb >= th
-                th_n[n] = th + jump * (one if spiked else zero)
-                vb_n[n] = v_reset if (reset and spiked) else vb
-                fired[n] = 1 if spiked else 0
+            cells_step(x, vb_n, th_n, fired, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, zero, one)
             p = list_fired(fired, fired_words, index[b], p)
             ptr[b, t + 1] = p
 

@@ -54,6 +54,7 @@ import torch
 
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.compiled import compile_kernel, numpy_dtype, pick_kernel, kernel_thread_budget
+from cerebtorch.network.cell_step import cells_step, trace_step
 from cerebtorch.network.events import SpikeEvents, list_fired
 from cerebtorch.network.field_swings import product_swing_spikes_cpu
 from cerebtorch.network.neuron_model import NeuronModel, NeuronParams, NeuronPopulation
@@ -278,20 +279,9 @@ def _swing_kernel_py(drive, v, thr, traces, ptr, index, d_m, one_minus_d_m, d_th
         p = 0
         ptr[b, 0] = 0
         for t in range(T):
-            x = drive[b, t]
-            y = traces[b, t]
-            # branch-free, so the compiler vectorises it: neuron_step's arithmetic, with the jump
-            # added as `th + J * spike` (adding J * 0 = 0 leaves th as it is, bit for bit)
-            for n in range(N):
-                vb = vb_n[n] * d_m + x[n] * one_minus_d_m
-                th = rest + (th_n[n] - rest) * d_th
-                spiked = vb >= th
-                th_n[n] = th + jump * (one if spiked else zero)
-                vb_n[n] = v_reset if (reset and spiked) else vb
-                a = decay * acc[n] + one_minus_decay * (1.0 if spiked else 0.0)
-                acc[n] = a
-                y[n] = a
-                fired[n] = 1 if spiked else 0
+            cells_step(drive[b, t], vb_n, th_n, fired, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, zero,
+                       one)
+            trace_step(fired, acc, traces[b, t], decay, one_minus_decay)
             p = list_fired(fired, fired_words, index[b], p)
             ptr[b, t + 1] = p
 
