@@ -15,8 +15,9 @@ float32) below that, where a factor is floored or the encoder cuts the drive to 
 each factor at :math:`e^{c/2}` keeps every product at least :math:`g\,e^{c}`, a normal number for
 :math:`g \ge 1`, which the CPU multiplies at full speed (a sub-normal product costs ~100 cycles).
 
-The neuron step is :func:`cerebtorch.network.neurons.swing_traces_cpu`'s, operation for
-operation; the constants come from the model (this module knows no parameters).
+The neuron step is :func:`cerebtorch.network.cell_step.cells_step`, the one
+:func:`cerebtorch.network.neurons.swing_traces_cpu`'s kernel calls; the constants come from the
+model (this module knows no parameters).
 """
 
 from __future__ import annotations

@@ -132,13 +132,6 @@ def sum_rows(typingctx, q, rows, start, stop, lanes):
         q_elem, acc_elem = context.get_value_type(q.dtype), context.get_value_type(lanes.dtype)
         intp, i32 = context.get_value_type(types.intp), ir.IntType(32)
         rows_arr = context.make_array(rows)(context, builder, rv)
-        q_arr = context.make_array(q)(context, builder, qv)
-
-        def bytes_of(data):
-            return builder.bitcast(data, ir.IntType(8).as_pointer())
-
-        row_step = builder.extract_value(rows_arr.strides, 0)                        # bytes
-        q_stride = builder.extract_value(q_arr.strides, 0)
         first_m = context.cast(builder, start_v, start, types.intp)
         stop_m = context.cast(builder, stop_v, stop, types.intp)
         parts = chunks(n)
@@ -166,9 +159,8 @@ def sum_rows(typingctx, q, rows, start, stop, lanes):
         builder.cbranch(builder.icmp_signed("<", m, stop_m), body, done)
 
         builder.position_at_end(body)
-        at = builder.bitcast(builder.gep(bytes_of(rows_arr.data), [builder.mul(m, row_step)]), rows_arr.data.type)
-        row = context.cast(builder, builder.load(at), rows.dtype, types.intp)
-        q_row = builder.bitcast(builder.gep(bytes_of(q_arr.data), [builder.mul(row, q_stride)]), q_arr.data.type)
+        row = builder.load(cgutils.get_item_pointer(context, builder, rows, rows_arr, [m]))      # rows[m]
+        q_row = _row_pointer(context, builder, q, qv, row, rows.dtype)
         new = [builder.fadd(acc, _convert(builder, _vload(builder, q_row, first, width, q_elem), q_elem, acc_elem,
                                           width))
                for acc, (first, width) in zip(accs, parts)]
