@@ -48,7 +48,7 @@ class Swing:
         self.G_inh = G_inh                      # (n_sc,)
         self.events = events                    # (granule, stellate) SpikeEvents on the compiled
         #                                         backend in spiking mode, for the event-driven drive
-        self._rebuild = rebuild                 # (population 0/1, rows or None) -> traces, when not held
+        self._rebuild = rebuild                 # (population 0/1, rows or None, fibres or None) -> traces, when not held
         self._fibres = None                     # :meth:`active_fibres`, made once
         self._active = None                     # :meth:`active_traces` of a held swing, made once
 
@@ -93,6 +93,8 @@ class Swing:
         if rows is None and self._active is not None:
             return self._active
         act_e, act_i = self.active_fibres()
+        if rows is not None and not self.holds_traces:     # rebuilt for those fibres only
+            return act_e, self._rebuild(0, rows, act_e), act_i, self._rebuild(1, rows, act_i)
         gran, stel = (self.granule, self.stellate) if rows is None else self.trace_rows(rows)
         out = (act_e, gran.index_select(1, act_e).contiguous(), act_i, stel.index_select(1, act_i).contiguous())
         if rows is None and self.holds_traces:
@@ -192,8 +194,8 @@ class GranuleSwings:
         inv_inh = 1.0 / (NORMALISATION_EPS + total_inh)
 
         def rebuilder(k: int):
-            def rebuild(population: int, rows):
-                return traces_from_events(events[population][k], sizes[population], tau, dt, dtype, rows)
+            def rebuild(population: int, rows, fibres=None):
+                return traces_from_events(events[population][k], sizes[population], tau, dt, dtype, rows, fibres)
             return rebuild
 
         return [Swing(t_s=t_s, granule=None, stellate=None, inv_norm_granule=inv_exc[k], inv_norm_stellate=inv_inh[k],

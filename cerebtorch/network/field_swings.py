@@ -14,6 +14,10 @@ last place) where it is at least :math:`g\,e^{c/2}`, and by at most :math:`g\,e^
 float32) below that, where a factor is floored or the encoder cuts the drive to 0: flooring
 each factor at :math:`e^{c/2}` keeps every product at least :math:`g\,e^{c}`, a normal number for
 :math:`g \ge 1`, which the CPU multiplies at full speed (a sub-normal product costs ~100 cycles).
+The neuron step's :math:`x (1 - d_m)` of such a drive is still sub-normal where
+:math:`g (1 - d_m) < 1` (the defaults: g = 3, :math:`1 - d_m = 0.22`), so the kernel raises each
+drive to at least :func:`drive_floor` (~1e-37 in float32) before the step: the spikes are the same,
+and the float32 kernel ~1.4x faster per cell-step.
 
 The neuron step is :func:`cerebtorch.network.cell_step.cells_step`, the one
 :func:`cerebtorch.network.neurons.swing_traces_cpu`'s kernel calls; the constants come from the
@@ -30,10 +34,10 @@ from cerebtorch.network.cell_step import cells_step
 from cerebtorch.network.compiled import compile_kernel, kernel_thread_budget, numpy_dtype, pick_kernel
 from cerebtorch.network.events import SpikeEvents, list_fired
 
-__all__ = ["axis_exponents_cpu", "product_swing_spikes_cpu"]
+__all__ = ["axis_exponents_cpu", "drive_floor", "product_swing_spikes_cpu"]
 
 
-def _product_swing_kernel_py(f0, f1, gain, off0, off1, n0s, n1s, starts, v, thr, ptr, index,
+def _product_swing_kernel_py(f0, f1, gain, floor, off0, off1, n0s, n1s, starts, v, thr, ptr, index,
                              d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, zero, one):
     B, N = v.shape
     T = f0.shape[1]
@@ -56,7 +60,8 @@ def _product_swing_kernel_py(f0, f1, gain, off0, off1, n0s, n1s, starts, v, thr,
                     a = gain * r0[off0[g] + i]
                     row = x[starts[g] + i * n1:starts[g] + (i + 1) * n1]
                     for j in range(n1):
-                        row[j] = a * col[j]
+                        y = a * col[j]
+                        row[j] = floor if y < floor else y
             cells_step(x, vb_n, th_n, fired, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, zero, one)
             p = list_fired(fired, fired_words, index[b], p)
             ptr[b, t + 1] = p
@@ -100,6 +105,25 @@ def axis_exponents_cpu(rows: torch.Tensor, segments: np.ndarray, centre: torch.T
     return out
 
 
+def drive_floor(d_m: float, one_minus_d_m: float, threshold_rest: float, dtype: torch.dtype) -> float:
+    r"""The least drive the product kernel passes to the neuron step: :math:`2\,\text{tiny} /
+    (d_m (1 - d_m))` (tiny = the dtype's smallest normal number); 0 (no floor) where
+    :math:`d_m (1 - d_m) < 2^{-19}`, so that the floor would not be tiny itself, or where it would
+    not lie far below the resting threshold.
+
+    A cell far from its field is driven at about :math:`g\,\text{tiny}` (both factors floored),
+    and the step's :math:`x (1 - d_m)` is then sub-normal, which costs the CPU ~3x per cell-step.
+    From this floor up, :math:`x (1 - d_m)` and (from the first step on) :math:`v\,d_m` stay
+    normal. It changes no spike: a membrane driven near the floor stays below it (~1e-37 in
+    float32, against a threshold near 1), and where the cell's drive later rises, the difference
+    (at most the floor) is far below half a unit in the last place of a membrane near threshold
+    and rounds away (tests/network/test_field_swings.py compares the spikes with the unfloored
+    drive's; docs/performance.md)."""
+    finfo = torch.finfo(dtype)
+    floor = 2.0 * finfo.tiny / (d_m * one_minus_d_m)
+    return floor if floor <= 2.0**20 * finfo.tiny and floor < finfo.eps * threshold_rest else 0.0
+
+
 def product_swing_spikes_cpu(f0: torch.Tensor, f1: torch.Tensor, gain: float, layout, n_cells: int,
                              constants: tuple, threshold_rest: float) -> list[SpikeEvents]:
     """Adaptive-threshold neurons from rest under the product drive of ``f0`` (B, T, sum n0) and
@@ -120,9 +144,10 @@ def product_swing_spikes_cpu(f0: torch.Tensor, f1: torch.Tensor, gain: float, la
     thr = np.full((B, n_cells), threshold_rest, dtype=np_dtype)
     ptr = np.empty((B, T + 1), dtype=np.int64)
     index = np.empty((B, T * n_cells), dtype=np.int64)   # pages are touched only as spikes are written
+    floor = drive_floor(constants[0], constants[1], threshold_rest, f0.dtype)
     with kernel_thread_budget():
         pick_kernel(_product_swing_kernel, B)(
-            f0.contiguous().numpy(), f1.contiguous().numpy(), np_dtype(gain), g[:, 0].copy(), g[:, 1].copy(),
+            f0.contiguous().numpy(), f1.contiguous().numpy(), np_dtype(gain), np_dtype(floor), g[:, 0].copy(), g[:, 1].copy(),
             g[:, 2].copy(), g[:, 3].copy(), g[:, 4].copy(), v, thr, ptr, index, *constants,
             np_dtype(0.0), np_dtype(1.0))
     return [SpikeEvents(ptr[b].copy(), index[b, : ptr[b, -1]].copy()) for b in range(B)]

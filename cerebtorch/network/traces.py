@@ -113,14 +113,14 @@ def trace_sums_from_events(events: list, n: int, weights: torch.Tensor, tau_s: f
             torch.from_numpy(per_step))
 
 
-def _traces_at_kernel_py(ptr, index, rows, decay, one_minus_decay, out):
+def _traces_at_kernel_py(ptr, index, rows, fibres, n_fibres, decay, one_minus_decay, out):
     T = ptr.shape[0] - 1
     weight = np.empty(T)                    # (1 - d) d^k, k steps after a spike
     w = one_minus_decay
     for k in range(T):
         weight[k] = w
         w *= decay
-    acc = np.zeros(out.shape[1])
+    acc = np.zeros(n_fibres)
     for r in range(rows.shape[0]):
         t = rows[r]
         acc[:] = 0.0
@@ -128,26 +128,29 @@ def _traces_at_kernel_py(ptr, index, rows, decay, one_minus_decay, out):
             w = weight[t - s]
             for p in range(ptr[s], ptr[s + 1]):
                 acc[index[p]] += w
-        for n in range(out.shape[1]):
-            out[r, n] = acc[n]
+        for f in range(fibres.shape[0]):    # cast to out's dtype as torch's .to() rounds: to nearest
+            out[r, f] = acc[fibres[f]]
 
 
 _traces_at_kernel = numba.njit(cache=True)(_traces_at_kernel_py)
 
 
 def traces_from_events(events, n: int, tau_s: float, dt_s: float, dtype: torch.dtype,
-                       rows: torch.Tensor | None = None) -> torch.Tensor:
+                       rows: torch.Tensor | None = None, fibres: torch.Tensor | None = None) -> torch.Tensor:
     r"""A swing's PF traces rebuilt from its spike lists at steps ``rows`` (L,) (default: every
-    step): (L, n) in ``dtype``.
+    step) for fibres ``fibres`` (F,) (default: all n): (L, F) in ``dtype``.
 
     Each value is :math:`\sum_{s \le t} (1-d) d^{t-s}` over the fibre's spikes, summed in float64
     in time order and then cast: the trace filter of :func:`exponential_filter` in closed form
     (its recursion gives the same number to float64 rounding). A row costs the spikes before it,
-    not a pass over all n fibres per step, so a few rows (a release window) are cheap.
+    not a pass over all n fibres per step, so a few rows (a release window) are cheap; asking for
+    the fibres that spiked only (as the LTP does) gives ``traces_from_events(...)[:, fibres]`` bit
+    for bit without writing the silent ones.
     """
     T = events.ptr.shape[0] - 1
     steps = np.arange(T, dtype=np.int64) if rows is None else rows.detach().cpu().to(torch.int64).numpy()
+    chosen = np.arange(n, dtype=np.int64) if fibres is None else fibres.detach().cpu().to(torch.int64).numpy()
     d = math.exp(-dt_s / tau_s)
-    out = np.empty((steps.shape[0], n))
-    _traces_at_kernel(events.ptr, events.index, steps, float(d), float(1.0 - d), out)
-    return torch.from_numpy(out).to(dtype)
+    out = torch.empty(steps.shape[0], chosen.shape[0], dtype=dtype)
+    _traces_at_kernel(events.ptr, events.index, steps, chosen, n, float(d), float(1.0 - d), out.numpy())
+    return out

@@ -48,6 +48,25 @@ def test_active_traces_are_the_columns_of_fibres_with_positive_sums():
     assert swing.active_traces()[1] is gran              # a held swing keeps them
 
 
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_one_off_active_traces_are_the_full_traces_columns(dtype):
+    """A one-off swing rebuilds only the active fibres' traces in a window: the columns of its
+    full rebuilt traces at those steps, bit for bit (the same float64 sums, cast as torch casts),
+    and the silent fibres' columns of the full traces are zero."""
+    task = ThrowingTask(ThrowingConfig(dtype=dtype, noise=NoiseParams(sensory_sd=0.01)), n_learners=2, seed=4)
+    swing, _ = task.learner.groups(task.swing_batch(task._draws()[1]))[0]
+    assert not swing.holds_traces
+    rows = torch.tensor([0, 120, 121, 260, 499])
+    act_e, gran, act_i, stel = swing.active_traces(rows)
+    assert gran.dtype == stel.dtype == getattr(torch, dtype) and gran.shape == (5, len(act_e))
+    full_e, full_i = swing.granule[rows], swing.stellate[rows]     # rebuilt in full from here on
+    assert float(gran.abs().sum()) > 0
+    assert torch.equal(gran, full_e[:, act_e]) and torch.equal(stel, full_i[:, act_i])
+    silent = torch.ones(full_e.shape[1], dtype=torch.bool)
+    silent[act_e] = False
+    assert float(full_e[:, silent].abs().sum()) == 0.0
+
+
 def test_ltp_kernel_writes_only_kept_synapses_of_active_fibres():
     """Synapses of silent fibres and of PCs whose change is discarded are left as they were (bit
     for bit), and the kept ones are the instar update computed here in float64 from its formula."""

@@ -12,6 +12,7 @@ import torch
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.events import spike_events
+from cerebtorch.network.field_swings import drive_floor
 from cerebtorch.network.neurons import swing_traces_cpu
 from cerebtorch.network.traces import exponential_filter, trace_sums_from_events
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
@@ -61,6 +62,24 @@ def test_fused_product_kernel_equals_the_materialised_drive_through_the_swing_ke
         assert sum(int(e.ptr[-1]) for e in events) > 100
         for mine, ref in zip(events, ref_events):
             assert np.array_equal(mine.ptr, ref.ptr) and np.array_equal(mine.index, ref.index)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_drive_floor_keeps_the_neuron_step_out_of_the_sub_normal_range(dtype):
+    """From the product kernel's drive floor up, the step's x (1 - d_m) is normal, and so is
+    v d_m once a cell has stepped from rest (v >= floor (1 - d_m)); a quarter of it would not do.
+    A decay so extreme that the floor would not be tiny gets no
+    floor (0)."""
+    finfo = torch.finfo(dtype)
+    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[dtype]
+    for tau_ratio in (0.1, 0.25, 1.0, 4.0):              # dt / tau_m
+        d = math.exp(-tau_ratio)
+        floor = drive_floor(d, 1.0 - d, 1.0, dtype)
+        x, dm, om = np_dtype(floor), np_dtype(d), np_dtype(1.0 - d)
+        assert x * om >= finfo.tiny and (x * om) * dm >= finfo.tiny
+        assert np_dtype(floor / 4) * om < finfo.tiny or np_dtype(floor / 4) * om * dm < finfo.tiny
+        assert 0 < floor < finfo.eps * 1e-20                # far below a membrane's rounding at threshold
+    assert drive_floor(1e-300, 1.0 - 1e-300, 1.0, dtype) == 0.0
 
 
 def test_axis_exponents_kernel_is_the_torch_expression():
