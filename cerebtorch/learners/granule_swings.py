@@ -187,7 +187,7 @@ class GranuleSwings:
         (:func:`~cerebtorch.network.traces.traces_from_events`)."""
         dt, tau, dtype = self.task.dt_s, self.task.encoding.trace_tau_s, self.dtype
         sizes = (self.encoder.n_granule, self.encoder.n_stellate)
-        sums = [[x.to(dtype) for x in trace_sums_from_events(ev, n, w, tau, dt)]
+        sums = [trace_sums_from_events(ev, n, w, tau, dt, dtype)
                 for ev, n, w in zip(events, sizes, (state_ab, 1.0 - state_ab))]
         (G_exc, A_exc, total_exc), (G_inh, A_inh, total_inh) = sums
         inv_exc = 1.0 / (NORMALISATION_EPS + total_exc)

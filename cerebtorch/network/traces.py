@@ -58,37 +58,45 @@ def exponential_filter_cpu(x: torch.Tensor, tau_s: float, dt_s: float) -> torch.
     return y
 
 
-def _event_sums_kernel_py(ptr, index, weights, decay, total, weighted, per_step):
+def _event_sums_kernel_py(ptr, index, weights, decay, scale_total, scale_weighted, total, weighted, per_step):
     S, T, K = weights.shape
+    n = total.shape[1]
     tail = np.empty(T)
     remaining = 1.0                         # d^(T - s), from s = T down
     for s in range(T - 1, -1, -1):
         remaining *= decay
         tail[s] = 1.0 - remaining           # sum_{t >= s} (1 - d) d^(t - s)
-    later = np.zeros((T + 1, K))            # later[s] = sum_{t >= s} d^(t - s) weights[t]
-    for q in range(S):
+    for q in numba.prange(S):
         w = weights[q]
+        later = np.zeros((T + 1, K))        # later[s] = sum_{t >= s} d^(t - s) weights[t]
         for s in range(T - 1, -1, -1):
             for k in range(K):
                 later[s, k] = w[s, k] + decay * later[s + 1, k]
+        acc = np.zeros(n)                   # this swing's sums in float64, scaled and cast at the end
+        acc_w = np.zeros((n, K))
         level = 0.0
         for s in range(T):
             for p in range(ptr[q, s], ptr[q, s + 1]):
-                n = index[p]
-                total[q, n] += tail[s]
+                f = index[p]
+                acc[f] += tail[s]
                 for k in range(K):
-                    weighted[q, n, k] += later[s, k]
+                    acc_w[f, k] += later[s, k]
             level = decay * level + (1.0 - decay) * (ptr[q, s + 1] - ptr[q, s])
             per_step[q, s] = level
+        for f in range(n):                  # stored in the outputs' dtype, rounded to nearest as torch's .to()
+            total[q, f] = acc[f] * scale_total
+            for k in range(K):
+                weighted[q, f, k] = acc_w[f, k] * scale_weighted
 
 
-_event_sums_kernel = numba.njit(cache=True)(_event_sums_kernel_py)
+_event_sums_kernel = compile_kernel(_event_sums_kernel_py)
 
 
-def trace_sums_from_events(events: list, n: int, weights: torch.Tensor, tau_s: float, dt_s: float
-                           ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def trace_sums_from_events(events: list, n: int, weights: torch.Tensor, tau_s: float, dt_s: float,
+                           dtype: torch.dtype = torch.float64) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     r"""Sums of the traces of S swings' spikes, from their spike lists alone (no (T, n) pass):
-    ``(dt sum_t y_t (S, n), dt y^T w (S, n, K), sum_n y_t (S, T))``, float64, for ``events`` S
+    ``(dt sum_t y_t (S, n), dt y^T w (S, n, K), sum_n y_t (S, T))``, summed and scaled in float64
+    and then stored in ``dtype`` (rounded to nearest, as ``.to(dtype)`` rounds), for ``events`` S
     :class:`~cerebtorch.network.events.SpikeEvents` of ``n`` fibres and ``weights`` (S, T, K).
 
     A spike at step s adds :math:`(1-d) d^{t-s}` to its fibre's trace at every :math:`t \ge s`
@@ -96,7 +104,8 @@ def trace_sums_from_events(events: list, n: int, weights: torch.Tensor, tau_s: f
     :math:`1 - d^{T-s}` to the total and :math:`(1-d) \sum_{t \ge s} d^{t-s} w_t` to the weighted
     sum (an anti-causal filter of ``w``, once per swing); the total trace per step is the same
     recursion on the spike counts. O(spikes K + T K) instead of O(T n K), and in exact
-    arithmetic what the sums of the traces give (float64, so to ~1e-15 of them).
+    arithmetic what the sums of the traces give (float64, so to ~1e-15 of them). The swings run
+    in parallel on the kernel threads, each in its own scratch: the same bits on any count.
     """
     d = math.exp(-dt_s / tau_s)
     S, T, K = weights.shape
@@ -106,11 +115,13 @@ def trace_sums_from_events(events: list, n: int, weights: torch.Tensor, tau_s: f
         ptr[q] = ev.ptr + offset
         offset += int(ev.ptr[-1])
     index = np.concatenate([ev.index for ev in events]) if S else np.empty(0, np.int64)
-    total, weighted, per_step = np.zeros((S, n)), np.zeros((S, n, K)), np.empty((S, T))
-    _event_sums_kernel(ptr, index, weights.detach().to(torch.float64).contiguous().numpy(), float(d),
-                       total, weighted, per_step)
-    return (torch.from_numpy(total).mul_(dt_s), torch.from_numpy(weighted).mul_(dt_s * (1.0 - d)),
-            torch.from_numpy(per_step))
+    total, weighted = torch.empty(S, n, dtype=dtype), torch.empty(S, n, K, dtype=dtype)
+    per_step = torch.empty(S, T, dtype=dtype)
+    with kernel_thread_budget():
+        pick_kernel(_event_sums_kernel, S)(ptr, index, weights.detach().to(torch.float64).contiguous().numpy(),
+                                           float(d), float(dt_s), float(dt_s * (1.0 - d)), total.numpy(),
+                                           weighted.numpy(), per_step.numpy())
+    return total, weighted, per_step
 
 
 def _traces_at_kernel_py(ptr, index, rows, fibres, n_fibres, decay, one_minus_decay, out):

@@ -114,6 +114,23 @@ def test_trace_sums_from_spike_lists_are_the_sums_of_the_filtered_spikes(dtype):
     torch.testing.assert_close(per_step, traces.sum(1), rtol=1e-12, atol=1e-15)
 
 
+def test_trace_sums_in_float32_are_the_float64_sums_rounded():
+    """Sums asked for in float32 are the float64 sums rounded to nearest, bit for bit (the kernel
+    scales and stores each swing's float64 sums in the output's dtype), swing by swing."""
+    gen = torch.Generator().manual_seed(1)
+    T, n, K, S = 200, 40, 3, 5
+    events = [spike_events((torch.rand(T, n, generator=gen) < 0.04).double()) for _ in range(S)]
+    weights = torch.rand(S, T, K, generator=gen)
+    exact = trace_sums_from_events(events, n, weights, 0.005, 0.001)
+    rounded = trace_sums_from_events(events, n, weights, 0.005, 0.001, torch.float32)
+    assert all(x.dtype == torch.float64 for x in exact) and all(x.dtype == torch.float32 for x in rounded)
+    for a, b in zip(exact, rounded):
+        assert float(a.abs().sum()) > 0 and torch.equal(a.to(torch.float32), b)
+    for q in range(S):                                   # each swing as if alone
+        alone = trace_sums_from_events(events[q:q + 1], n, weights[q:q + 1], 0.005, 0.001)
+        assert all(torch.equal(a[q], b[0]) for a, b in zip(exact, alone))
+
+
 @pytest.mark.parametrize("dtype,rtol", [("float32", 1e-6), ("float64", 1e-12)])
 def test_one_off_swing_traces_are_its_filtered_spikes(dtype, rtol):
     """A noisy swing keeps only its spike lists: its traces, rebuilt in full or at a few steps, are
