@@ -103,5 +103,16 @@ class RunConfigSaver(SaveConfigCallback):
     def save_config(self, trainer, pl_module, stage: str) -> None:
         path = Path(pl_module.run_dir) / self.config_filename
         # the call Lightning's own saver makes, into a temporary name
-        atomic_write(path, lambda tmp: self.parser.save(self.config, str(tmp), skip_none=False, overwrite=True,
-                                                        multifile=self.multifile))
+        atomic_write(path, lambda tmp: self.parser.save(self.config, str(tmp), overwrite=True,
+                                                        multifile=self.multifile, **keep_none_kwargs()))
+
+
+def keep_none_kwargs() -> dict:
+    """The keyword that makes jsonargparse's ``save`` write entries whose value is None (a config
+    that says ``null`` should read back as it was): ``skip_unset=False`` from jsonargparse 4.49,
+    which deprecates ``skip_none`` and drops it in 5.0 (an unknown keyword is an error there),
+    ``skip_none=False`` before."""
+    import jsonargparse
+
+    major, minor = (int(x) for x in re.findall(r"\d+", jsonargparse.__version__)[:2])
+    return {"skip_unset": False} if (major, minor) >= (4, 49) else {"skip_none": False}
