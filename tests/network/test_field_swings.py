@@ -51,8 +51,9 @@ def test_product_drive_is_the_field_drive_to_rounding(population, dtype):
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_fused_product_kernel_equals_the_materialised_drive_through_the_swing_kernel(dtype):
-    """The drive made step by step inside the kernel is the materialised product, bit for bit:
-    the same spike lists as :func:`swing_traces_cpu` on :meth:`product_drive`."""
+    """The drive made step by step inside the kernel is the materialised product, raised to the
+    kernel's drive floor: the same spike lists as :func:`swing_traces_cpu` on
+    :meth:`product_drive`, which has no floor (so the floor changes no spike)."""
     enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
     mossy = noisy_mossy(3, seed=5).to(dtype)
     for name, neuron in enc._populations():
