@@ -69,8 +69,7 @@ def test_fused_product_kernel_equals_the_materialised_drive_through_the_swing_ke
 def test_drive_floor_keeps_the_neuron_step_out_of_the_sub_normal_range(dtype):
     """From the product kernel's drive floor up, the step's x (1 - d_m) is normal, and so is
     v d_m once a cell has stepped from rest (v >= floor (1 - d_m)); a quarter of it would not do.
-    A decay so extreme that the floor would not be tiny gets no
-    floor (0)."""
+    A decay so extreme that the floor would not be tiny gets no floor (0)."""
     finfo = torch.finfo(dtype)
     np_dtype = {torch.float32: np.float32, torch.float64: np.float64}[dtype]
     for tau_ratio in (0.1, 0.25, 1.0, 4.0):              # dt / tau_m
