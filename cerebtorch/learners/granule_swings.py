@@ -13,6 +13,7 @@ import torch
 
 from cerebtorch.network.backend import Backend
 from cerebtorch.network.cerebellum import NORMALISATION_EPS, inverse_norm
+from cerebtorch.network.compiled import torch_threads
 from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.threads import kernel_threads
 from cerebtorch.network.traces import trace_sums_from_events, traces_from_events
@@ -173,9 +174,13 @@ class GranuleSwings:
         for lo in range(0, mossy.shape[0], chunk):
             part = mossy[lo:lo + chunk]
             tr = self.encoder.population_traces(part.to(self.dtype), self.backend)  # (c, T, n_gc), (c, T, n_sc)
-            swings += [self._from_traces(t_s, part[k], tr.granule[k], tr.stellate[k],
-                                         None if tr.events is None else (tr.events[0][k], tr.events[1][k]))
-                       for k in range(part.shape[0])]
+            # the sums on one torch thread whatever count the caller set: BLAS splits a matrix
+            # product's sums between threads, and a swing has the same bits on any count
+            # (cerebtorch's own runs have torch on one thread already: cerebtorch.network.threads)
+            with torch_threads(1):
+                swings += [self._from_traces(t_s, part[k], tr.granule[k], tr.stellate[k],
+                                             None if tr.events is None else (tr.events[0][k], tr.events[1][k]))
+                           for k in range(part.shape[0])]
         return swings
 
     def _from_events(self, t_s, state_ab, events) -> list[Swing]:

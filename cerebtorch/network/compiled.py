@@ -101,6 +101,21 @@ def kernel_thread_budget():
 
 
 @contextlib.contextmanager
+def torch_threads(n: int):
+    """Run a block on ``n`` torch intra-op threads, then put torch's count back (also on an
+    exception). ``torch_threads(1)`` is for work whose bits would depend on the count a user set:
+    a matrix product (BLAS splits its sums between threads)."""
+    n_torch = torch.get_num_threads()
+    if n == n_torch:
+        yield
+        return
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(n_torch)
+
+
 def row_threads(n_rows: int):
     """Run a block of torch ops over ``n_rows`` independent rows on the kernels' thread budget
     (:func:`kernel_thread_budget`'s count), then put torch's count back (also on an exception).
@@ -121,13 +136,4 @@ def row_threads(n_rows: int):
     their vectorised main loop against the scalar tail at each chunk's end. torch's own grain
     sizes decide whether an op is split at all (32,768 elements for most, fewer for some).
     """
-    n_torch = torch.get_num_threads()
-    n = _budget() if n_rows >= 2 else 1
-    if n == n_torch:
-        yield
-        return
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(n_torch)
+    return torch_threads(_budget() if n_rows >= 2 else 1)

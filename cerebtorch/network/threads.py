@@ -11,6 +11,9 @@ OpenMP barrier for a worker the scheduler has parked). So the plan here is:
   blocks of row-wise ops over the learners (the release distribution, its sampling, the finite
   check), which run on the kernels' count (:func:`cerebtorch.network.compiled.row_threads`):
   torch splits those over rows, so their bits do not depend on it (and small ops not at all);
+  a cached swing's matrix product runs on one torch thread whatever the caller set
+  (:func:`cerebtorch.network.compiled.torch_threads`), so a task scripted without
+  :func:`apply_threads` on several torch threads gets the same bits too;
 - the compiled kernels run on :func:`default_threads` threads: one per
   :data:`LEARNERS_PER_THREAD` learners, at most the cores this process may run on, at least one.
 

@@ -83,6 +83,33 @@ def test_one_and_two_kernel_threads_give_bit_identical_trials(noise):
     assert torch.equal(one[1], two[1]) and torch.equal(one[2], two[2])
 
 
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_a_task_scripted_on_two_torch_threads_gives_the_one_thread_bits(dtype):
+    """A user who builds a ThrowingTask with torch on two threads (no ``apply_threads``) gets the
+    trials and weights of one thread: a cached swing's sums are made on one torch thread. (They
+    were not: BLAS split the matrix product's sums between the threads, and the weights moved in
+    their last bits from the first trial on.)"""
+    config = ThrowingConfig(dtype=dtype)
+
+    def run(n_torch: int):
+        torch.set_num_threads(n_torch)
+        try:
+            task = ThrowingTask(config, n_learners=4, seed=3)
+            initial = task.learner.w_exc.clone()
+            results = [task.trial() for _ in range(2)]
+            assert torch.get_num_threads() == n_torch          # the caller's count is put back
+        finally:
+            torch.set_num_threads(1)
+        assert not torch.equal(task.learner.w_exc, initial)            # not vacuous: it learnt
+        return results, task.learner.w_exc, task.learner.w_inh
+
+    one, two = run(1), run(2)
+    for k, (a, b) in enumerate(zip(one[0], two[0])):
+        for name in ("release_step", "release_time_s", "release_probability", "spikes", "gain_level"):
+            assert torch.equal(getattr(a, name), getattr(b, name)), f"trial {k}: {name} differs"
+    assert torch.equal(one[1], two[1]) and torch.equal(one[2], two[2])
+
+
 def _thread_ids_py(out):
     for b in numba.prange(out.shape[0]):
         out[b] = numba.get_thread_id()
