@@ -120,7 +120,10 @@ def drive_floor(d_m: float, one_minus_d_m: float, threshold_rest: float, dtype: 
     and rounds away (tests/network/test_field_swings.py compares the spikes with the unfloored
     drive's; docs/performance.md)."""
     finfo = torch.finfo(dtype)
-    floor = 2.0 * finfo.tiny / (d_m * one_minus_d_m)
+    product = float(d_m) * float(one_minus_d_m)   # in float64: the dtype's constants could underflow it to 0
+    if product == 0.0:
+        return 0.0
+    floor = 2.0 * finfo.tiny / product
     return floor if floor <= 2.0**20 * finfo.tiny and floor < finfo.eps * threshold_rest else 0.0
 
 

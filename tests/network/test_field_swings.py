@@ -4,6 +4,7 @@ the swing's sums and traces from its spike lists."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -80,6 +81,10 @@ def test_drive_floor_keeps_the_neuron_step_out_of_the_sub_normal_range(dtype):
         assert np_dtype(floor / 4) * om < finfo.tiny or np_dtype(floor / 4) * om * dm < finfo.tiny
         assert 0 < floor < finfo.eps * 1e-20                # far below a membrane's rounding at threshold
     assert drive_floor(1e-300, 1.0 - 1e-300, 1.0, dtype) == 0.0
+    with warnings.catch_warnings():                     # the kernel's constants are NumPy scalars of
+        warnings.simplefilter("error")                  # the dtype: their product must not underflow
+        assert drive_floor(np_dtype(1e-30), np_dtype(1.0), 1.0, dtype) == 0.0
+        assert drive_floor(np_dtype(0.0), np_dtype(1.0), 1.0, dtype) == 0.0
 
 
 def test_axis_exponents_kernel_is_the_torch_expression():
