@@ -97,3 +97,34 @@ def mean_kernel(psi_exc: torch.Tensor, psi_inh: torch.Tensor, gain_exc: float, g
     """k_bar: the mean over the swing of the PC input vector's squared norm (see module doc)."""
     k = gain_exc ** 2 * (psi_exc * psi_exc).sum(-1) + gain_inh ** 2 * (psi_inh * psi_inh).sum(-1)
     return float(k.mean().clamp(min=torch.finfo(k.dtype).tiny))
+
+
+def gated_teacher(e_hat: torch.Tensor, p_hat: torch.Tensor, mix: float) -> torch.Tensor:
+    r"""The teacher :math:`q = \mu\,\hat e + (1-\mu)\,\mathrm{normalise}(\hat e\,\hat p)` (B, T):
+    the release kernel, partly gated by the PC's own output so that repeated kept releases sharpen
+    the learned distribution below the kernel's width."""
+    gated = e_hat * p_hat
+    gated = gated / gated.sum(-1, keepdim=True).clamp(min=torch.finfo(gated.dtype).tiny)
+    return mix * e_hat + (1.0 - mix) * gated
+
+
+def uncertainty(e_hat: torch.Tensor, p_hat: torch.Tensor) -> torch.Tensor:
+    r""":math:`u = \max(0, \log(\max_t \hat e / \max_t \hat p))` (B,), in nats: how much broader the
+    PC's output is than the release kernel (about :math:`\log(T\,\hat e_{max})` for an untrained,
+    uniform output, 0 once the output is as sharp as the kernel)."""
+    peak_p = p_hat.amax(-1).clamp(min=torch.finfo(p_hat.dtype).tiny)
+    return torch.log(e_hat.amax(-1) / peak_p).clamp(min=0.0)
+
+
+def learner_supports(error: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each learner's own support ``[lo, hi)`` (B,) int64: the steps outside which its error (B, T)
+    is below ``SUPPORT_TOLERANCE`` of its largest (an all-zero row gives ``lo = hi = 0``)."""
+    a = error.abs()
+    inside = a >= SUPPORT_TOLERANCE * a.amax(-1, keepdim=True)
+    inside &= a > 0
+    T = error.shape[-1]
+    any_inside = inside.any(-1)
+    lo = inside.to(torch.uint8).argmax(-1)
+    hi = T - inside.flip(-1).to(torch.uint8).argmax(-1)
+    zero = torch.zeros_like(lo)
+    return torch.where(any_inside, lo, zero), torch.where(any_inside, hi, zero)
