@@ -3,8 +3,10 @@ r"""The paper's learner: B sets of Purkinje-cell weights that choose the release
 :meth:`CerebellarLearner.release_probability`: the swing -> mossy fibres -> granule/stellate
 traces (:mod:`cerebtorch.learners.granule_swings`) -> PC drive -> spikes -> the release PC's
 spike probability. :meth:`CerebellarLearner.learn`: the plasticity rule (``rule``, a plug-in of
-:mod:`cerebtorch.learners.rules`; the paper's AB–PF LTP with the CF discarding a miss's learning
-by default) changes every PC's weights in place.
+:mod:`cerebtorch.learners.rules`) changes every PC's weights in place: by default the self-timed
+release rule (:mod:`cerebtorch.learners.rules_self_timed`) for the release PC and the paper's AB–PF
+LTP for the state PCs; ``AbPfLtpParams`` is the paper's rule for every PC, with the CF discarding a
+miss's learning.
 
 It observes only what the paper's circuit receives: the mossy-fibre state during the swing, its
 own release command (AB), and after the throw the CF error and the too-high signal.
@@ -25,7 +27,8 @@ import torch
 
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
 from cerebtorch.learners.granule_swings import GranuleSwings
-from cerebtorch.learners.rules import AbPfLtpParams, RuleParams
+from cerebtorch.learners.rules import RuleParams
+from cerebtorch.learners.rules_self_timed import SelfTimedParams
 from cerebtorch.network.backend import Backend, choose_backend
 from cerebtorch.network.compiled import row_threads
 from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
@@ -45,8 +48,10 @@ class CerebellarParams(LearnerParams):
 
     purkinje: PurkinjeParams = field(default_factory=PurkinjeParams)
     """Purkinje layer, AB signals and release sampling"""
-    rule: RuleParams = field(default_factory=AbPfLtpParams)
-    """the plasticity rule (AB-PF LTP with CF forgetting, the paper's; or an ablation)"""
+    rule: RuleParams = field(default_factory=SelfTimedParams)
+    """the plasticity rule: the self-timed release rule (the default,
+    :class:`~cerebtorch.learners.rules_self_timed.SelfTimedParams`), the paper's AB-PF LTP with CF
+    forgetting (:class:`~cerebtorch.learners.rules.AbPfLtpParams`), or an ablation"""
 
     def check_task(self, task: TaskSpec) -> None:
         p = self.purkinje
@@ -211,11 +216,9 @@ class CerebellarLearner(Learner):
     # ------------------------------------------------------------------ learning
     @torch.no_grad()
     def learn(self, batch, ctx: CerebellarContext, release_time_s: torch.Tensor, feedback) -> None:
-        """The rule's change for every PC, applied in place.
-
-        The release command on the release PC's AB is centred ``purkinje.release_ab_lead_s``
-        before the release (0 in the paper)."""
-        self.rule.learn(self, ctx, release_time_s - self.purkinje.release_ab_lead_s, feedback)
+        """The rule's change for every PC, applied in place (the rule places the release command on
+        the release PC's AB, :meth:`~cerebtorch.learners.rules.PlasticityRule.command_centre`)."""
+        self.rule.learn(self, ctx, release_time_s, feedback)
 
     def finite(self) -> torch.Tensor:
         """(B,) True where every weight of the learner is finite.

@@ -91,7 +91,14 @@ class PlasticityRule(torch.nn.Module, abc.ABC):
     def learn(self, learner, context, release_time_s: torch.Tensor, feedback) -> None:
         """Apply this trial's change to ``learner.w_exc`` and ``learner.w_inh`` in place; ``context``
         is the trial's :class:`~cerebtorch.learners.cerebellar.CerebellarContext` (swing groups,
-        spikes, margins), ``release_time_s`` (B,) the release command's centres."""
+        spikes, margins), ``release_time_s`` (B,) the release times (:meth:`command_centre` gives
+        the release command's centres on the release PC's AB)."""
+
+    @staticmethod
+    def command_centre(learner, release_time_s: torch.Tensor) -> torch.Tensor:
+        """The centres (B,) of the release command on the release PC's AB: ``purkinje.release_ab_lead_s``
+        before each release (0 in the paper)."""
+        return release_time_s - learner.purkinje.release_ab_lead_s
 
 
 @dataclass(frozen=True)
@@ -113,7 +120,7 @@ class AbPfLtp(PlasticityRule):
         keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
         if self.params.cf_forgets:
             keep[:, 0] = ~feedback.cf_error
-        self.commit_ab_ltp(learner, context.groups, release_time_s, keep)
+        self.commit_ab_ltp(learner, context.groups, self.command_centre(learner, release_time_s), keep)
 
     @staticmethod
     def commit_ab_ltp(learner, groups, release_time_s, keep: torch.Tensor) -> None:
@@ -148,7 +155,7 @@ class CfLtd(PlasticityRule):
         w_exc[..., 0] = 1.0       # LTD can only carve a silent region out of a firing cell
 
     def learn(self, learner, context, release_time_s, feedback) -> None:
-        groups = context.groups
+        groups, release_time_s = context.groups, self.command_centre(learner, release_time_s)
         keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
         fast = learner.backend.fast and learner.purkinje.ab_spontaneous > 0
         dw_exc, dw_inh, burst_exc = (pending_grouped if fast else pending_reference)(learner, groups, release_time_s)

@@ -79,6 +79,7 @@ class MatchedRelease(AbPfLtp):
         self._features.clear()
 
     def learn(self, learner, context, release_time_s, feedback) -> None:
+        release_time_s = self.command_centre(learner, release_time_s)
         self._learn_release(learner, context, release_time_s, feedback.cf_error if self.params.cf_forgets else None)
         keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
         keep[:, 0] = False                         # the release PC learned above; the paper's rule teaches the rest
