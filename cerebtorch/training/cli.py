@@ -56,6 +56,7 @@ from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.training.placement import RunConfigSaver, check_config_files, place_run, resume_run_dir
 from cerebtorch.training.resume import check_checkpoint, model_fingerprint
+from cerebtorch.training.resume_rule import adopt_checkpoint_rule
 from cerebtorch.validation import ConfigError
 
 __all__ = ["CerebCLI", "check_checkpoint", "choose_strategy", "fit_command", "processes_per_node"]
@@ -75,6 +76,10 @@ TRAINER_DEFAULTS = {
 
 
 class CerebCLI(LightningCLI):
+    def parse_arguments(self, parser, args) -> None:
+        self.raw_args = list(args or [])
+        super().parse_arguments(parser, args)
+
     def add_core_arguments_to_parser(self, parser) -> None:
         """The model, data and run options first (``--help`` leads with them), the Trainer's last."""
         parser.add_lightning_class_args(self._model_class, "model", subclass_mode=self.subclass_mode_model)
@@ -115,6 +120,9 @@ class CerebCLI(LightningCLI):
         ckpt = cfg.get("ckpt_path")
         self.resume_version: int | None = None
         if ckpt:
+            note = adopt_checkpoint_rule(cfg, self.raw_args, ckpt)
+            if note:
+                print(f"cerebtorch fit: {note}", file=sys.stderr)
             ckpt_root, ckpt_name, self.resume_version = resume_run_dir(ckpt)
             if self.resume_version is not None:        # resume in the checkpoint's own run directory
                 root, name = ckpt_root, ckpt_name

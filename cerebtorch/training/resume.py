@@ -63,6 +63,7 @@ def check_checkpoint(path: str | Path, model, allow_config_change: bool = False)
     if not verify_integrity(ckpt, path):
         print(f"cerebtorch fit: note: {path} was written before checkpoints carried a content digest; "
               "its integrity is not verified", file=sys.stderr)
+    _check_config(path, ckpt.get(META_KEY), model, allow_config_change)   # first: it names what differs
     state, expected = ckpt["state_dict"], model.state_dict()
     missing = sorted(set(expected) - set(state))
     unexpected = sorted(set(state) - set(expected))
@@ -79,17 +80,22 @@ def check_checkpoint(path: str | Path, model, allow_config_change: bool = False)
                                f"(n_learners={model.task.n_learners})")
     _check_streams(path, state.get("task._extra_state"), model.task.n_learners)
     trial = _trial_counter(path, state.get("task.trial_count"))
-    meta = ckpt.get(META_KEY)
-    if isinstance(meta, dict) and isinstance(meta.get("model"), dict) and meta["model"]:
-        diff = config_differences(meta["model"], model_fingerprint(model))
-        if diff and not allow_config_change:
-            shown = "; ".join(diff[:6]) + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
-            raise RunFileError(f"{path}: written for another model config ({shown}); resume with the "
-                               "checkpoint's config, or pass --run.allow_config_change true to resume anyway")
-        if diff:
-            print(f"cerebtorch fit: warning: resuming {path} with {len(diff)} model setting(s) changed: "
-                  f"{'; '.join(diff[:6])}", file=sys.stderr)
     return trial
+
+
+def _check_config(path: Path, meta, model, allow_config_change: bool) -> None:
+    """The checkpoint's stored model config against this run's: refused with the differing keys
+    named (or a warning, with ``allow_config_change``)."""
+    if not (isinstance(meta, dict) and isinstance(meta.get("model"), dict) and meta["model"]):
+        return
+    diff = config_differences(meta["model"], model_fingerprint(model))
+    if diff and not allow_config_change:
+        shown = "; ".join(diff[:6]) + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
+        raise RunFileError(f"{path}: written for another model config ({shown}); resume with the "
+                           "checkpoint's config, or pass --run.allow_config_change true to resume anyway")
+    if diff:
+        print(f"cerebtorch fit: warning: resuming {path} with {len(diff)} model setting(s) changed: "
+              f"{'; '.join(diff[:6])}", file=sys.stderr)
 
 
 def _check_streams(path: Path, extra, n_learners: int) -> None:
