@@ -4,7 +4,8 @@
 # (height, theta_dot) let the Purkinje cells learn height-specific release states.
 # The release command leads the release by 2 ms: at 0 (the paper's value) the learners first learn
 # the three heights and then lose them (docs/extensions.md).
-# The same configuration as cerebtorch.studies.heights.heights_config(lead_s=0.002).
+# The same configuration as cerebtorch.studies.heights.heights_config(lead_s=0.002). It pins the paper's
+# rule: the default rule (self-timed) needs no lead (docs/robustness.md covers 2-4 m targets with it).
 model:
   n_learners: 16
   seed: 0
@@ -38,6 +39,7 @@ model:
     learner:
       class_path: cerebtorch.learners.cerebellar.CerebellarParams
       init_args:
+        rule: {class_path: cerebtorch.learners.rules.AbPfLtpParams}   # the paper's rule, which needs the lead
         purkinje:
           release_ab_lead_s: 0.002
 trainer:

@@ -40,6 +40,8 @@ model:
     learner:
       class_path: cerebtorch.learners.cerebellar.CerebellarParams
       init_args:
+        # the paper's rule; the default rule (self-timed) needs no lead (docs/robustness.md)
+        rule: {class_path: cerebtorch.learners.rules.AbPfLtpParams}
         purkinje:
           # the release command leads the release by 3 ms, cancelling the release PC's membrane lag;
           # without it the two-link learners drift late and lose the target (docs/extensions.md)

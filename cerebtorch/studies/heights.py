@@ -31,6 +31,7 @@ from cerebtorch.network.cerebellum import PurkinjeParams
 from cerebtorch.network.encoding import PAIRS, EncodingParams, FieldGrid, MossyVariable, default_variables
 from cerebtorch.task.targets import TargetHeights
 from cerebtorch.learners.cerebellar import CerebellarParams
+from cerebtorch.learners.rules import AbPfLtpParams
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
 
 HEIGHTS_M = (2.0, 3.0, 4.0)
@@ -56,11 +57,12 @@ def heights_encoding(sense_height: bool = True) -> EncodingParams:
 
 def heights_config(heights_m=HEIGHTS_M, per: str = "trial", sense_height: bool = True,
                    lead_s: float = 0.0) -> ThrowingConfig:
-    """The paper's model and task aiming at ``heights_m``, each with its own window and gain;
+    """The paper's model (and rule) and task aiming at ``heights_m``, each with its own window and gain;
     ``lead_s``: the release command's lead (``learner.purkinje.release_ab_lead_s``, 0 in the paper)."""
     return ThrowingConfig(targets=TargetHeights(heights_m=list(heights_m), per=per),
                           encoding=heights_encoding(sense_height),
-                          learner=CerebellarParams(purkinje=PurkinjeParams(release_ab_lead_s=lead_s)))
+                          learner=CerebellarParams(purkinje=PurkinjeParams(release_ab_lead_s=lead_s),
+                                                           rule=AbPfLtpParams()))
 
 
 def run_condition(config: ThrowingConfig, n_learners: int, n_trials: int, seed: int = 0):

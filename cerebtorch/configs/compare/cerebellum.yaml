@@ -1,6 +1,6 @@
-# label: cerebellum (full model)
+# label: cerebellum, the paper's rule
 # Comparison run 'cerebellum' (docs/comparators.md; all five: python -m cerebtorch.studies.compare).
-# The full model (AB-PF LTP, the CF discards a miss's learning): the reference.
+# The full model with the paper's rule (AB-PF LTP, the CF discards a miss's learning): the reference.
 # Same task, curriculum, trial budget and seeds (learner b: seed 0 + b) as the other four.
 model:
   n_learners: 32
@@ -9,6 +9,8 @@ model:
   config:
     learner:
       class_path: cerebtorch.learners.cerebellar.CerebellarParams
+      init_args:
+        rule: {class_path: cerebtorch.learners.rules.AbPfLtpParams}
 trainer:
   accelerator: cpu
   callbacks:                # what the run logs and saves (cerebtorch.training.callbacks)
