@@ -13,6 +13,8 @@ A grid YAML (``configs/robustness/default.yaml``)::
       - scale: {keys: [learner.purkinje.release_bias], factors: [0.5, 2.0]}   # x the mechanism's value
       - config: configs/heights.yaml                 # a whole fit config ...
         set: {learner.purkinje.release_ab_lead_s: 0.0}   # ... with keys changed
+      - scale: {keys: [learner.rule.rate], factors: [0.5, 2.0]}
+        mechanisms: [matched]                        # only for these (a key the others lack)
 
 A dotted key walks the config's nested mapping (``model.config`` of a fit YAML); through a
 plug-in (a mapping with ``class_path``) it goes on into the plug-in's ``init_args``, so
@@ -109,10 +111,15 @@ def expand(grid: dict, root: Path = Path(".")) -> list[Run]:
         raise ConfigError("grid: 'mechanisms' must be a mapping of name -> overrides, 'conditions' a list")
     runs: list[Run] = []
     for i, entry in enumerate(conditions):
-        if not isinstance(entry, dict) or not set(entry) <= {"name", "config", "set", "scale"}:
-            raise ConfigError(f"grid condition {i}: a mapping of name, config, set and scale, got {entry!r}")
+        if not isinstance(entry, dict) or not set(entry) <= {"name", "config", "set", "scale", "mechanisms"}:
+            raise ConfigError(f"grid condition {i}: a mapping of name, config, set, scale and mechanisms, got {entry!r}")
+        only = entry.get("mechanisms")
+        if only is not None and (not isinstance(only, list) or not set(only) <= set(mechanisms)):
+            raise ConfigError(f"grid condition {i}: mechanisms must list some of {sorted(mechanisms)}, got {only!r}")
         base, stem = _base(entry, root)
         for mech, overrides in mechanisms.items():
+            if only is not None and mech not in only:
+                continue
             if not isinstance(overrides, dict):
                 raise ConfigError(f"grid mechanism {mech!r}: a mapping of dotted keys, got {overrides!r}")
             for name, data in _variants(entry, base, overrides, stem, i):

@@ -79,3 +79,21 @@ def test_a_tiny_grid_writes_every_output(tmp_path):
     assert len(csv) == 3 and csv[0].startswith("condition,mechanism")
     assert "height_m=3.5" in (tmp_path / "out" / "robustness.md").read_text()
     assert (tmp_path / "out" / "robustness.png").stat().st_size > 10_000
+
+
+def test_a_condition_can_be_limited_to_the_mechanisms_that_have_its_key():
+    grid = {"mechanisms": {"paper": {"learner.rule": {"class_path": "cerebtorch.learners.rules.AbPfLtpParams"}},
+                           "self_timed": {"learner.rule": {
+                               "class_path": "cerebtorch.learners.rules_self_timed.SelfTimedParams"}}},
+            "conditions": [{"name": "defaults"},
+                           {"scale": {"keys": ["learner.rule.teacher_sigma_s"], "factors": [2.0]},
+                            "mechanisms": ["self_timed"]}]}
+    runs = expand(grid, ROOT)
+    assert [(r.condition, r.mechanism) for r in runs] == [("defaults", "paper"), ("defaults", "self_timed"),
+                                                          ("teacher_sigma_s x2", "self_timed")]
+    assert config_from_dict(runs[-1].config).learner.rule.teacher_sigma_s == pytest.approx(0.002)
+    with pytest.raises(ConfigError, match="mechanisms must list some of"):
+        expand({**grid, "conditions": [{"name": "x", "mechanisms": ["nope"]}]}, ROOT)
+    with pytest.raises(ConfigError, match="teacher_sigma_s"):       # without the limit the paper's rule lacks it
+        expand({**grid, "conditions": [{"scale": {"keys": ["learner.rule.teacher_sigma_s"], "factors": [2.0]}}]},
+               ROOT)

@@ -10,6 +10,8 @@ mechanisms:
     learner.rule: {class_path: cerebtorch.learners.rules.AbPfLtpParams}
   matched:                # the release PC matches its own output to the kept release (docs/robustness.md)
     learner.rule: {class_path: cerebtorch.learners.rules_matched.MatchedParams}
+  self_timed:             # the default: matching timed by the release spike, steps scaled by uncertainty
+    learner.rule: {class_path: cerebtorch.learners.rules_self_timed.SelfTimedParams}
 conditions:
   - name: defaults
   - scale:
