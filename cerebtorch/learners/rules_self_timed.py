@@ -132,20 +132,25 @@ class SelfTimedRelease(AbPfLtp):
     def errors(self, learner, context, release_time_s, cf_error):
         """What the release PC learns from this trial, per learner: ``(error (B, T) float64, rate (B,)
         float64 signed (+ kept, - CF LTD), release step (B,) int64, room (B,) float64)``: the room is
-        how far (threshold units) a kept throw may raise the margin at the release step."""
+        how far (threshold units) a kept throw may raise the margin at the release step. The
+        teacher lives in a window around the release (:func:`~cerebtorch.network.release_matching.kernel_window`)."""
         q, p, dt = self.params, learner.purkinje, learner.task_spec.dt_s
         beta = p.release_noise_beta
         t = context.groups[0][0].t_s
         margin = context.margin[..., 0].to(torch.float64)                         # (B, T)
         p_hat = matching.normalised_output(margin, beta)
-        e_hat = matching.normalised_command(t, release_time_s, q.teacher_sigma_s, dt)
-        error = matching.gated_teacher(e_hat, p_hat, q.teacher_mix) - p_hat
+        rows, e_hat = matching.kernel_window(t, release_time_s, q.teacher_sigma_s, dt)   # (B, L)
+        teacher = matching.gated_teacher(e_hat, p_hat.gather(1, rows), q.teacher_mix)
         u = matching.uncertainty(e_hat, p_hat)                                     # (B,) nats
         rate = q.rate + q.uncertainty_gain * u
-        if cf_error is not None:                   # a miss depresses the PFs active at it: CF LTD
+        if cf_error is None:
+            error = p_hat.neg()
+        else:                                      # a miss depresses the PFs active at it: CF LTD
             rate = torch.where(cf_error, -(q.miss_rate + q.miss_uncertainty_gain * u), rate)
-            error = torch.where(cf_error[:, None], e_hat, error)
-        step = torch.floor((release_time_s - t[0]) / dt).long().clamp_(0, t.shape[0] - 1)
+            error = p_hat * (cf_error.to(p_hat.dtype) - 1.0)[:, None]
+            teacher = torch.where(cf_error[:, None], e_hat, teacher)
+        error.scatter_add_(1, rows, teacher)                                       # q - p_hat, or e_hat after a miss
+        step = rows[:, rows.shape[1] // 2]
         room = (-q.cap_nats * beta - margin.gather(1, step[:, None])[:, 0]).clamp_(min=0.0)
         return error, rate, step, room
 
@@ -201,13 +206,13 @@ class SelfTimedRelease(AbPfLtp):
         """:meth:`_commit_group` of every swing in one compiled call each, over each learner's own
         support (:func:`~cerebtorch.network.matching_kernel.commit_cpu`)."""
         p = learner.purkinje
-        lo, hi = matching.learner_supports(error)
-        teach = kernel.Teaching(error.contiguous().numpy(), lo.numpy(), hi.numpy(), step.numpy(),
-                                rate.contiguous().numpy(), room.contiguous().numpy())
+        teach = kernel.Teaching(error.contiguous().numpy(), step.numpy(), rate.contiguous().numpy(),
+                                room.contiguous().numpy())
         known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
         for swing, idx in groups:
             features, k_bar, _ = self.active_features(learner, swing)
-            gains = kernel.Gains(p.release_noise_beta / k_bar, p.release_excitatory_gain, p.release_inhibitory_gain)
+            gains = kernel.Gains(p.release_noise_beta / k_bar, p.release_excitatory_gain, p.release_inhibitory_gain,
+                                 matching.SUPPORT_TOLERANCE)
             learners = idx.cpu().numpy().astype(np.int64, copy=False)
             finite = kernel.commit_cpu(features, teach, gains, learners, learner.w_exc, learner.w_inh)
             if known is not None:

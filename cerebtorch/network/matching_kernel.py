@@ -30,32 +30,42 @@ class ActiveFeatures(NamedTuple):
 
 
 class Teaching(NamedTuple):
-    """What each learner of the batch learns (B, ...): the error (B, T) float64, its support
-    ``lo``, ``hi`` (B,) int64, the release step (B,) int64, the signed rate and the room at the
-    release (B,) float64."""
+    """What each learner of the batch learns (B, ...): the error (B, T) float64, the release step
+    (B,) int64, the signed rate and the room at the release (B,) float64."""
 
     error: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
     step: np.ndarray
     rate: np.ndarray
     room: np.ndarray
 
 
 class Gains(NamedTuple):
-    """``scale`` = beta / k_bar of the swing, and the release PC's excitatory and inhibitory gains."""
+    """``scale`` = beta / k_bar of the swing, the release PC's excitatory and inhibitory gains, and
+    the support tolerance (:func:`cerebtorch.network.release_matching.learner_supports`)."""
 
     scale: float
     excitatory: float
     inhibitory: float
+    tolerance: float
 
 
 def _commit_kernel_py(features, teach, gains, learners, w_exc, w_inh, finite):
     act_e, psi_e, act_i, psi_i = features
     gE, gI, s = gains.excitatory, gains.inhibitory, gains.scale
+    T = teach.error.shape[1]
     for k in numba.prange(learners.shape[0]):
         b = learners[k]
-        lo, hi, r = teach.lo[b], teach.hi[b], teach.step[b]
+        r = teach.step[b]
+        row = teach.error[b]
+        largest = 0.0
+        for t in range(T):
+            largest = max(largest, abs(row[t]))
+        lo, hi = 0, 0
+        for t in range(T):
+            if abs(row[t]) >= gains.tolerance * largest and abs(row[t]) > 0:
+                if hi == 0:
+                    lo = t
+                hi = t + 1
         finite[k] = True
         if hi <= lo:
             continue

@@ -99,6 +99,26 @@ def mean_kernel(psi_exc: torch.Tensor, psi_inh: torch.Tensor, gain_exc: float, g
     return float(k.mean().clamp(min=torch.finfo(k.dtype).tiny))
 
 
+KERNEL_HALF_WIDTH = 8.0
+"""a release kernel is evaluated within this many widths of the release (beyond, exp(-32) ~ 1e-14)"""
+
+
+def kernel_window(t_s: torch.Tensor, release_time_s: torch.Tensor, sigma_s: float, dt_s: float
+                  ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The release kernel of :func:`normalised_command` where it is not negligible: steps ``rows``
+    (B, L) int64 within ``KERNEL_HALF_WIDTH`` widths of each release (clamped to the swing) and the
+    kernel there (B, L), normalised over the window, 0 at steps the clamp repeats or off the swing."""
+    T = t_s.shape[0]
+    half = int(math.ceil(KERNEL_HALF_WIDTH * sigma_s / dt_s))
+    centre = torch.floor((release_time_s - t_s[0]) / dt_s).long()                  # (B,) the release step
+    rows = centre[:, None] + torch.arange(-half, half + 1, device=t_s.device)       # (B, L)
+    valid = (rows >= 0) & (rows < T)
+    rows = rows.clamp(0, T - 1)
+    z = ((t_s[rows] + 0.5 * dt_s) - release_time_s[:, None]) / sigma_s
+    e = torch.where(valid, torch.exp(-0.5 * z * z), torch.zeros_like(z))
+    return rows, e / e.sum(-1, keepdim=True).clamp(min=torch.finfo(e.dtype).tiny)
+
+
 def gated_teacher(e_hat: torch.Tensor, p_hat: torch.Tensor, mix: float) -> torch.Tensor:
     r"""The teacher :math:`q = \mu\,\hat e + (1-\mu)\,\mathrm{normalise}(\hat e\,\hat p)` (B, T):
     the release kernel, partly gated by the PC's own output so that repeated kept releases sharpen

@@ -82,10 +82,11 @@ def test_it_is_the_default_rule():
 @pytest.mark.parametrize("noise", [NoiseParams(), NoiseParams(sensory_sd=0.01)], ids=["cached", "one-off"])
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_the_compiled_commit_is_the_torch_path(noise, dtype):
-    a = ThrowingTask(config(noise=noise, dtype=dtype), n_learners=6, seed=2)
-    b = ThrowingTask(config(noise=noise, dtype=dtype, compiled_kernels=False), n_learners=6, seed=2)
+    B, N = (6, 12) if noise.sensory_sd == 0 else (3, 5)     # one-off swings: the torch path builds each in full
+    a = ThrowingTask(config(noise=noise, dtype=dtype), n_learners=B, seed=2)
+    b = ThrowingTask(config(noise=noise, dtype=dtype, compiled_kernels=False), n_learners=B, seed=2)
     tol = dict(rtol=1e-4, atol=1e-5) if dtype == "float32" else dict(rtol=1e-9, atol=1e-11)
-    for _ in range(12):
+    for _ in range(N):
         ra, rb = a.trial(), b.trial()
         assert torch.equal(ra.release_step, rb.release_step)
         torch.testing.assert_close(a.learner.w_exc, b.learner.w_exc, **tol)
