@@ -1,6 +1,6 @@
 """The first trials of each release rule: where learning speed is won or lost.
 
-``python -m cerebtorch.studies.first_trials --out DIR [--learners 32] [--trials 150] [--seed 0]``
+``python -m cerebtorch.studies.first_trials --out DIR [--learners 32] [--trials 200] [--seed 0]``
 runs the paper's AB–PF rule, the matched rule and the self-timed rule (the default) on the
 default task, the same learners (seeds ``seed .. seed + learners - 1``) for each, and records per
 trial and learner: the real-target hit, the throw kept by the target window, too high, the window's
@@ -8,7 +8,8 @@ half-width, the torque gain, the release distribution's concentration (its mass 
 peak) and the release PC's excitability offset (rules that have one). From these it reports, per
 rule: the release distribution at trial 0 (its max / min ratio: 1 is uniform), the first kept
 throw's trial, how concentrated the next trial's distribution is on that kept release, the
-too-high rate in the ten trials after it, and trials to 50 % (the robustness study's measure).
+too-high rate in the ten trials after it, and trials to 50 % (the robustness study's measure; a
+learner that does not reach it within the run counts as later than any that does).
 Writes ``first_trials.json`` and ``first_trials.png`` (median and IQR over the learners, per trial,
 of hit rate, window and gain, one colour per rule) into DIR.
 """
@@ -94,7 +95,7 @@ def summarise(curves: dict) -> dict:
             "first_kept_trial": float(np.nanmedian(first)),
             "mass_near_first_kept_next_trial": float(np.median(after_first)) if after_first else float("nan"),
             "too_high_after_first_kept": float(np.median(too_high_after)) if too_high_after else float("nan"),
-            "trials_to_50": float(np.nanmedian(t50)) if np.isfinite(t50).any() else float("nan"),
+            "trials_to_50": float(np.median(np.where(np.isfinite(t50), t50, np.inf))),
             "never_reached_50": int(np.isnan(t50).sum()),
             "excitability_trial0": float(np.median(curves["excitability"][0])),
             "excitability_trial20": float(np.median(curves["excitability"][min(20, N - 1)])),
@@ -135,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     p = OneLineParser(prog="cerebtorch study first_trials", description=__doc__.split("\n")[0])
     p.add_argument("--out", required=True, help="folder for first_trials.json and first_trials.png")
     p.add_argument("--learners", type=int, default=32, help="learners per rule (default 32)")
-    p.add_argument("--trials", type=int, default=150, help="trials per learner (default 150)")
+    p.add_argument("--trials", type=int, default=200, help="trials per learner (default 200)")
     p.add_argument("--seed", type=int, default=0, help="seed of learner 0 (default 0)")
     args = p.parse_args(argv)
     from cerebtorch.validation import ConfigError, check_int
