@@ -32,7 +32,7 @@ from cerebtorch.learners.rules_self_timed import SelfTimedParams
 from cerebtorch.network.backend import Backend, choose_backend
 from cerebtorch.network.compiled import row_threads
 from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
-                                           spike_probability)
+                                           release_distribution_and_output, spike_probability)
 from cerebtorch.network.encoding import MossyFibreEncoder
 from cerebtorch.network.fast import (SwingEvents, all_finite_cpu, event_drive_cpu, learners_by_swing,
                                      pack_swing_events)
@@ -72,6 +72,7 @@ class CerebellarContext(NamedTuple):
     groups: list                  # [(Swing, learner indices)]
     spikes: torch.Tensor          # (B, T, n_pc)
     margin: torch.Tensor          # (B, T, n_pc) v - threshold
+    output: torch.Tensor | None = None   # (B, T) float64 the release PC's own normalised output (no floor)
 
 
 class CerebellarLearner(Learner):
@@ -199,18 +200,24 @@ class CerebellarLearner(Learner):
             drive[..., 0] += offset[:, None]
         return purkinje_spikes(drive, self.purkinje, self.task_spec.dt_s, self.backend)
 
-    def release_from_margin(self, margin: torch.Tensor) -> torch.Tensor:
-        """Release-time distribution over the swing's steps, (B, T) float64, from (B, T, n_pc) margins."""
+    def release_from_margin(self, margin: torch.Tensor, with_output: bool = False):
+        """Release-time distribution over the swing's steps, (B, T) float64, from (B, T, n_pc) margins;
+        with ``with_output`` also the release PC's own normalised output it mixes the floor into."""
         p = self.purkinje
         with row_threads(margin.shape[0]):      # row-wise ops: the same bits on any thread count
-            return release_distribution(spike_probability(margin[..., 0].to(torch.float64), p.release_noise_beta),
-                                        p.release_floor)
+            spikes = spike_probability(margin[..., 0].to(torch.float64), p.release_noise_beta)
+            if with_output:
+                return release_distribution_and_output(spikes, p.release_floor)
+            return release_distribution(spikes, p.release_floor)
 
     @torch.no_grad()
     def release_probability(self, batch) -> tuple[torch.Tensor, CerebellarContext]:
         """The learner's release distribution (B, T) for this trial's swings, and its context."""
         groups = self.groups(batch)
         spikes, margin = self.purkinje_spikes(self.drive(groups))                # (B, T, n_pc)
+        if self.rule.wants_output:
+            probs, output = self.release_from_margin(margin, with_output=True)
+            return probs, CerebellarContext(groups, spikes, margin, output)
         return self.release_from_margin(margin), CerebellarContext(groups, spikes, margin)
 
     # ------------------------------------------------------------------ learning

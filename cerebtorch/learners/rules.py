@@ -64,6 +64,9 @@ class PlasticityRule(torch.nn.Module, abc.ABC):
     """Learns in place from one trial; may hold per-learner buffers (B, ...) of its own, made in
     :meth:`setup` (they travel in the learner's checkpoint)."""
 
+    wants_output: ClassVar[bool] = False
+    """True: the trial's context carries the release PC's own normalised output (``context.output``)"""
+
     def __init__(self, params: RuleParams):
         super().__init__()
         self.params = params

@@ -89,6 +89,8 @@ class SelfTimedParams(AbPfLtpParams):
 class SelfTimedRelease(AbPfLtp):
     """Holds each learner's release-PC excitability offset (B,) and the swings' PSP features."""
 
+    wants_output = True
+
     def __init__(self, params: SelfTimedParams):
         super().__init__(params)
         self._features: dict[int, tuple] = {}
@@ -137,8 +139,9 @@ class SelfTimedRelease(AbPfLtp):
         q, p, dt = self.params, learner.purkinje, learner.task_spec.dt_s
         beta = p.release_noise_beta
         t = context.groups[0][0].t_s
-        margin = context.margin[..., 0].to(torch.float64)                         # (B, T)
-        p_hat = matching.normalised_output(margin, beta)
+        margin = context.margin[..., 0]                                             # (B, T)
+        p_hat = context.output if context.output is not None else matching.normalised_output(
+            margin.to(torch.float64), beta)
         rows, e_hat = matching.kernel_window(t, release_time_s, q.teacher_sigma_s, dt)   # (B, L)
         teacher = matching.gated_teacher(e_hat, p_hat.gather(1, rows), q.teacher_mix)
         u = matching.uncertainty(e_hat, p_hat)                                     # (B,) nats
@@ -151,20 +154,20 @@ class SelfTimedRelease(AbPfLtp):
             teacher = torch.where(cf_error[:, None], e_hat, teacher)
         error.scatter_add_(1, rows, teacher)                                       # q - p_hat, or e_hat after a miss
         step = rows[:, rows.shape[1] // 2]
-        room = (-q.cap_nats * beta - margin.gather(1, step[:, None])[:, 0]).clamp_(min=0.0)
+        room = (-q.cap_nats * beta - margin.gather(1, step[:, None])[:, 0].to(torch.float64)).clamp_(min=0.0)
         return error, rate, step, room
 
     def _learn_release(self, learner, context, release_time_s, cf_error) -> None:
+        if learner.backend is Backend.COMPILED and learner.device.type == "cpu" and context.output is not None:
+            self._learn_compiled(learner, context, release_time_s, cf_error)
+            return
         p = learner.purkinje
         error, rate, step, room = self.errors(learner, context, release_time_s, cf_error)
-        if learner.backend is Backend.COMPILED and learner.device.type == "cpu":
-            self._commit_compiled(learner, context.groups, error, rate, step, room)
-        else:
-            lo, hi = matching.learner_supports(error)
-            steps = torch.arange(error.shape[-1], device=error.device)
-            error = torch.where((steps >= lo[:, None]) & (steps < hi[:, None]), error, torch.zeros_like(error))
-            for swing, idx in context.groups:
-                self._commit_group(learner, swing, idx, error[idx], rate[idx], step[idx], room[idx])
+        lo, hi = matching.learner_supports(error)
+        steps = torch.arange(error.shape[-1], device=error.device)
+        error = torch.where((steps >= lo[:, None]) & (steps < hi[:, None]), error, torch.zeros_like(error))
+        for swing, idx in context.groups:
+            self._commit_group(learner, swing, idx, error[idx], rate[idx], step[idx], room[idx])
         if self.params.excitability_rate > 0:
             peak = context.margin[..., 0].amax(-1).to(self.excitability.dtype)      # (B,)
             target = -self.params.headroom_nats * p.release_noise_beta
@@ -196,25 +199,33 @@ class SelfTimedRelease(AbPfLtp):
         decay = math.exp(-dt / p.neuron.tau_membrane_s)
         psi_e, psi_i = kernel.membrane_features_cpu(tr_e, decay), kernel.membrane_features_cpu(tr_i, decay)
         k_bar = matching.mean_kernel(psi_e, psi_i, p.release_excitatory_gain, p.release_inhibitory_gain)
-        held = (act_e.contiguous(), psi_e, act_i.contiguous(), psi_i)
+        held = (act_e.contiguous(), psi_e, *kernel.live_steps(psi_e), act_i.contiguous(), psi_i,
+                *kernel.live_steps(psi_i))
         out = (kernel.ActiveFeatures(*(x.numpy() for x in held)), k_bar, held)
         if learner.swings.is_cached(swing):
             self._active[id(swing)] = (swing, out)
         return out
 
-    def _commit_compiled(self, learner, groups, error, rate, step, room) -> None:
-        """:meth:`_commit_group` of every swing in one compiled call each, over each learner's own
-        support (:func:`~cerebtorch.network.matching_kernel.commit_cpu`)."""
-        p = learner.purkinje
-        teach = kernel.Teaching(error.contiguous().numpy(), step.numpy(), rate.contiguous().numpy(),
-                                room.contiguous().numpy())
+    def _learn_compiled(self, learner, context, release_time_s, cf_error) -> None:
+        """:meth:`errors`, :meth:`_commit_group` and the excitability step of every learner in one
+        compiled call per swing (:func:`~cerebtorch.network.matching_kernel.learn_cpu`)."""
+        q, p, dt = self.params, learner.purkinje, learner.task_spec.dt_s
+        t_s = context.groups[0][0].t_s
+        no_error = torch.zeros(learner.n_learners, dtype=torch.bool)
+        trial = kernel.Trial(t_s.contiguous().numpy(), context.output.contiguous().numpy(), context.margin.numpy(),
+                             release_time_s.contiguous().numpy(),
+                             (cf_error if cf_error is not None else no_error).contiguous().numpy())
+        rule = kernel.Rule(dt, q.teacher_sigma_s, int(math.ceil(matching.KERNEL_HALF_WIDTH * q.teacher_sigma_s / dt)),
+                           q.teacher_mix, q.rate, q.uncertainty_gain, q.miss_rate, q.miss_uncertainty_gain,
+                           p.release_noise_beta, q.cap_nats, -q.headroom_nats * p.release_noise_beta,
+                           q.excitability_rate, matching.SUPPORT_TOLERANCE, cf_error is not None)
         known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
-        for swing, idx in groups:
+        for swing, idx in context.groups:
             features, k_bar, _ = self.active_features(learner, swing)
-            gains = kernel.Gains(p.release_noise_beta / k_bar, p.release_excitatory_gain, p.release_inhibitory_gain,
-                                 matching.SUPPORT_TOLERANCE)
+            gains = kernel.Gains(p.release_noise_beta / k_bar, p.release_excitatory_gain, p.release_inhibitory_gain)
             learners = idx.cpu().numpy().astype(np.int64, copy=False)
-            finite = kernel.commit_cpu(features, teach, gains, learners, learner.w_exc, learner.w_inh)
+            finite = kernel.learn_cpu(features, trial, rule, gains, learners, learner.w_exc, learner.w_inh,
+                                      self.excitability)
             if known is not None:
                 known.numpy()[learners] &= finite
         if known is not None:                 # only the kernel wrote, and it checked what it wrote

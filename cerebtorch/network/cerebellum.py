@@ -235,15 +235,27 @@ def release_distribution(release_spikes: torch.Tensor, floor: float) -> torch.Te
     ``p = (1 - floor) * s / sum(s) + floor / T``, and uniform where the PC did not fire. ``s`` may
     also be graded (a firing probability per step); it is normalised by its own total either way.
     """
+    return _release_distribution(release_spikes, floor, keep_output=False)[0]
+
+
+def release_distribution_and_output(release_spikes: torch.Tensor, floor: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`release_distribution` and the normalised ``s / sum(s)`` it mixes the floor into (the
+    release PC's own output, (B, T); uniform where the PC did not fire), the same values."""
+    return _release_distribution(release_spikes, floor, keep_output=True)
+
+
+def _release_distribution(release_spikes, floor, keep_output):
     uniform = 1.0 / release_spikes.shape[-1]
     total = release_spikes.sum(-1, keepdim=True)
     # clamp only guards the division where total == 0 (that branch is discarded by the where)
     learned = release_spikes / total.clamp(min=torch.finfo(release_spikes.dtype).tiny)
-    if learned.requires_grad:
+    if learned.requires_grad or keep_output:
         mixed = (1.0 - floor) * learned + floor * uniform
     else:                                            # the same arithmetic in place
         mixed = learned.mul_(1.0 - floor).add_(floor * uniform)
-    return torch.where(total > 0, mixed, uniform)
+    fired = total > 0
+    output = torch.where(fired, learned, uniform) if keep_output else None
+    return torch.where(fired, mixed, uniform), output
 
 
 def sample_release_step(probabilities: torch.Tensor, uniforms: torch.Tensor) -> torch.Tensor:

@@ -1,12 +1,14 @@
-r"""Compiled CPU twin of the self-timed release rule's commit
-(:meth:`cerebtorch.learners.rules_self_timed.SelfTimedRelease._commit_group`).
-
-Per learner, over its own error support only and over the swing's active fibres only (a silent
-fibre's PSP is zero, so its synapse does not change): the sums :math:`D_j = \sum_t e(t)\,\psi_j(t)`
-of the error with each fibre's PSP, the margin change they give at the release step, the rate
-capped there, and the weights clamped to [0, 1], in one pass. The sums accumulate in float64; the
-torch path forms the same sums as matrix products in the weights' dtype, so the two agree to
-rounding (tests/learners/test_self_timed_rule.py holds them together).
+r"""Compiled CPU twin of the self-timed release rule's release-PC learning
+(:meth:`cerebtorch.learners.rules_self_timed.SelfTimedRelease.errors`,
+:meth:`~cerebtorch.learners.rules_self_timed.SelfTimedRelease._commit_group` and the excitability
+step), one learner per iteration: the teacher in its window, the uncertainty and the signed rate,
+the error over the swing and its support, the sums :math:`D_j = \sum_t e(t)\,\psi_j(t)` of the
+error with the PSP of each fibre live in that support (the swing's active fibres only: a silent
+fibre's PSP is zero), the margin change they give at the release step, the rate capped there, the
+weights clamped to [0, 1], and the excitability offset. Sums accumulate in float64 and ``exp`` /
+``log`` are libm's, where the torch path uses matrix products in the weights' dtype and torch's
+own functions, so the two agree to rounding (tests/learners/test_self_timed_rule.py holds them
+together).
 """
 
 from __future__ import annotations
@@ -21,88 +23,193 @@ from cerebtorch.network.compiled import compile_kernel, kernel_thread_budget, pi
 
 
 class ActiveFeatures(NamedTuple):
-    """One swing's PSP features of its active fibres: indices (n,) int64 ascending and PSPs (T, n)."""
+    """One swing's PSP features of its active fibres: indices (n,) int64 ascending, PSPs (T, n),
+    and each fibre's live steps ``[first, last]`` (n,) int64, outside which its PSP is below
+    the dtype's epsilon times its own peak (:func:`live_steps`)."""
 
     granule: np.ndarray
     psi_granule: np.ndarray
+    granule_first: np.ndarray
+    granule_last: np.ndarray
     stellate: np.ndarray
     psi_stellate: np.ndarray
+    stellate_first: np.ndarray
+    stellate_last: np.ndarray
 
 
-class Teaching(NamedTuple):
-    """What each learner of the batch learns (B, ...): the error (B, T) float64, the release step
-    (B,) int64, the signed rate and the room at the release (B,) float64."""
+class Trial(NamedTuple):
+    """The trial's inputs of every learner: the swing's step times ``t_s`` (T,) float64, the release
+    PC's own normalised output (B, T) float64, the margins (B, T, n_pc), the release times (B,)
+    float64 and the climbing-fibre error (B,) bool."""
 
-    error: np.ndarray
-    step: np.ndarray
-    rate: np.ndarray
-    room: np.ndarray
+    t_s: np.ndarray
+    output: np.ndarray
+    margin: np.ndarray
+    release_s: np.ndarray
+    cf_error: np.ndarray
+
+
+class Rule(NamedTuple):
+    """The rule's constants (:class:`~cerebtorch.learners.rules_self_timed.SelfTimedParams` and the
+    release PC's): ``half`` the teacher window's half-width in steps, ``cf`` whether a CF error
+    turns the change into CF LTD, ``peak_margin`` = -h beta, ``tolerance`` the support's."""
+
+    dt_s: float
+    sigma_s: float
+    half: int
+    mix: float
+    rate: float
+    uncertainty_gain: float
+    miss_rate: float
+    miss_uncertainty_gain: float
+    beta: float
+    cap_nats: float
+    peak_margin: float
+    excitability_rate: float
+    tolerance: float
+    cf: bool
 
 
 class Gains(NamedTuple):
-    """``scale`` = beta / k_bar of the swing, the release PC's excitatory and inhibitory gains, and
-    the support tolerance (:func:`cerebtorch.network.release_matching.learner_supports`)."""
+    """``scale`` = beta / k_bar of the swing and the release PC's excitatory and inhibitory gains."""
 
     scale: float
     excitatory: float
     inhibitory: float
-    tolerance: float
 
 
-def _commit_kernel_py(features, teach, gains, learners, w_exc, w_inh, finite):
-    act_e, psi_e, act_i, psi_i = features
+def live_steps(psi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """First and last step (n,) int64 at which each fibre's PSP (T, n) is at least the dtype's
+    epsilon times its own peak: a sum over other steps changes that fibre's synapse by less than
+    its rounding."""
+    live = psi >= torch.finfo(psi.dtype).eps * psi.amax(0, keepdim=True)
+    T = psi.shape[0]
+    return live.to(torch.uint8).argmax(0), T - 1 - live.flip(0).to(torch.uint8).argmax(0)
+
+
+def _learn_kernel_py(features, trial, rule, gains, learners, w_exc, w_inh, excitability, finite):
     gE, gI, s = gains.excitatory, gains.inhibitory, gains.scale
-    T = teach.error.shape[1]
+    T = trial.output.shape[1]
     for k in numba.prange(learners.shape[0]):
         b = learners[k]
-        r = teach.step[b]
-        row = teach.error[b]
-        largest = 0.0
-        for t in range(T):
-            largest = max(largest, abs(row[t]))
-        lo, hi = 0, 0
-        for t in range(T):
-            if abs(row[t]) >= gains.tolerance * largest and abs(row[t]) > 0:
-                if hi == 0:
-                    lo = t
-                hi = t + 1
+        error, rate, r, room = _teaching(trial, rule, b, T)
+        lo, hi = _support(error, rule.tolerance)
         finite[k] = True
-        if hi <= lo:
-            continue
-        d_e = np.zeros(act_e.shape[0])
-        d_i = np.zeros(act_i.shape[0])
-        for t in range(lo, hi):
-            e = teach.error[b, t]
-            row_e, row_i = psi_e[t], psi_i[t]
-            for j in range(d_e.shape[0]):
-                d_e[j] += e * row_e[j]
-            for j in range(d_i.shape[0]):
-                d_i[j] += e * row_i[j]
-        rise_e, rise_i = 0.0, 0.0
-        for j in range(d_e.shape[0]):
-            rise_e += psi_e[r, j] * d_e[j]
-        for j in range(d_i.shape[0]):
-            rise_i += psi_i[r, j] * d_i[j]
-        rise = s * (gE * gE * rise_e + gI * gI * rise_i)          # margin change at the release per unit rate
-        rate = teach.rate[b]
-        if rate > 0 and rise > 0:
-            rate = min(rate, teach.room[b] / rise)
-        c_e, c_i = rate * s * gE, -rate * s * gI
-        check = 0.0
-        for j in range(d_e.shape[0]):
-            i = act_e[j]
-            new = min(max(w_exc[b, i, 0] + c_e * d_e[j], 0.0), 1.0)
-            w_exc[b, i, 0] = new
-            check += new - new
-        for j in range(d_i.shape[0]):
-            i = act_i[j]
-            new = min(max(w_inh[b, i, 0] + c_i * d_i[j], 0.0), 1.0)
-            w_inh[b, i, 0] = new
-            check += new - new
-        finite[k] = check == 0
+        if hi > lo:
+            at_e, d_e = _sums(error, lo, hi, features.psi_granule, features.granule_first, features.granule_last)
+            at_i, d_i = _sums(error, lo, hi, features.psi_stellate, features.stellate_first, features.stellate_last)
+            rise = s * (gE * gE * _dot(features.psi_granule[r], at_e, d_e)
+                        + gI * gI * _dot(features.psi_stellate[r], at_i, d_i))
+            if rate > 0 and rise > 0:              # margin change at the release per unit rate: capped there
+                rate = min(rate, room / rise)
+            check = _commit(w_exc[b], features.granule, at_e, d_e, rate * s * gE)
+            check += _commit(w_inh[b], features.stellate, at_i, d_i, -rate * s * gI)
+            finite[k] = check == 0
+        if rule.excitability_rate > 0:
+            peak = float(trial.margin[b, 0, 0])
+            for t in range(1, T):
+                peak = max(peak, float(trial.margin[b, t, 0]))
+            excitability[b] = min(max(excitability[b] + rule.excitability_rate * (rule.peak_margin - peak), -10.0),
+                                  10.0)
 
 
-_commit_kernel = compile_kernel(_commit_kernel_py)
+_learn_kernel = compile_kernel(_learn_kernel_py)
+
+
+@numba.njit(inline="always")
+def _teaching(trial, rule, b, T):
+    """Learner ``b``'s error over the swing (T,) float64, signed rate, release step and room
+    (:meth:`~cerebtorch.learners.rules_self_timed.SelfTimedRelease.errors`)."""
+    p, t_s, release, dt = trial.output[b], trial.t_s, trial.release_s[b], rule.dt_s
+    L = 2 * rule.half + 1
+    centre = int(np.floor((release - t_s[0]) / dt))
+    rows = np.empty(L, np.int64)
+    e = np.zeros(L)
+    total = 0.0
+    for m in range(L):
+        row = centre - rule.half + m
+        rows[m] = min(max(row, 0), T - 1)
+        if 0 <= row < T:
+            z = ((t_s[rows[m]] + 0.5 * dt) - release) / rule.sigma_s
+            e[m] = np.exp(-0.5 * z * z)
+            total += e[m]
+    tiny = np.finfo(np.float64).tiny
+    gated_total, e_max = 0.0, 0.0
+    for m in range(L):
+        e[m] /= max(total, tiny)
+        e_max = max(e_max, e[m])
+        gated_total += e[m] * p[rows[m]]
+    p_max = 0.0
+    for t in range(T):
+        p_max = max(p_max, p[t])
+    u = max(0.0, np.log(e_max / max(p_max, tiny)))
+    miss = rule.cf and trial.cf_error[b]
+    error = np.empty(T)
+    for t in range(T):
+        error[t] = 0.0 if miss else -p[t]
+    for m in range(L):
+        q = e[m] if miss else rule.mix * e[m] + (1.0 - rule.mix) * (e[m] * p[rows[m]] / max(gated_total, tiny))
+        error[rows[m]] += q
+    rate = -(rule.miss_rate + rule.miss_uncertainty_gain * u) if miss else rule.rate + rule.uncertainty_gain * u
+    step = rows[rule.half]
+    room = max(0.0, -rule.cap_nats * rule.beta - trial.margin[b, step, 0])
+    return error, rate, step, room
+
+
+@numba.njit(inline="always")
+def _support(error, tolerance):
+    """``[lo, hi)``: the first and one past the last step whose |error| is at least ``tolerance``
+    times the largest and above 0 (:func:`cerebtorch.network.release_matching.learner_supports`)."""
+    largest = 0.0
+    for t in range(error.shape[0]):
+        largest = max(largest, abs(error[t]))
+    lo, hi = 0, 0
+    for t in range(error.shape[0]):
+        if abs(error[t]) >= tolerance * largest and abs(error[t]) > 0:
+            if hi == 0:
+                lo = t
+            hi = t + 1
+    return lo, hi
+
+
+@numba.njit(inline="always")
+def _sums(error, lo, hi, psi, first, last):
+    """The fibres live somewhere in [lo, hi) (positions into the active set) and their sums
+    ``sum_t error(t) psi(t)`` over those steps (float64)."""
+    n = psi.shape[1]
+    at = np.empty(n, np.int64)
+    m = 0
+    for j in range(n):
+        if first[j] < hi and last[j] >= lo:
+            at[m] = j
+            m += 1
+    d = np.zeros(m)
+    for t in range(lo, hi):
+        e = error[t]
+        row = psi[t]
+        for a in range(m):
+            d[a] += e * row[at[a]]
+    return at[:m], d
+
+
+@numba.njit(inline="always")
+def _dot(row, at, d):
+    out = 0.0
+    for a in range(at.shape[0]):
+        out += row[at[a]] * d[a]
+    return out
+
+
+@numba.njit(inline="always")
+def _commit(w, fibres, at, d, c):
+    """``w[fibre, 0] = clamp(w + c d, 0, 1)`` for the live fibres; returns 0, or NaN if one is not finite."""
+    check = 0.0
+    for a in range(at.shape[0]):
+        i = fibres[at[a]]
+        new = min(max(w[i, 0] + c * d[a], 0.0), 1.0)
+        w[i, 0] = new
+        check += new - new
+    return check
 
 
 def _membrane_kernel_py(x, out, decay, one_minus_decay):
@@ -129,18 +236,19 @@ def membrane_features_cpu(traces: torch.Tensor, decay: float) -> torch.Tensor:
     return out
 
 
-def commit_cpu(features: ActiveFeatures, teach: Teaching, gains: Gains, learners: np.ndarray,
-               w_exc: torch.Tensor, w_inh: torch.Tensor) -> np.ndarray:
-    """The self-timed change of learners ``learners`` (n,) on one swing, committed in place into
-    the release PC's column of ``w_exc`` (B, n_gc, n_pc) and ``w_inh`` (B, n_sc, n_pc). Returns
-    (n,) bool: True where every weight written is finite. The weights are written through NumPy
-    views, so their version counters are advanced here, as a torch op's would be."""
+def learn_cpu(features: ActiveFeatures, trial: Trial, rule: Rule, gains: Gains, learners: np.ndarray,
+              w_exc: torch.Tensor, w_inh: torch.Tensor, excitability: torch.Tensor) -> np.ndarray:
+    """The self-timed release-PC learning of learners ``learners`` (n,) on one swing, committed in
+    place into the release PC's column of ``w_exc`` (B, n_gc, n_pc) and ``w_inh`` (B, n_sc, n_pc)
+    and into ``excitability`` (B,). Returns (n,) bool: True where every weight written is finite.
+    The tensors are written through NumPy views, so their version counters are advanced here, as
+    a torch op's would be."""
     finite = np.empty(len(learners), np.bool_)
     try:
         with kernel_thread_budget():
-            pick_kernel(_commit_kernel, len(learners))(features, teach, gains, learners, w_exc.numpy(),
-                                                       w_inh.numpy(), finite)
+            pick_kernel(_learn_kernel, len(learners))(features, trial, rule, gains, learners, w_exc.numpy(),
+                                                      w_inh.numpy(), excitability.numpy(), finite)
     finally:
-        torch.autograd.graph.increment_version(w_exc)
-        torch.autograd.graph.increment_version(w_inh)
+        for tensor in (w_exc, w_inh, excitability):
+            torch.autograd.graph.increment_version(tensor)
     return finite
