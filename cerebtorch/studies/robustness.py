@@ -1,156 +1,164 @@
-"""Robustness study: does learning hold when one setting moves? Conditions x mechanisms, each run
-with B learners for N trials, side by side.
+"""Robustness study: does learning hold when one setting moves? Conditions x release mechanisms from
+one or more grids, each run with B learners for N trials.
 
-    python -m cerebtorch.studies.robustness --grid configs/robustness/default.yaml --out DIR \\
-        [--config C] [--jobs N] [--learners B] [--trials N] [--seed S]
+    cerebtorch study robustness --grid robustness/default [--grid robustness/wide] --out DIR \\
+        [--executor local|ray] [--jobs N] [--conditions NAME,...] [--docs docs/robustness.md]
+    cerebtorch study robustness --combine DIR1 DIR2 --out DIR [--docs PAGE]    # one report of several runs
 
-The grid (:mod:`cerebtorch.studies.robustness_grid`) names dotted config keys with values,
-factors, whole fit configs and the mechanisms to compare; ``--config`` gives the base config of
-the conditions that name none (default: the library defaults). Conditions run concurrently in
-``--jobs`` processes (one torch thread each). Writes into ``--out``:
-
-- ``robustness.json``: every run (its config, its per-learner final hit rates and the summaries of
-  :mod:`cerebtorch.studies.robustness_metrics`), the command and the wall time;
-- ``robustness.csv`` and ``robustness.md``: one row per (condition, mechanism) / per condition;
-- ``robustness.png``: final hit rate per condition, one marker per mechanism, the baseline marked.
-
-The last line printed is the study's wall time (a benchmark line, not a test).
+A grid (:mod:`cerebtorch.studies.robustness_grid`) names dotted config keys with values, factors,
+whole fit configs and the mechanisms to compare; --config is the base config of the conditions
+that name none (default: the library defaults). Each (condition, mechanism) is one condition of
+the executor, stored in DIR/conditions/ as it finishes: rerunning the same command computes only
+what is missing or changed. Writes into DIR: robustness.json (every run: config, per-learner
+final hit rates, the summaries), robustness.csv (one row per grid, condition and mechanism),
+robustness.md (the report) and robustness.png (a panel per grid); with --docs PAGE, the report
+replaces the generated part of PAGE (between its results markers) and the figure and CSV go to
+figures/ beside PAGE.
 """
 
 from __future__ import annotations
 
 import json
-import multiprocessing
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-import numpy as np
+from cerebtorch.studies.study_cli import add_run_options, portable, run_study, study_parser
+from cerebtorch.validation import ConfigError
 
-from cerebtorch.cli_args import OneLineParser
-from cerebtorch.runfiles.named_configs import named_config_path
-from cerebtorch.studies.robustness_grid import Run, expand, sizes
-from cerebtorch.studies.robustness_metrics import condition_metrics
-from cerebtorch.studies.robustness_report import figure, markdown, write_csv
-from cerebtorch.validation import ConfigError, check_int
+RUN = "cerebtorch.studies.robustness_run:run_condition"
 
 
-def run_condition(run: Run, learners: int, trials: int, seed: int) -> dict:
-    """Train ``learners`` learners for ``trials`` trials on ``run``'s config; its summary."""
-    import torch
+def load_grid(name: str, base_config: str | None) -> dict:
+    """The grid YAML ``name`` (a file or a packaged name); ``base_config`` becomes the config of
+    the conditions that name none."""
+    import yaml
 
-    from cerebtorch.task.config_io import config_from_dict
-    from cerebtorch.task.drift import release_drift_s
-    from cerebtorch.task.throwing import ThrowingTask
+    from cerebtorch.runfiles.named_configs import named_config_path
 
-    torch.set_num_threads(1)
+    path = Path(named_config_path(name))
+    try:
+        grid = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise ConfigError(f"--grid {path}: cannot be read ({' '.join(str(e).split())})") from None
+    if base_config is not None and isinstance(grid, dict):
+        grid = {**grid, "conditions": [c if "config" in c else {**c, "config": base_config}
+                                       for c in grid.get("conditions") or [{"name": "defaults"}]]}
+    return grid
+
+
+def grid_runs(grids: list[str], args) -> tuple[list[tuple], list[dict]]:
+    """Every (grid, run, condition) of the grids, the condition None for a config the model
+    refuses (a result to report, not to run), and each grid's sizes."""
+    from cerebtorch.studies.conditions import Condition
+    from cerebtorch.studies.robustness_grid import expand, sizes
+
+    entries, meta = [], []
+    for name in grids:
+        grid = load_grid(name, args.config)
+        learners, trials, seed = sizes(grid, args.learners, args.trials, args.seed)
+        shown = Path(name).name if Path(name).is_absolute() else name      # no machine paths in a report
+        meta.append({"name": shown, "learners": learners, "trials": trials, "seed": seed})
+        for run in expand(grid, Path.cwd()):
+            label = f"{run.condition} · {run.mechanism}"
+            condition = Condition(
+                name=run.condition, label=f"{shown}: {label}" if len(grids) > 1 else label, function=RUN,
+                args={"config": run.config, "learners": learners, "trials": trials, "seed": seed,
+                      "device": args.device, "prune": None},
+                gpus=int(args.device == "cuda"))
+            entries.append((shown, run, condition))
+    return entries, meta
+
+
+def run(args, command: str) -> dict:
+    """Run (or take from ``--out``) every selected condition; the study's record."""
+    from cerebtorch.studies.conditions import select
+
+    grids = args.grid or ["robustness/default"]
+    entries, meta = grid_runs(grids, args)
+    chosen = {id(c) for c in select([c for _, _, c in entries], args.conditions)}
+    entries = [e for e in entries if id(e[2]) in chosen]
+    todo = [c for _, run, c in entries if run.refused is None]
+    mechanisms = list(dict.fromkeys(run.mechanism for _, run, _ in entries))
+    print(f"robustness: {len(entries)} runs of {len(grids)} grid(s), mechanisms {', '.join(mechanisms)}; "
+          + "; ".join(f"{m['name']}: {m['learners']} learners x {m['trials']} trials, seed {m['seed']}" for m in meta),
+          file=sys.stderr, flush=True)
+    args.conditions = None                       # selected above, refused runs included
     start = time.perf_counter()
-    row = {"condition": run.condition, "mechanism": run.mechanism, "baseline": run.baseline, "learners": learners,
-           "trials": trials, "seed": seed, "config": run.config}
-    if run.refused is not None:
-        return {**row, "refused": run.refused, "metrics": None, "wall_s": 0.0}
-    config = config_from_dict(run.config, f"condition {run.condition!r}")
-    task = ThrowingTask(config, n_learners=learners, seed=seed)
-    hits, drift, spikes, heights = [], [], [], []
-    prev = None
-    t_s = task.swing_batch().t_s
-    for _ in range(trials):
-        result = task.trial()
-        hits.append(result.hit.cpu().numpy())
-        heights.append(result.target_height_m.cpu().numpy())
-        if result.spikes is not None:
-            spikes.append(result.spikes[:, :, 0].sum(1).cpu().numpy())
-        if prev is not None:
-            drift.append(release_drift_s(prev, result, t_s, config.dt_s).cpu().numpy())
-        prev = result
-    drift.append(np.full(learners, np.nan))
-    metrics = condition_metrics(np.array(hits), task.alpha_per_s.cpu().numpy(), np.array(drift),
-                                np.array(spikes) if spikes else None, np.array(heights))
-    return {**row, "refused": None, "metrics": metrics, "wall_s": time.perf_counter() - start}
+    records = iter(run_study(todo, args, describe))
+    rows = []
+    for grid, run, condition in entries:
+        size = next(m for m in meta if m["name"] == grid)
+        row = {"grid": grid, "condition": run.condition, "mechanism": run.mechanism, "baseline": run.baseline,
+               "learners": size["learners"], "trials": size["trials"], "seed": size["seed"], "config": run.config,
+               "refused": run.refused, "metrics": None, "cost_ms_per_learner_trial": None, "wall_s": 0.0,
+               "cpu_s": 0.0, "host": None}
+        if run.refused is None:
+            record = next(records)
+            result = record["result"]
+            row.update(metrics=result["metrics"], cost_ms_per_learner_trial=result["cost_ms_per_learner_trial"],
+                       wall_s=record["wall_s"], cpu_s=record["cpu_s"], host=record["host"])
+        rows.append(row)
+    return {"command": command, "grids": meta, "mechanisms": mechanisms, "executor": args.executor,
+            "jobs": args.jobs, "wall_s": time.perf_counter() - start, "runs": rows}
 
 
-def _worker(args):
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    return run_condition(*args)
+def combine(folders: list[Path], command: str) -> dict:
+    """One study of several study folders' ``robustness.json`` (runs of the same grid, condition and
+    mechanism: the later folder's)."""
+    runs, grids, mechanisms = {}, {}, []
+    for folder in folders:
+        path = Path(folder) / "robustness.json"
+        try:
+            data = json.loads(path.read_text())
+            for row in data["runs"]:
+                runs[(row.get("grid", "robustness/default"), row["condition"], row["mechanism"])] = row
+            for g in data.get("grids") or [{"name": "robustness/default"}]:
+                grids.setdefault(g["name"], g)
+            mechanisms += [m for m in data["mechanisms"] if m not in mechanisms]
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as e:
+            raise ConfigError(f"--combine {path}: not a robustness study's output ({type(e).__name__}: {e})") from None
+    rows = [{**row, "grid": key[0]} for key, row in runs.items()]
+    return {"command": command, "grids": list(grids.values()), "mechanisms": mechanisms, "combined": [
+        str(f) for f in folders], "wall_s": 0.0, "runs": rows}
 
 
-def run_grid(runs: list[Run], learners: int, trials: int, seed: int, jobs: int, log=sys.stderr) -> list[dict]:
-    """Every run, ``jobs`` at a time in separate processes (1: in this process); in grid order."""
-    jobs = max(1, min(jobs, len(runs)))
-    if jobs == 1:
-        out = []
-        for k, run in enumerate(runs):
-            out.append(run_condition(run, learners, trials, seed))
-            _progress(out[-1], k + 1, len(runs), log)
-        return out
-    done: dict[int, dict] = {}
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(_worker, (run, learners, trials, seed)): k for k, run in enumerate(runs)}
-        for future in as_completed(futures):
-            done[futures[future]] = future.result()
-            _progress(done[futures[future]], len(done), len(runs), log)
-    return [done[k] for k in range(len(runs))]
-
-
-def _progress(row: dict, k: int, n: int, log) -> None:
-    if row["refused"]:
-        print(f"[{k}/{n}] {row['condition']} · {row['mechanism']}: refused by the model: {row['refused']}",
-              file=log, flush=True)
-        return
-    f = row["metrics"]["final_hit"]
-    print(f"[{k}/{n}] {row['condition']} · {row['mechanism']}: final hit {f['median']:.2f} (min {f['min']:.2f}), "
-          f"{row['wall_s']:.0f} s", file=log, flush=True)
+def describe(result: dict) -> str:
+    f, t = result["metrics"]["final_hit"], result["metrics"]["trials_to_50"]["median"]
+    return (f"final hit {f['median']:.2f} (min {f['min']:.2f}), trials to 50 % "
+            f"{'never' if t != t else f'{t:.0f}'}, {result['cost_ms_per_learner_trial']:.2f} ms per learner-trial")
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = OneLineParser(prog="cerebtorch study robustness", description=__doc__.split("\n")[0],
-)
-    p.add_argument("--grid", default="robustness/default", help="the grid YAML: a file, or a packaged name "
-                   "(default: robustness/default, the grid of docs/robustness.md)")
-    p.add_argument("--config", default=None, help="base fit config of the conditions that name none")
-    p.add_argument("--out", required=True, help="folder for robustness.json/.csv/.md/.png")
-    p.add_argument("--jobs", type=int, default=1, help="processes running conditions at once (1..64)")
+    p = study_parser("cerebtorch study robustness", __doc__)
+    p.add_argument("--grid", action="append", default=None, metavar="GRID",
+                   help="a grid YAML, a file or a packaged name; repeat for several grids (a report section "
+                        "and a figure panel each); default: robustness/default, the grid of docs/robustness.md")
+    p.add_argument("--config", default=None, help="base fit config of the conditions that name none "
+                   "(default: the library defaults)")
+    p.add_argument("--out", required=True, help="folder for the stored conditions and robustness.json/.csv/.md/.png")
     p.add_argument("--learners", type=int, default=None, help="learners per condition (default: the grid's, or 16)")
     p.add_argument("--trials", type=int, default=None, help="trials per learner (default: the grid's, or 1000)")
     p.add_argument("--seed", type=int, default=None, help="seed of learner 0 (default: the grid's, or 0)")
+    p.add_argument("--device", default="cpu", choices=("cpu", "cuda"), help="where each condition's tensors live; "
+                   "cuda asks the executor for one GPU per condition")
+    p.add_argument("--docs", type=Path, default=None, metavar="PAGE",
+                   help="also write the report into PAGE between its results markers (e.g. docs/robustness.md), "
+                        "its figure and CSV into figures/ beside it")
+    p.add_argument("--combine", nargs="+", type=Path, default=None, metavar="DIR",
+                   help="no runs: one report of these study folders' robustness.json, written into --out")
+    add_run_options(p)
     args = p.parse_args(argv)
-    try:
-        import yaml
+    from cerebtorch.studies.robustness_report import write_report
 
-        check_int("--jobs", args.jobs, 1, 64)
-        grid_path = Path(named_config_path(args.grid))
-        try:
-            grid = yaml.safe_load(grid_path.read_text())
-        except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-            raise ConfigError(f"--grid {grid_path}: cannot be read ({' '.join(str(e).split())})") from None
-        if args.config is not None:
-            grid = {**grid, "conditions": [c if "config" in c else {**c, "config": args.config}
-                                           for c in grid.get("conditions") or [{"name": "defaults"}]]}
-        learners, trials, seed = sizes(grid, args.learners, args.trials, args.seed)
-        runs = expand(grid, Path.cwd())
-    except ConfigError as e:
-        print(f"robustness: {e}", file=sys.stderr)
-        return 2
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    mechanisms = list(dict.fromkeys(r.mechanism for r in runs))
-    print(f"robustness: {len(runs)} runs ({len(runs) // len(mechanisms)} conditions x {len(mechanisms)} mechanisms), "
-          f"{learners} learners x {trials} trials each, {args.jobs} process(es)", file=sys.stderr, flush=True)
-    start = time.perf_counter()
-    rows = run_grid(runs, learners, trials, seed, args.jobs)
-    wall = time.perf_counter() - start
-    command = "python -m cerebtorch.studies.robustness " + " ".join(sys.argv[1:] if argv is None else argv)
-    tmp = out / "robustness.json.tmp"
-    tmp.write_text(json.dumps({"command": command, "grid": str(args.grid), "wall_s": wall, "jobs": args.jobs,
-                               "mechanisms": mechanisms, "runs": rows}, indent=1))
-    tmp.replace(out / "robustness.json")
-    write_csv(rows, out / "robustness.csv")
-    (out / "robustness.md").write_text(markdown(rows, mechanisms))
-    figure(rows, mechanisms, out / "robustness.png")
-    print(f"wrote {out}/robustness.json, .csv, .md, .png")
-    print(f"study wall time: {wall:.0f} s for {len(runs)} runs on {args.jobs} process(es)")
+    command = "cerebtorch study robustness " + " ".join(portable(sys.argv[1:] if argv is None else argv))
+    if args.combine:
+        study = combine(args.combine, command)
+    else:
+        study = run(args, command)
+    write_report(study, out, args.docs)
+    print(f"wrote {out}/robustness.json, .csv, .md, .png" + (f" and {args.docs}" if args.docs else ""))
     return 0
 
 

@@ -1,7 +1,7 @@
 """What one condition of the robustness study measures, from its trials (pure functions on arrays).
 
 Per learner: the final hit rate (the real target, last ``last`` trials), the trial at which the
-trailing-50 hit rate first reaches 0.5, the final torque gain, and the median release drift per
+trailing-50 hit rate first reaches 0.5 (NaN: never), the final torque gain, and the median release drift per
 kept trial over the second half (:mod:`cerebtorch.task.drift`); per condition: median, quartiles
 and minimum over the learners, and the release PC's spikes per trial at the end.
 """
@@ -40,9 +40,10 @@ def condition_metrics(hits: np.ndarray, alpha_end: np.ndarray, drift_s: np.ndarr
         drift_b = np.array([np.nanmedian(late[:, b]) if np.isfinite(late[:, b]).any() else np.nan for b in range(B)])
         abs_b = np.array([np.nanmedian(np.abs(late[:, b])) if np.isfinite(late[:, b]).any() else np.nan
                           for b in range(B)])
+    to_50 = trials_to_criterion(hits.T.astype(float))                            # (B,), NaN: never
     out = {
-        "final_hit": spread(final), "trials_to_50": spread(trials_to_criterion(hits.T.astype(float))),
-        "never_reached_50": int(np.isnan(trials_to_criterion(hits.T.astype(float))).sum()),
+        "final_hit": spread(final), "trials_to_50": spread(to_50), "never_reached_50": int(np.isnan(to_50).sum()),
+        "trials_to_50_per_learner": [float(x) for x in to_50],
         "final_alpha_per_s": spread(alpha_end), "drift_ms": spread(drift_b * 1e3), "abs_drift_ms": spread(abs_b * 1e3),
         "final_hit_per_learner": [float(x) for x in final],
     }

@@ -76,6 +76,6 @@ def test_a_tiny_grid_writes_every_output(tmp_path):
     assert [r["condition"] for r in data["runs"]] == ["defaults", "height_m=3.5"]
     assert all(len(r["metrics"]["final_hit_per_learner"]) == 2 for r in data["runs"])
     csv = (tmp_path / "out" / "robustness.csv").read_text().splitlines()
-    assert len(csv) == 3 and csv[0].startswith("condition,mechanism")
+    assert len(csv) == 3 and csv[0].startswith("grid,condition,mechanism")
     assert "height_m=3.5" in (tmp_path / "out" / "robustness.md").read_text()
     assert (tmp_path / "out" / "robustness.png").stat().st_size > 10_000
