@@ -12,8 +12,7 @@ import os
 import signal
 import sys
 
-STUDIES = ("heights", "noise", "robustness", "two_link")
-"""``cerebtorch study NAME``: the scripted studies in :mod:`cerebtorch.studies`"""
+from cerebtorch.studies import STUDIES
 
 USAGE = """usage: cerebtorch <command> [options]
 
@@ -23,7 +22,7 @@ commands:
   figures   the paper's figures from a run directory: cerebtorch figures RUN_DIR
   bench     trial-rate benchmark: cerebtorch bench [--json] [--peers]
   compare   the learners compared on one task: cerebtorch compare --help
-  study     a scripted study, NAME one of heights, noise, robustness, two_link: cerebtorch study NAME --help
+  study     a scripted study (robustness, heights, two_link, noise, tune): cerebtorch study --help
 
 'cerebtorch <command> --help' describes each command; 'cerebtorch --version' the code's version;
 --debug (or CEREBTORCH_DEBUG=1) shows the traceback of an error.
@@ -77,7 +76,12 @@ def _dispatch(command: str, rest: list[str]) -> int:
     if command == "study":
         import importlib
 
-        if not rest or rest[0] not in STUDIES:
+        if not rest or rest[0] in ("-h", "--help", "help"):
+            from cerebtorch.studies import usage
+
+            print(usage())
+            return 0
+        if rest[0] not in STUDIES:
             got = repr(rest[0]) if rest else "nothing"
             print(f"cerebtorch study: NAME must be one of {', '.join(STUDIES)}, got {got}", file=sys.stderr)
             return 2

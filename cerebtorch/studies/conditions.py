@@ -63,7 +63,7 @@ def select(conditions: list[Condition], spec: str | None, option: str = "--condi
 
 
 def run_conditions(conditions: list[Condition], executor, store, describe: Callable[[dict], str] | None = None,
-                   log=sys.stderr, prefix: str = "") -> list[dict]:
+                   log=None, prefix: str = "") -> list[dict]:
     """Every condition's result, in the order given: stored ones read from ``store``
     (:class:`~cerebtorch.studies.result_store.ResultStore`), the others run on ``executor`` and
     stored as each finishes, with a progress line ``[k/n] label: describe(result) · wall s · host``.
@@ -73,6 +73,7 @@ def run_conditions(conditions: list[Condition], executor, store, describe: Calla
     differs from this process's is refused (a cluster node with another cerebtorch)."""
     from cerebtorch.studies.result_store import code_version, fingerprint
 
+    log = log or sys.stderr
     code = code_version()
     prints = [fingerprint(c, code) for c in conditions]
     found: dict[str, dict] = {}

@@ -119,6 +119,11 @@ class RayExecutor:
     """One Ray task per condition (module docstring); ``address`` None: a private local Ray."""
 
     def __init__(self, address: str | None = None, jobs: int = 1):
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        try:
+            import ray  # noqa: F401  (refused here, before a study starts, when the extra is missing)
+        except ImportError:
+            raise ConfigError(RAY_HINT) from None
         self.address = address
         self.jobs = jobs
         self._ray = None
@@ -128,11 +133,8 @@ class RayExecutor:
         return f"{where}, one task per condition"
 
     def __enter__(self) -> "RayExecutor":
-        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-        try:
-            import ray
-        except ImportError:
-            raise ConfigError(RAY_HINT) from None
+        import ray
+
         options = dict(configure_logging=True, logging_level="warning", log_to_driver=False)
         if self.address is None:
             ray.init(address="local", num_cpus=self.jobs, include_dashboard=False, _node_ip_address="127.0.0.1",

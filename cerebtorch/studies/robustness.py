@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from cerebtorch.studies.study_cli import add_run_options, portable, run_study, study_parser
+from cerebtorch.studies.study_cli import add_run_options, executor_of, portable, run_study, study_parser
 from cerebtorch.validation import ConfigError
 
 RUN = "cerebtorch.studies.robustness_run:run_condition"
@@ -74,6 +74,7 @@ def run(args, command: str) -> dict:
     """Run (or take from ``--out``) every selected condition; the study's record."""
     from cerebtorch.studies.conditions import select
 
+    executor = executor_of(args)
     grids = args.grid or ["robustness/default"]
     entries, meta = grid_runs(grids, args)
     chosen = {id(c) for c in select([c for _, _, c in entries], args.conditions)}
@@ -85,7 +86,7 @@ def run(args, command: str) -> dict:
           file=sys.stderr, flush=True)
     args.conditions = None                       # selected above, refused runs included
     start = time.perf_counter()
-    records = iter(run_study(todo, args, describe))
+    records = iter(run_study(todo, args, describe, executor=executor))
     rows = []
     for grid, run, condition in entries:
         size = next(m for m in meta if m["name"] == grid)

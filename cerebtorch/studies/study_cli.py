@@ -48,15 +48,22 @@ def add_run_options(parser: argparse.ArgumentParser, jobs_help: str = "") -> Non
                                           "private local Ray (1: one after another in this process)")
 
 
-def run_study(conditions: list, args: argparse.Namespace, describe=None, log=sys.stderr) -> list[dict]:
-    """Select ``args.conditions``, then run them on the executor ``args`` name, results stored in
-    ``args.out`` (:func:`~cerebtorch.studies.conditions.run_conditions`); the stored records."""
-    from cerebtorch.studies.conditions import run_conditions, select
+def executor_of(args: argparse.Namespace):
+    """The executor ``args`` asks for, checked (options, and Ray installed) before a study starts."""
     from cerebtorch.studies.executors import make_executor
+
+    return make_executor(args.executor, args.ray_address, args.jobs)
+
+
+def run_study(conditions: list, args: argparse.Namespace, describe=None, log=None, executor=None) -> list[dict]:
+    """Select ``args.conditions``, then run them on ``executor`` (default: the one ``args`` names),
+    results stored in ``args.out`` (:func:`~cerebtorch.studies.conditions.run_conditions`); the
+    stored records."""
+    from cerebtorch.studies.conditions import run_conditions, select
     from cerebtorch.studies.result_store import ResultStore
 
     chosen = select(conditions, getattr(args, "conditions", None))
-    executor = make_executor(args.executor, args.ray_address, args.jobs)
+    executor = executor or executor_of(args)
     with ResultStore(args.out) as store, executor:
         return run_conditions(chosen, executor, store, describe, log=log)
 
