@@ -125,6 +125,9 @@ def combine(folders: list[Path], command: str) -> dict:
 
 
 def describe(result: dict) -> str:
+    """The progress line of one finished condition."""
+    if result["metrics"] is None:
+        return f"pruned after {result['pruned']['after_trials']} trials (hit rate {result['pruned']['hit_rate']:.2f})"
     f, t = result["metrics"]["final_hit"], result["metrics"]["trials_to_50"]["median"]
     return (f"final hit {f['median']:.2f} (min {f['min']:.2f}), trials to 50 % "
             f"{'never' if t != t else f'{t:.0f}'}, {result['cost_ms_per_learner_trial']:.2f} ms per learner-trial")
