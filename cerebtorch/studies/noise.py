@@ -39,14 +39,14 @@ import platform
 import sys
 import time
 from pathlib import Path
+from statistics import median
 
-import torch
-
-from cerebtorch.cli_args import OneLineParser
-from cerebtorch.studies.noise_bench import BENCH_NOISE, bench, profile
-from cerebtorch.studies.noise_conditions import DEFAULT_LEVELS, KINDS, QUICK, run_study
-from cerebtorch.studies.noise_report import combine, portable, write_study
+from cerebtorch.studies.noise_conditions import DEFAULT_LEVELS, KINDS, QUICK, assemble, conditions
+from cerebtorch.studies.study_cli import add_run_options, executor_of, portable, run_study, study_parser
 from cerebtorch.validation import ConfigError
+
+BENCH_KINDS = ("sensory", "motor", "jitter", "none")
+"""the noise kinds --profile takes (:data:`cerebtorch.studies.noise_bench.BENCH_NOISE`)"""
 
 
 def _levels(text: str, option: str, upper: float) -> tuple[float, ...]:
@@ -61,8 +61,9 @@ def _levels(text: str, option: str, upper: float) -> tuple[float, ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="cerebtorch study noise", description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="runs/noise", help="output folder (created)")
+    parser = study_parser("cerebtorch study noise", __doc__)
+    parser.add_argument("--out", default="runs/noise", help="folder for the stored conditions, noise_study.json, "
+                        "noise_table.md and the figures (created)")
     parser.add_argument("--learners", type=int, default=16, help="learners per level (seeds seed..seed+B-1)")
     parser.add_argument("--trials", type=int, default=800, help="trials per learner")
     parser.add_argument("--last", type=int, default=100, help="trials at the end the metrics are taken over")
@@ -76,9 +77,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="merge the noise_study.json of these runs into --out (no new trials)")
     parser.add_argument("--bench", action="store_true",
                         help="only time task.trial() per noise kind at B = 1 and 16 and print it")
-    parser.add_argument("--profile", choices=tuple(BENCH_NOISE), default=None,
+    parser.add_argument("--profile", choices=BENCH_KINDS, default=None,
                         help="only print a cProfile of 5 trials (B = 1) with this noise kind")
+    add_run_options(parser)
     args = parser.parse_args(argv)
+    if args.profile or args.bench:
+        import torch
+
+        from cerebtorch.studies.noise_bench import bench, profile
     if args.profile:
         profile(args.profile)
         return 0
@@ -113,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    from cerebtorch.studies.noise_report import combine, write_study
+
     out_dir = Path(args.out)
     if args.combine:
         try:
@@ -124,14 +132,19 @@ def main(argv: list[str] | None = None) -> int:
         write_study(study, out_dir)
         print(f"wrote {out_dir / 'noise_study.json'} from {len(args.combine)} runs")
         return 0
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    study = run_study(levels, learners, trials, last, args.seed)
+    executor = executor_of(args)
+    wall0 = time.perf_counter()
+    describe = lambda r: (f"{len(r['learners'])} x {trials} trials, {r['cpu_s']:.1f} CPU s, median hit rate "
+                          f"{median(m['hit_rate'] for m in r['learners']):.2f}")
+    records = run_study(conditions(levels, learners, trials, last, args.seed), args, describe, executor=executor)
+    import torch
+
+    study = assemble(levels, records)
     study.update({
         "command": "python -m cerebtorch.studies.noise " + " ".join(portable(sys.argv[1:] if argv is None else argv)),
         "learners": learners, "trials": trials, "last": last, "seed": args.seed,
         "levels": {k: list(v) for k, v in levels.items()},
-        "cpu_s": time.process_time() - cpu0, "wall_s": time.perf_counter() - wall0,
+        "cpu_s": sum(r["result"]["cpu_s"] for r in records), "wall_s": time.perf_counter() - wall0,
         "torch_threads": torch.get_num_threads(), "torch": torch.__version__, "python": platform.python_version(),
         "load_average_at_end": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     })

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from cerebtorch.studies.noise_conditions import KINDS, UNITS
+from cerebtorch.studies.study_cli import portable
 from cerebtorch.validation import ConfigError
 
 
@@ -134,15 +135,6 @@ def write_study(study: dict, out_dir: Path) -> None:
     plot(study, out_dir)
     (out_dir / "noise_table.md").write_text(markdown_table(study))
     (out_dir / "noise_study.json").write_text(json.dumps(study, indent=1, allow_nan=False))
-
-
-def portable(argv: list[str]) -> list[str]:
-    """The command line with the output folder reduced to its name (no machine paths in results)."""
-    out = list(argv)
-    for k, a in enumerate(out[:-1]):
-        if a == "--out":
-            out[k + 1] = Path(out[k + 1]).name
-    return out
 
 
 def _strict(value):

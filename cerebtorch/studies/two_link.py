@@ -7,38 +7,40 @@ per 100 trials, the final gain levels, and where the learned releases sit in the
 of each learner's final swing (:func:`cerebtorch.task.throwing.release_window`), against the rate
 of a uniform release over the swing (chance). Writes ``two_link.json`` and ``two_link.png`` (hit rate
 vs trial; height at the wall vs release time along the final swing with the good window and the
-last releases) to DIR.
+last releases) to DIR. The two runs are the conditions ``configured`` and ``no_lead`` of the study's
+executor, each stored in DIR/conditions/ as it finishes.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from cerebtorch.cli_args import OneLineParser
-from cerebtorch.task.arm_swings import joint_state
-from cerebtorch.runfiles.configs import read_config_file
-from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask, release_window
+from cerebtorch.studies.study_cli import add_run_options, executor_of, run_study, study_parser
 
 
-def load_config(path) -> ThrowingConfig:
-    """``model.config`` of a ``cerebtorch fit`` YAML file."""
+def load_config(path):
+    """``model.config`` of a ``cerebtorch fit`` YAML file (a :class:`~cerebtorch.task.config.ThrowingConfig`)."""
+    from cerebtorch.runfiles.configs import read_config_file
+
     return read_config_file(path)
 
 
-def with_lead(config: ThrowingConfig, lead_s: float) -> ThrowingConfig:
+def with_lead(config, lead_s: float):
     purkinje = dataclasses.replace(config.learner.purkinje, release_ab_lead_s=lead_s)
     return dataclasses.replace(config, learner=dataclasses.replace(config.learner, purkinje=purkinje))
 
 
-def run(config: ThrowingConfig, n_learners: int, n_trials: int, seed: int = 0, last: int = 100) -> dict:
+def run(config, n_learners: int, n_trials: int, seed: int = 0, last: int = 100) -> dict:
     """One condition: hit rate per block of ``last`` trials, final gains, the last releases."""
+    import torch
+
+    from cerebtorch.task.throwing import ThrowingTask, release_window
+
     task = ThrowingTask(config, n_learners=n_learners, seed=seed)
     hits, releases = [], []
     start = time.perf_counter()
@@ -68,17 +70,28 @@ def run(config: ThrowingConfig, n_learners: int, n_trials: int, seed: int = 0, l
             "last_releases_s": releases[-last:].tolist()}
 
 
-def plot(summary: dict, config: ThrowingConfig, path) -> None:
+def condition(config: dict, learners: int, trials: int, seed: int, last: int) -> dict:
+    """:func:`run` on ``config`` given as a mapping (the executor's unit)."""
+    from cerebtorch.task.config_io import config_from_dict
+
+    return run(config_from_dict(config), learners, trials, seed, last)
+
+
+def plot(summary: dict, config, path) -> None:
+    import torch
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from cerebtorch.physics.ballistics import flight_to_wall
+    from cerebtorch.task.arm_swings import joint_state
+    from cerebtorch.task.throwing import ThrowingTask, release_window
 
     fig = Figure(figsize=(11, 3.8), layout="constrained")
     FigureCanvasAgg(fig)
     ax_rate, ax_window = fig.subplots(1, 2)
     for name, colour in (("configured", "tab:blue"), ("no_lead", "tab:orange")):
-        data = summary[name]
+        data = summary.get(name)
+        if data is None:
+            continue
         x = (np.arange(len(data["hit_rate_per_block"])) + 0.5) * data["block_trials"]
         ax_rate.plot(x, data["hit_rate_per_block"], "-o", ms=3, color=colour,
                      label=f"release command lead {data['lead_s'] * 1e3:g} ms")
@@ -88,7 +101,7 @@ def plot(summary: dict, config: ThrowingConfig, path) -> None:
     ax_rate.legend(fontsize=8)
     ax_rate.grid(alpha=0.3)
     ax_rate.set_title("two-link arm: learning the release")
-    data = summary["configured"]
+    data = summary.get("configured") or summary["no_lead"]
     alpha = float(np.median(data["final_alpha_per_s"]))
     task = ThrowingTask(config, n_learners=1)
     t = torch.linspace(-0.05, 0.02, 3501, dtype=torch.float64)
@@ -112,13 +125,14 @@ def plot(summary: dict, config: ThrowingConfig, path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = OneLineParser(prog="cerebtorch study two_link", description=__doc__.split("\n")[0])
+    p = study_parser("cerebtorch study two_link", __doc__)
     p.add_argument("--config", default="configs/two_link.yaml", help="a two-link fit config (YAML)")
-    p.add_argument("--out", required=True, help="directory for two_link.json and two_link.png")
-    p.add_argument("--learners", type=int, default=16, help="learners (1..1024), default 16")
-    p.add_argument("--trials", type=int, default=1000, help="trials (>= 20), default 1000")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="folder for the stored conditions, two_link.json and two_link.png")
+    p.add_argument("--learners", type=int, default=16, help="learners (1..1024)")
+    p.add_argument("--trials", type=int, default=1000, help="trials (>= 20)")
+    p.add_argument("--seed", type=int, default=0, help="learner b uses seed + b")
     p.add_argument("--quick", action="store_true", help="2 learners x 40 trials (a smoke run)")
+    add_run_options(p)
     args = p.parse_args(argv)
     if args.quick:
         args.learners, args.trials = 2, 40
@@ -126,18 +140,24 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--learners must be in [1, 1024], got {args.learners}")
     if args.trials < 20:
         p.error(f"--trials must be >= 20, got {args.trials}")
+    executor = executor_of(args)
+    from cerebtorch.studies.conditions import Condition
+    from cerebtorch.task.config_io import config_to_dict
+
     config = load_config(args.config)
     if config.n_joints != 2:
         p.error(f"--config {args.config}: arm.links has {config.n_joints} link(s); this study needs two")
     last = min(100, args.trials // 2)
     summary = {"config": str(args.config), "n_learners": args.learners, "n_trials": args.trials, "seed": args.seed}
-    for name, cfg in (("configured", config), ("no_lead", with_lead(config, 0.0))):
-        summary[name] = run(cfg, args.learners, args.trials, args.seed, last)
-        print(f"{name}: lead {cfg.learner.purkinje.release_ab_lead_s * 1e3:g} ms, final hit rate median "
-              f"{summary[name]['final_hit_rate_median']:.3f} (chance {summary[name]['chance_median']:.4f}), "
-              f"{summary[name]['seconds']:.0f} s", file=sys.stderr, flush=True)
+    conditions = [Condition(name, "cerebtorch.studies.two_link:condition",
+                            {"config": config_to_dict(cfg), "learners": args.learners, "trials": args.trials,
+                             "seed": args.seed, "last": last})
+                  for name, cfg in (("configured", config), ("no_lead", with_lead(config, 0.0)))]
+    describe = lambda r: (f"lead {r['lead_s'] * 1e3:g} ms, final hit rate median {r['final_hit_rate_median']:.3f} "
+                          f"(chance {r['chance_median']:.4f})")
+    for record in run_study(conditions, args, describe, executor=executor):
+        summary[record["condition"]] = record["result"]
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     (out / "two_link.json").write_text(json.dumps(summary, indent=1))
     plot(summary, config, out / "two_link.png")
     print(f"wrote {out / 'two_link.json'} and {out / 'two_link.png'}")
