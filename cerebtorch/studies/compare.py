@@ -1,10 +1,11 @@
-r"""Run every learner of the comparison on the same seeds, and write the comparison into
-``docs/comparators.md``.
+r"""Compare: every learner of the comparison on the same seeds, their report written into --out
+(or into a docs page with --docs).
 
-    python -m cerebtorch.studies.compare                    # every configs/compare/*.yaml, 32 x 1000
-    python -m cerebtorch.studies.compare --models gradient surrogate
-    python -m cerebtorch.studies.compare --report-only      # re-write the report from the latest runs
-    python -m cerebtorch.studies.compare --configs DIR --out RUNS --docs PAGE.md
+    cerebtorch compare                                  # every configs/compare/*.yaml, 32 x 1000 -> runs/compare
+    cerebtorch compare --models gradient surrogate      # or --conditions 'surrogate*'
+    cerebtorch compare --docs docs/comparators.md       # the report into the page's results markers
+    cerebtorch compare --report-only                    # re-write the report from the latest runs
+    cerebtorch compare --executor ray --jobs 4          # one Ray task per model
 
 The comparison set is the YAML files of ``--configs`` (default: ``configs/compare`` of the
 checkout the command runs in), one model per file, named by its stem and labelled by the file's
@@ -12,25 +13,28 @@ checkout the command runs in), one model per file, named by its stem and labelle
 ``observes``, read from the config. Each model is the real entry point, ``cerebtorch fit --config
 <file>``, in a subprocess (so each run is what a user gets, with its own TensorBoard events,
 ``trials.csv``, ``snapshots.pt`` and checkpoint under ``<out>/<name>/version_<N>``); its wall and
-CPU time go to ``compare_timing.json`` next to ``trials.csv``. The learners' cost per
-learner-trial and memory per learner come from one side-by-side benchmark
-(:mod:`cerebtorch.bench.learners`), and the report (:mod:`cerebtorch.studies.compare_report`)
-from the runs' files alone, between the ``<!-- results -->`` markers of ``--docs``.
+CPU time go to ``compare_timing.json`` next to ``trials.csv``. Each model's run is one condition
+of the study's executor (one CPU; one GPU where its config's ``trainer.accelerator`` asks for one),
+stored in ``<out>/conditions/`` as it finishes, so a rerun runs only the models whose config or
+sizes changed. The learners' cost per learner-trial and memory per learner come from one
+side-by-side benchmark (:mod:`cerebtorch.bench.learners`, a condition of its own, after the runs),
+and the report (:mod:`cerebtorch.studies.compare_report`) from the runs' files alone: into
+``<out>/comparators.md`` and ``<out>/figures/``, or between the ``<!-- results -->`` markers of the
+``--docs`` page and into ``figures/`` beside it.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import re
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from cerebtorch.studies.study_cli import add_run_options, executor_of, portable, run_study, study_parser
 from cerebtorch.validation import ConfigError
 
 
@@ -116,6 +120,28 @@ def run_model(model: Model, root: Path, n_learners: int, n_trials: int, seed: in
     return run_dir
 
 
+def model_condition(config: str, config_text: str, out: str, n_learners: int, n_trials: int, seed: int) -> dict:
+    """One model's run (the executor's unit): :func:`run_model` on the config file ``config``
+    (``config_text``: its text, so a changed file is a changed condition); its run directory."""
+    model = read_model(Path(config))
+    return {"run_dir": str(run_model(model, Path(out), n_learners, n_trials, seed, find_checkout() or Path.cwd()))}
+
+
+def bench_condition(configs: dict, config_texts: dict, n_learners: int, n_trials: int) -> dict:
+    """The side-by-side cost benchmark of every model's config (``config_texts``: their texts)."""
+    from cerebtorch.bench.learners import benchmark
+
+    return benchmark({name: Path(path) for name, path in configs.items()}, n_learners=n_learners, n_trials=n_trials)
+
+
+def asks_for_gpu(path: Path) -> int:
+    """1 when the config's ``trainer.accelerator`` is gpu or cuda, else 0."""
+    import yaml
+
+    trainer = (yaml.safe_load(path.read_text()) or {}).get("trainer") or {}
+    return int(isinstance(trainer, dict) and str(trainer.get("accelerator", "")).lower() in ("gpu", "cuda"))
+
+
 def latest_run(root: Path, name: str) -> Path | None:
     """The highest ``version_<N>`` under ``root/name`` that holds a trials.csv."""
     versions = sorted((int(p.name.split("_")[1]), p) for p in (Path(root) / name).glob("version_*")
@@ -123,66 +149,80 @@ def latest_run(root: Path, name: str) -> Path | None:
     return versions[-1][1] if versions else None
 
 
-def _parser(checkout: Path | None) -> argparse.ArgumentParser:
+def _parser(checkout: Path | None):
     here = (lambda *parts: checkout.joinpath(*parts)) if checkout else (lambda *parts: None)
-    parser = argparse.ArgumentParser(prog="python -m cerebtorch.studies.compare", allow_abbrev=False,
-                                     description=__doc__.split("\n\n")[0])
+    parser = study_parser("cerebtorch compare", __doc__)
     parser.add_argument("--configs", type=Path, default=here("configs", "compare"),
                         help="folder of the comparison's YAML configs (default: the checkout's configs/compare)")
     parser.add_argument("--models", nargs="+", default=None, help="config names (stems) to run; default: all")
-    parser.add_argument("--out", type=Path, default=here("runs", "compare"), help="run.root of the runs")
-    parser.add_argument("--docs", type=Path, default=here("docs", "comparators.md"), help="the report page")
+    parser.add_argument("--out", type=Path, default=Path("runs") / "compare",
+                        help="run.root of the runs, the stored conditions, compare_bench.json and, without --docs, "
+                             "the report (comparators.md, figures/)")
+    parser.add_argument("--docs", type=Path, default=None, metavar="PAGE",
+                        help="write the report into PAGE between its results markers instead (e.g. "
+                             "docs/comparators.md), its figures into figures/ beside it")
     parser.add_argument("--figures", type=Path, default=None,
-                        help="folder of the report's figures (default: figures/ beside --docs)")
-    parser.add_argument("--n-learners", type=int, default=32)
-    parser.add_argument("--n-trials", type=int, default=1000)
+                        help="folder of the report's figures (default: figures/ beside the report)")
+    parser.add_argument("--n-learners", type=int, default=32, help="learners per model")
+    parser.add_argument("--n-trials", type=int, default=1000, help="trials per learner")
     parser.add_argument("--seed", type=int, default=0, help="learner b gets seed + b, in every model")
-    parser.add_argument("--jobs", type=int, default=1, help="runs at a time")
     parser.add_argument("--bench-trials", type=int, default=10,
                         help="trials per repeat of the side-by-side cost benchmark (0: no benchmark)")
     parser.add_argument("--report-only", action="store_true", help="no runs: report the latest run of each model")
+    add_run_options(parser, jobs_help="models at once: local worker processes, or the CPUs of a private local Ray")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from cerebtorch.bench.learners import benchmark
-    from cerebtorch.studies.compare_report import report
-
     checkout = find_checkout()
     args = _parser(checkout).parse_args(argv)
-    for flag in ("configs", "out", "docs"):
-        if getattr(args, flag) is None:
-            print(f"--{flag} is required outside a cerebtorch checkout", file=sys.stderr)
-            return 2
+    from cerebtorch.studies.compare_report import report
+
+    if args.configs is None:
+        print("--configs is required outside a cerebtorch checkout", file=sys.stderr)
+        return 2
     try:
         models = read_models(args.configs, args.models)
     except ConfigError as err:
         print(err, file=sys.stderr)
         return 2
+    from cerebtorch.studies.conditions import Condition, select
+
+    by_name = {m.name: m for m in models}
+    models = [by_name[c.name] for c in select([Condition(m.name, "", {}) for m in models], args.conditions)]
+    out = args.out.resolve()
     if args.report_only:
-        runs = {m.name: latest_run(args.out, m.name) for m in models}
+        runs = {m.name: latest_run(out, m.name) for m in models}
         missing = [n for n, r in runs.items() if r is None]
         if missing:
-            print(f"no finished run under {args.out} for {missing}", file=sys.stderr)
-            return 1
+            raise ConfigError(f"--report-only: no finished run under {args.out} for {missing}")
     else:
+        executor = executor_of(args)
         if args.n_learners < 32:
             print("note: fewer than 32 learners per model", file=sys.stderr)
-        cwd = checkout or Path.cwd()
-        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            futures = {m.name: pool.submit(run_model, m, args.out, args.n_learners, args.n_trials, args.seed, cwd)
-                       for m in models}
-            runs = {n: f.result() for n, f in futures.items()}
-    bench_path = args.out / "compare_bench.json"
-    if args.bench_trials > 0 and not args.report_only:
-        bench = benchmark({m.name: m.config for m in models}, n_learners=args.n_learners,
-                          n_trials=args.bench_trials)
-        bench_path.parent.mkdir(parents=True, exist_ok=True)
-        bench_path.write_text(json.dumps(bench, indent=1))
+        args.conditions = None
+        conditions = [Condition(m.name, "cerebtorch.studies.compare:model_condition", {
+            "config": str(m.config.resolve()), "config_text": m.config.read_text(), "out": str(out),
+            "n_learners": args.n_learners, "n_trials": args.n_trials, "seed": args.seed},
+            gpus=asks_for_gpu(m.config)) for m in models]
+        args.out = out
+        records = run_study(conditions, args, lambda r: f"-> {r['run_dir']}", executor=executor,
+                            keep=lambda record: (Path(record["result"]["run_dir"]) / "trials.csv").is_file())
+        runs = {r["condition"]: Path(r["result"]["run_dir"]) for r in records}
+        if args.bench_trials > 0:
+            bench = Condition("bench", "cerebtorch.studies.compare:bench_condition", {
+                "configs": {m.name: str(m.config.resolve()) for m in models},
+                "config_texts": {m.name: m.config.read_text() for m in models},
+                "n_learners": args.n_learners, "n_trials": args.bench_trials})
+            (record,) = run_study([bench], args, lambda r: "side-by-side cost benchmark", executor=executor_of(args))
+            (out / "compare_bench.json").write_text(json.dumps(record["result"], indent=1))
+    bench_path = out / "compare_bench.json"
     bench = json.loads(bench_path.read_text()) if bench_path.exists() else None
-    figures = args.figures or args.docs.parent / "figures"
-    command = "python -m cerebtorch.studies.compare " + " ".join(argv if argv is not None else sys.argv[1:])
-    print(report(models, runs, bench, args.docs, figures, command.strip(), checkout))
+    page = args.docs or out / "comparators.md"
+    figures = args.figures or page.parent / "figures"
+    command = "cerebtorch compare " + " ".join(portable(argv if argv is not None else sys.argv[1:]))
+    print(report(models, runs, bench, page, figures, command.strip(), checkout))
+    print(f"wrote {page} and its figures in {figures}", file=sys.stderr)
     return 0
 
 

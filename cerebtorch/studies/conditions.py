@@ -63,12 +63,13 @@ def select(conditions: list[Condition], spec: str | None, option: str = "--condi
 
 
 def run_conditions(conditions: list[Condition], executor, store, describe: Callable[[dict], str] | None = None,
-                   log=None, prefix: str = "") -> list[dict]:
+                   log=None, prefix: str = "", keep: Callable[[dict], bool] | None = None) -> list[dict]:
     """Every condition's result, in the order given: stored ones read from ``store``
     (:class:`~cerebtorch.studies.result_store.ResultStore`), the others run on ``executor`` and
     stored as each finishes, with a progress line ``[k/n] label: describe(result) · wall s · host``.
 
-    Conditions with the same fingerprint run once. Each result comes back as the executor's
+    Conditions with the same fingerprint run once; a stored record that ``keep`` refuses (e.g. one
+    whose run directory was deleted) is run again. Each result comes back as the executor's
     envelope: ``{"result": ..., "wall_s", "cpu_s", "host", "code"}``; a worker whose code version
     differs from this process's is refused (a cluster node with another cerebtorch)."""
     from cerebtorch.studies.result_store import code_version, fingerprint
@@ -82,7 +83,7 @@ def run_conditions(conditions: list[Condition], executor, store, describe: Calla
         if fp in found or fp in todo:
             continue
         stored = store.load(fp)
-        if stored is not None:
+        if stored is not None and (keep is None or keep(stored)):
             found[fp] = stored
         else:
             todo[fp] = cond

@@ -55,7 +55,8 @@ def executor_of(args: argparse.Namespace):
     return make_executor(args.executor, args.ray_address, args.jobs)
 
 
-def run_study(conditions: list, args: argparse.Namespace, describe=None, log=None, executor=None) -> list[dict]:
+def run_study(conditions: list, args: argparse.Namespace, describe=None, log=None, executor=None,
+              keep=None) -> list[dict]:
     """Select ``args.conditions``, then run them on ``executor`` (default: the one ``args`` names),
     results stored in ``args.out`` (:func:`~cerebtorch.studies.conditions.run_conditions`); the
     stored records."""
@@ -65,7 +66,7 @@ def run_study(conditions: list, args: argparse.Namespace, describe=None, log=Non
     chosen = select(conditions, getattr(args, "conditions", None))
     executor = executor or executor_of(args)
     with ResultStore(args.out) as store, executor:
-        return run_conditions(chosen, executor, store, describe, log=log)
+        return run_conditions(chosen, executor, store, describe, log=log, keep=keep)
 
 
 def portable(argv: list[str]) -> list[str]:

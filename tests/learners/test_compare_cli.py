@@ -53,4 +53,5 @@ def test_compare_script_writes_the_report(tmp_path):
     for name in ("comparators_learning_curves", "comparators_releases", "comparators_release_pc"):
         assert (docs.parent / "figures" / f"{name}.png").stat().st_size > 1000
     assert (tmp_path / "runs" / "compare_bench.json").is_file()
-    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["compare_bench.json", "reinforce", "surrogate"]
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [".lock", "compare_bench.json", "conditions",
+                                                                     "reinforce", "surrogate"]
