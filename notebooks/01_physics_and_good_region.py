@@ -41,10 +41,15 @@ from IPython.display import display
 
 from cerebtorch.analysis import figures
 from cerebtorch.analysis.good_region import plot_good_region
+from cerebtorch.analysis.script_figures import figures_to_files
 from cerebtorch.physics import (ArmParams, Outcome, SerialArm, TargetParams, classify, flight_to_wall,
                                 good_window, max_height_at_wall, outcome_names, paper_torque,
                                 paper_trajectory, release_state, state_space_good_region, swing_times,
                                 throw_from_release, window_sweep)
+
+# As a script (python notebooks/01_physics_and_good_region.py) the figures are saved to files, each path printed.
+display = figures_to_files(globals().get("__file__"), display)
+
 
 DEG = 180 / math.pi
 ALPHA0 = 30.0                  # the initial torque gain (1/s)

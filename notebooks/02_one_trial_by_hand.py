@@ -38,9 +38,14 @@ import pandas as pd
 import torch
 from IPython.display import display
 
+from cerebtorch.analysis.script_figures import figures_to_files
 from cerebtorch.network.cerebellum import sample_release_step
 from cerebtorch.physics import flight_to_wall, good_window, outcome_names, release_state
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
+
+# As a script (python notebooks/02_one_trial_by_hand.py) the figures are saved to files, each path printed.
+display = figures_to_files(globals().get("__file__"), display)
+
 
 DEG = 180 / math.pi
 config = ThrowingConfig()                          # the paper's model, default parameters

@@ -55,9 +55,14 @@ from IPython.display import display
 
 from cerebtorch.analysis import figures
 from cerebtorch.analysis.good_region import plot_good_region
+from cerebtorch.analysis.script_figures import figures_to_files
 from cerebtorch.physics import good_window
 from cerebtorch.runfiles.run import load_config, load_scalars, load_snapshots, load_trials
 from cerebtorch.training.callbacks import DEFAULT_CALLBACKS
+
+# As a script (python notebooks/03_analyse_a_run.py) the figures are saved to files, each path printed.
+display = figures_to_files(globals().get("__file__"), display)
+
 
 RUN_DIR = RUN_DIR or os.environ.get("CEREBTORCH_RUN_DIR")
 

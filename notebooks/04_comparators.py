@@ -62,12 +62,17 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
+from cerebtorch.analysis.script_figures import figures_to_files
 from cerebtorch.physics import good_window
 from cerebtorch.runfiles.run import load_trials
 from cerebtorch.analysis.comparison import (CRITERION_WINDOW, hit_matrix, median_iqr, release_cell,
                                             release_vs_window, trials_to_criterion)
 from cerebtorch.runfiles.run import load_snapshots
 from cerebtorch.studies.compare import latest_run
+
+# As a script (python notebooks/04_comparators.py) the figures are saved to files, each path printed.
+display = figures_to_files(globals().get("__file__"), display)
+
 
 
 def find_repo_root() -> Path:

@@ -141,6 +141,20 @@ def grid_of(spec: dict, overrides: dict) -> tuple[dict, str | None]:
     return {"mechanisms": {"tuned": {**spec["mechanism"], **overrides}}, "conditions": conditions}, select
 
 
+def _needed_entries(conditions: list, mechanism: dict, chosen: str | None) -> list:
+    """The grid entries that give a selected condition (each entry expanded alone, once: a whole
+    grid takes seconds to expand and check, an evaluation needs only its own entries)."""
+    from cerebtorch.studies.conditions import Condition, select
+    from cerebtorch.studies.robustness_grid import expand
+
+    if chosen is None:
+        return conditions
+    runs = [expand({"mechanisms": {"tuned": mechanism}, "conditions": [entry]}) for entry in conditions]
+    names = {c.name for c in select([Condition(r.condition, "", {}) for rs in runs for r in rs], chosen,
+                                    "tune conditions.select")}
+    return [entry for entry, rs in zip(conditions, runs) if any(r.condition in names for r in rs)]
+
+
 def evaluation_conditions(spec: dict, overrides: dict) -> list:
     """The :class:`~cerebtorch.studies.conditions.Condition` list of one evaluation (refused
     configs refused here: an evaluation must run all its conditions)."""
@@ -149,7 +163,10 @@ def evaluation_conditions(spec: dict, overrides: dict) -> list:
     from cerebtorch.studies.robustness_grid import expand
 
     grid, chosen = grid_of(spec, overrides)
-    runs = expand(grid, Path.cwd())
+    key = "_objective_entries"
+    if key not in spec:
+        spec[key] = _needed_entries(grid["conditions"], grid["mechanisms"]["tuned"], chosen)
+    runs = expand({**grid, "conditions": spec[key]}, Path.cwd())
     conditions = [Condition(r.condition, RUN, {"config": r.config, "learners": spec["learners"],
                                                "trials": spec["trials"], "seed": spec["seed"], "device": "cpu",
                                                "prune": spec["pruning"]}) for r in runs]

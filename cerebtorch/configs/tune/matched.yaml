@@ -5,7 +5,7 @@
 learners: 8
 trials: 300
 seed: 100
-evaluations: 24
+evaluations: 32
 startup: 8
 mechanism:
   learner.rule: {class_path: cerebtorch.learners.rules_matched.MatchedParams}
