@@ -14,6 +14,14 @@ MARKERS = "os^Dv<>p"
 
 def figure(rows: list[dict], grids: list[dict], mechanisms: list[str], path: Path) -> None:
     """Draw ``rows`` (the study's runs) into ``path`` (PNG, written atomically)."""
+    fig = build_figure(rows, grids, mechanisms)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    fig.savefig(tmp, dpi=150)
+    tmp.replace(path)
+
+
+def build_figure(rows: list[dict], grids: list[dict], mechanisms: list[str]):
+    """The :class:`matplotlib.figure.Figure` of ``rows``: a panel per grid that has runs."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -62,6 +70,4 @@ def figure(rows: list[dict], grids: list[dict], mechanisms: list[str], path: Pat
                 handles.append(h)
                 labels.append(lab)
     fig.legend(handles, labels, loc="outside right upper", fontsize=7, title="mechanism and lines")
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=150)
-    tmp.replace(path)
+    return fig
