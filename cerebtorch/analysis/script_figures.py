@@ -3,7 +3,7 @@
 In Jupyter a figure appears under its cell; run as a script there is no cell to show it in, and
 ``plt.show()`` on a headless machine draws nothing. :func:`figures_to_files` makes the script
 save instead: every ``plt.show()`` writes each open pyplot figure, and every ``display`` of a
-:class:`matplotlib.figure.Figure` writes that figure, to ``figure_NN.png`` in the folder it names
+``matplotlib.figure.Figure`` writes that figure, to ``figure_NN.png`` in the folder it names
 (printing the path); anything else goes to IPython's ``display`` as before. Inside a Jupyter
 kernel it changes nothing.
 """

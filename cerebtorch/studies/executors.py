@@ -27,6 +27,7 @@ import sys
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from unittest import mock
 
 from cerebtorch.validation import ConfigError
 
@@ -62,16 +63,11 @@ def run_in_worker(function: str, args: dict) -> dict:
 
 def _run_here(function: str, args: dict) -> dict:
     """:func:`run_in_worker` in this process, its thread settings restored afterwards."""
-    saved = {k: os.environ.get(k) for k in SINGLE_THREAD}
     threads = sys.modules["torch"].get_num_threads() if "torch" in sys.modules else None
     try:
-        return run_in_worker(function, args)
+        with mock.patch.dict(os.environ, SINGLE_THREAD):        # the variables as they were afterwards
+            return run_in_worker(function, args)
     finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
         if threads is not None:
             sys.modules["torch"].set_num_threads(threads)
 

@@ -27,7 +27,7 @@ QUICK = dict(learners=2, trials=20, last=10, levels={"sensory": (0.0, 0.05), "mo
 
 
 def noise_params(kind: str, level: float):
-    """The :class:`~cerebtorch.task.throwing.NoiseParams` of one kind at one level (CLI units)."""
+    """The :class:`~cerebtorch.task.config.NoiseParams` of one kind at one level (CLI units)."""
     from cerebtorch.task.throwing import NoiseParams
 
     if kind == "sensory":

@@ -21,7 +21,7 @@ def figure(rows: list[dict], grids: list[dict], mechanisms: list[str], path: Pat
 
 
 def build_figure(rows: list[dict], grids: list[dict], mechanisms: list[str]):
-    """The :class:`matplotlib.figure.Figure` of ``rows``: a panel per grid that has runs."""
+    """The ``matplotlib.figure.Figure`` of ``rows``: a panel per grid that has runs."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
