@@ -1,8 +1,8 @@
 r"""Noise study: hit rate, release spread and release robustness under sensory, motor and timing noise.
 
 ``python -m cerebtorch.studies.noise --out DIR`` runs, for each noise kind at each level, B
-learners (seeds ``seed .. seed + B - 1``) for N trials of the paper's task (:class:`ThrowingTask`
-with the default :class:`ThrowingConfig`, only ``config.noise`` changed), and writes
+learners (seeds ``seed .. seed + B - 1``) for N trials of the paper's task (:class:`~cerebtorch.task.throwing.ThrowingTask`
+with the default :class:`~cerebtorch.task.config.ThrowingConfig`, only ``config.noise`` changed), and writes
 ``noise_study.json`` (every learner's numbers, the summaries, the command and its CPU time) and
 the figures ``noise_summary.png`` and ``noise_edge_distance.png`` into DIR. The noise-free level
 is one run shared by the three kinds (the same config). ``--quick`` is a seconds-long smoke run.
