@@ -10,11 +10,11 @@ This module imports nothing heavy: ``cerebtorch study --help`` reads :data:`STUD
 """
 
 STUDIES = {
+    "heights": "three target heights learned together against each alone (docs/extensions.md)",
+    "noise": "sensory, motor and release-timing noise at several levels (docs/noise.md)",
     "robustness": "conditions x release mechanisms from one or more grids: final hit, trials to 50 %, "
                   "drift, cost (docs/robustness.md)",
-    "heights": "three target heights learned together against each alone (docs/extensions.md)",
     "two_link": "the two-link arm's release, with and without the release command's lead (docs/extensions.md)",
-    "noise": "sensory, motor and release-timing noise at several levels (docs/noise.md)",
     "tune": "an Optuna search of rule parameters over a grid's conditions: the Pareto front of final hit "
             "and trials to 50 %",
 }
