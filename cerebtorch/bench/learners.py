@@ -1,11 +1,12 @@
 r"""What each learner of a comparison costs: CPU time per learner-trial and memory per learner,
 all learners side by side in one run.
 
-    python -m cerebtorch.bench.learners configs/compare/*.yaml [--n-learners 32] [--n-trials 10]
+    python -m cerebtorch.bench.learners configs/compare/*.yaml [--n-learners 32] [--n-trials 10] [--warmup 3]
 
 Time: every config's :class:`~cerebtorch.task.throwing.ThrowingTask` (its ``model.config``,
-``--n-learners`` learners) is built in this process and warmed up (three trials: swing caches,
-numba kernels); then, ``--repeats`` times, each runs ``--n-trials`` trials in turn, so that every
+``--n-learners`` learners) is built in this process and warmed up (``--warmup`` trials, at least
+the three that fill swing caches and load numba kernels; more time the learners as they are once
+trained); then, ``--repeats`` times, each runs ``--n-trials`` trials in turn, so that every
 learner sees the same load; the process CPU time of a repeat over (trials x learners) is one
 sample, the median over repeats is reported (ms per learner-trial, one torch thread).
 
@@ -93,7 +94,7 @@ def _status_kib(field: str) -> int:
 
 
 def benchmark(configs: dict[str, Path], n_learners: int = 32, n_trials: int = 10, repeats: int = 3,
-              memory: bool = True, memory_learners: int = 256) -> dict:
+              memory: bool = True, memory_learners: int = 256, warmup: int = WARMUP_TRIALS) -> dict:
     """Name -> {cpu_ms_per_learner_trial (median), samples, state_kib_per_learner,
     marginal_mib_per_learner}, and the conditions under ``"_conditions"``."""
     saved = torch.get_num_threads()
@@ -101,7 +102,7 @@ def benchmark(configs: dict[str, Path], n_learners: int = 32, n_trials: int = 10
     try:
         tasks = {name: task_from_config(path, n_learners) for name, path in configs.items()}
         for task in tasks.values():
-            for _ in range(WARMUP_TRIALS):
+            for _ in range(max(warmup, WARMUP_TRIALS)):
                 task.trial()
         samples = cpu_times(tasks, n_trials, repeats)
         out = {name: {"cpu_ms_per_learner_trial": statistics.median(samples[name]), "samples": samples[name],
@@ -118,7 +119,11 @@ def benchmark(configs: dict[str, Path], n_learners: int = 32, n_trials: int = 10
             out[name]["marginal_mib_per_learner"] = grow / (memory_learners - 1)
         else:
             out[name]["marginal_mib_per_learner"] = None
+    first = next(iter(configs))
+    for name in configs:
+        out[name]["ratio_to_first"] = out[name]["cpu_ms_per_learner_trial"] / out[first]["cpu_ms_per_learner_trial"]
     out["_conditions"] = {"n_learners": n_learners, "n_trials": n_trials, "repeats": repeats,
+                          "warmup": max(warmup, WARMUP_TRIALS),
                           "memory_learners": memory_learners if memory else None,
                           "torch_threads": 1, "load_average": os.getloadavg()[0],
                           "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
@@ -132,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-learners", type=int, default=32)
     parser.add_argument("--n-trials", type=int, default=10, help="timed trials per repeat")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--warmup", type=int, default=WARMUP_TRIALS,
+                        help=f"untimed trials before timing (at least {WARMUP_TRIALS}; more: trained learners)")
     parser.add_argument("--no-memory", action="store_true", help="skip the two processes per config")
     parser.add_argument("--memory-learners", type=int, default=256,
                         help="learners of the larger memory process (many: the allocator's granularity "
@@ -139,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=None, help="also write the result here")
     args = parser.parse_args(argv)
     result = benchmark({p.stem: p for p in args.configs}, args.n_learners, args.n_trials, args.repeats,
-                       memory=not args.no_memory, memory_learners=args.memory_learners)
+                       memory=not args.no_memory, memory_learners=args.memory_learners, warmup=args.warmup)
     print(json.dumps(result, indent=1))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
