@@ -96,11 +96,13 @@ def report(run_dir: Path, figures_dir: Path, doc_dir: Path, also: Path | None = 
         "mean ± sd over learners, with min and median. The good windows are computed exactly from",
         "the arm and ballistics (`cerebtorch window`) at each learner's final gain. The snapshot",
         f"measures (R², spikes near the window) use the {m['snapshot_learners']} learners the run snapshots.",
+        "`configs/paper.yaml` pins the paper's AB–PF rule; the library's default rule is the self-timed",
+        "release rule (docs/robustness.md).",
         "",
         *([f"The last column, *{also_label}*, is the same task and seeds with another release mechanism "
            f"(`{also}`; docs/robustness.md). A measure of spikes is n/a where that run's release PC does not "
-           "fire (the matched rule holds it just below threshold and releases through escape noise)."] if extra
-          else []),
+           "fire (the matched and self-timed rules hold it below threshold and release through escape noise)."]
+          if extra else []),
         "",
         head,
         rule,
@@ -162,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="docs/replication.md")
     parser.add_argument("--figures", default="docs/figures/replication")
     parser.add_argument("--also", default=None, help="a second run of the same task: one more column")
-    parser.add_argument("--also-label", default="matched release rule", help="that column's heading")
+    parser.add_argument("--also-label", default="self-timed release rule (the default)", help="that column's heading")
     args = parser.parse_args(argv)
     run_dir, out, figs = Path(args.run_dir), Path(args.out), Path(args.figures)
     write_paper_figures(run_dir, figs)
