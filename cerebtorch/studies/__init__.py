@@ -10,6 +10,8 @@ This module imports nothing heavy: ``cerebtorch study --help`` reads :data:`STUD
 """
 
 STUDIES = {
+    "first_trials": "the first trials of the paper's, the matched and the self-timed release rules: hit rate, "
+                    "window, gain, concentration (docs/robustness.md)",
     "heights": "three target heights learned together against each alone (docs/extensions.md)",
     "noise": "sensory, motor and release-timing noise at several levels (docs/noise.md)",
     "robustness": "conditions x release mechanisms from one or more grids: final hit, trials to 50 %, "

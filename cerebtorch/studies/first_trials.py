@@ -10,20 +10,18 @@ rule: the release distribution at trial 0 (its max / min ratio: 1 is uniform), t
 throw's trial, how concentrated the next trial's distribution is on that kept release, the
 too-high rate in the ten trials after it, and trials to 50 % (the robustness study's measure; a
 learner that does not reach it within the run counts as later than any that does).
-Writes ``first_trials.json`` and ``first_trials.png`` (median and IQR over the learners, per trial,
-of hit rate, window and gain, one colour per rule) into DIR.
+Each rule is a condition of the study executor (``--executor``, ``--jobs``; stored in DIR as it
+finishes). Writes ``first_trials.json`` and ``first_trials.png`` (median and IQR over the learners,
+per trial, of hit rate, window, gain and concentration, one colour per rule) into DIR.
 """
 
 from __future__ import annotations
 
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
-
-from cerebtorch.cli_args import OneLineParser
 
 RULES = {"paper": "cerebtorch.learners.rules.AbPfLtpParams",
          "matched": "cerebtorch.learners.rules_matched.MatchedParams",
@@ -102,24 +100,44 @@ def summarise(curves: dict) -> dict:
             "hit_rate_by_10_trials": [float(x) for x in curves["hit"][:N // 10 * 10].reshape(-1, 10, B).mean((1, 2))]}
 
 
-def figure(curves: dict[str, dict], path: Path) -> None:
-    """Median and IQR over learners per trial: hit rate (trailing 10), window, gain; a colour per rule."""
+PANELS = (("hit", "real-target hit rate\n(trailing 10 trials)"), ("window_m", "target window\nhalf-width (m)"),
+          ("alpha_per_s", "torque gain α (1/s)"),
+          ("concentration", "release distribution's\nmass within 5 ms of its peak"))
+"""the figure's panels: a per-trial quantity of :func:`run_rule` and its axis label"""
+
+
+def quartiles(curves: dict) -> dict:
+    """Per panel of :data:`PANELS`, the 25 %, 50 % and 75 % quantiles over learners per trial (the
+    hit rate as the trailing mean of 10 trials)."""
+    out = {}
+    for key, _ in PANELS:
+        y = curves[key]
+        if key == "hit":
+            c = np.cumsum(np.concatenate([np.zeros((1, y.shape[1])), y]), axis=0)
+            n = np.minimum(np.arange(1, y.shape[0] + 1), 10)[:, None]
+            y = (c[1:] - c[np.maximum(np.arange(1, y.shape[0] + 1) - 10, 0)]) / n
+        out[key] = [list(map(float, row)) for row in np.quantile(y, [0.25, 0.5, 0.75], axis=1)]
+    return out
+
+
+def condition(class_path: str, learners: int, trials: int, seed: int) -> dict:
+    """One rule (an executor condition): its summary and the figure's quartile curves."""
+    curves = run_rule(class_path, learners, trials, seed)
+    return {"summary": summarise(curves), "quartiles": quartiles(curves)}
+
+
+def figure(results: dict[str, dict], path: Path) -> None:
+    """Median and IQR over learners per trial of each panel, a colour per rule."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = (("hit", "real-target hit rate\n(trailing 10 trials)"), ("window_m", "target window\nhalf-width (m)"),
-              ("alpha_per_s", "torque gain α (1/s)"), ("concentration", "release distribution's\nmass within 5 ms of its peak"))
-    fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 9), sharex=True)
-    for (name, data), colour in zip(curves.items(), ("tab:grey", "tab:blue", "tab:red")):
-        for ax, (key, label) in zip(axes, panels):
-            y = data[key]
-            if key == "hit":
-                kernel = np.ones(10) / 10
-                y = np.array([np.convolve(y[:, b], kernel)[:y.shape[0]] for b in range(y.shape[1])]).T
-            x = np.arange(1, y.shape[0] + 1)
-            q25, med, q75 = np.quantile(y, [0.25, 0.5, 0.75], axis=1)
+    fig, axes = plt.subplots(len(PANELS), 1, figsize=(7.5, 9), sharex=True)
+    for (name, result), colour in zip(results.items(), ("tab:grey", "tab:blue", "tab:red")):
+        for ax, (key, label) in zip(axes, PANELS):
+            q25, med, q75 = (np.array(q) for q in result["quartiles"][key])
+            x = np.arange(1, med.shape[0] + 1)
             ax.plot(x, med, color=colour, label=name)
             ax.fill_between(x, q25, q75, color=colour, alpha=0.2, linewidth=0)
             ax.set_ylabel(label)
@@ -133,37 +151,40 @@ def figure(curves: dict[str, dict], path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = OneLineParser(prog="cerebtorch study first_trials", description=__doc__.split("\n")[0])
-    p.add_argument("--out", required=True, help="folder for first_trials.json and first_trials.png")
-    p.add_argument("--learners", type=int, default=32, help="learners per rule (default 32)")
-    p.add_argument("--trials", type=int, default=200, help="trials per learner (default 200)")
-    p.add_argument("--seed", type=int, default=0, help="seed of learner 0 (default 0)")
-    args = p.parse_args(argv)
-    from cerebtorch.validation import ConfigError, check_int
+    from cerebtorch.studies.study_cli import add_run_options, executor_of, portable, run_study, study_parser
 
-    try:
-        check_int("--learners", args.learners, 1, 1024)
-        check_int("--trials", args.trials, 20, 10_000)
-        check_int("--seed", args.seed, 0, 2**62 - 1)
-    except ConfigError as e:
-        print(f"first_trials: {e}", file=sys.stderr)
-        return 2
+    p = study_parser("cerebtorch study first_trials", __doc__)
+    p.add_argument("--out", required=True, help="folder for the stored conditions, first_trials.json and .png")
+    p.add_argument("--learners", type=int, default=32, help="learners per rule (1..1024)")
+    p.add_argument("--trials", type=int, default=200, help="trials per learner (20..10000)")
+    p.add_argument("--seed", type=int, default=0, help="learner b uses seed + b")
+    add_run_options(p)
+    args = p.parse_args(argv)
+    if not 1 <= args.learners <= 1024:
+        p.error(f"--learners must be in [1, 1024], got {args.learners}")
+    if not 20 <= args.trials <= 10_000:
+        p.error(f"--trials must be in [20, 10000], got {args.trials}")
+    executor = executor_of(args)
+    from cerebtorch.studies.conditions import Condition
+
+    conditions = [Condition(name, "cerebtorch.studies.first_trials:condition",
+                            {"class_path": path, "learners": args.learners, "trials": args.trials, "seed": args.seed})
+                  for name, path in RULES.items()]
+    describe = lambda r: (f"first kept throw at trial {r['summary']['first_kept_trial']:.0f}, the next trial's "
+                          f"mass within 5 ms of it {r['summary']['mass_near_first_kept_next_trial']:.2f}, "
+                          f"trials to 50 % {r['summary']['trials_to_50']:.1f}")
+    results = {record["condition"]: record["result"] for record in run_study(conditions, args, describe,
+                                                                             executor=executor)}
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    curves = {name: run_rule(path, args.learners, args.trials, args.seed) for name, path in RULES.items()}
-    report = {"learners": args.learners, "trials": args.trials, "seed": args.seed,
-              "rules": {name: {"class_path": RULES[name], **summarise(c)} for name, c in curves.items()},
-              "wall_s": time.perf_counter() - start}
+    report = {"command": "cerebtorch study first_trials " + " ".join(portable(sys.argv[1:] if argv is None else argv)),
+              "learners": args.learners, "trials": args.trials, "seed": args.seed,
+              "rules": {name: {"class_path": RULES[name], **results[name]["summary"]} for name in results}}
     tmp = out / "first_trials.json.tmp"
     tmp.write_text(json.dumps(report, indent=1))
     tmp.replace(out / "first_trials.json")
-    figure(curves, out / "first_trials.png")
-    for name, r in report["rules"].items():
-        print(f"{name}: first kept throw at trial {r['first_kept_trial']:.0f}, next trial's mass within 5 ms of it "
-              f"{r['mass_near_first_kept_next_trial']:.2f}, too high after it {r['too_high_after_first_kept']:.2f}, "
-              f"trials to 50 % {r['trials_to_50']:.1f}")
-    print(f"wrote {out}/first_trials.json, first_trials.png")
+    if len(results) == len(RULES):
+        figure({name: results[name] for name in RULES}, out / "first_trials.png")
+    print(f"wrote {out / 'first_trials.json'}" + (" and first_trials.png" if len(results) == len(RULES) else ""))
     return 0
 
 
