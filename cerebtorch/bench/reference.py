@@ -50,7 +50,7 @@ from cerebtorch.bench.reference_inputs import (GAP_CELLS_LOG2, GAP_OUTCOMES, _ca
                                               dense_inputs, draw_input_spikes, gap_table, input_spikes,
                                               poisson_events, trial_seeds)
 from cerebtorch.network.compiled import compile_kernel, pick_kernel, kernel_thread_budget
-from cerebtorch.network.lanes import sum_rows
+from cerebtorch.bench.lanes import sum_rows
 from cerebtorch.network.neurons import (AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_step,
                                         neuron_step)
 from cerebtorch.validation import ConfigError, check_int, check_positive, check_range

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 import torch
 
-from cerebtorch.network.lanes import add_row
+from cerebtorch.bench.lanes import add_row
 
 
 def trial_seeds(n_learners: int, generator: torch.Generator) -> np.ndarray:

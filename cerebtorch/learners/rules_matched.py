@@ -9,7 +9,7 @@ the window's edge, and learning collapses when the offset is more than a fractio
 
 Three local parts, each applied in place on the batched tensors (B, ...), no gradient:
 
-1. **Output matching** on a kept trial (CF silent): :func:`~cerebtorch.network.release_matching.matching_update`
+1. **Output matching** on a kept trial (CF silent): :func:`~cerebtorch.learners.release_matching.matching_update`
    with the teacher ``q = mu e_hat + (1 - mu) normalise(e_hat p_hat)``: pre x teacher is LTP, pre x
    the PC's own normalised output is LTD, each synapse by its PSP (the PF input through the
    membrane); the normalised-LMS step makes the kept release's log-probability rise by about
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import torch
 
 from cerebtorch.learners.rules import AbPfLtp, AbPfLtpParams, PlasticityRule
-from cerebtorch.network import release_matching as matching
+from cerebtorch.learners import release_matching as matching
 from cerebtorch.validation import check_positive, check_range
 
 

@@ -1,4 +1,4 @@
-"""The vector row intrinsics (cerebtorch.network.lanes) give, bit for bit, what numba's scalar
+"""The vector row intrinsics (cerebtorch.bench.lanes) give, bit for bit, what numba's scalar
 loops give: lane counts from 0 to 11 (every mix of chunks of 4, 2 and 1), float32 and float64 rows and
 accumulators, int32 and int64 indices, signed zeros, subnormals, infinities and NaN; and they
 refuse arrays whose rows are not contiguous."""
@@ -11,7 +11,7 @@ import pytest
 from numba.core.errors import TypingError
 from numba.cpython.unsafe.tuple import tuple_setitem
 
-from cerebtorch.network.lanes import add_row, chunks, sum_rows
+from cerebtorch.bench.lanes import add_row, chunks, sum_rows
 
 LANE_COUNTS = (0, 1, 2, 3, 5, 6, 7, 11)
 """every chunk pattern: none, 1, 2, 2 + 1, 4 + 1, 4 + 2 (the cerebellum's 6 cells), 4 + 2 + 1, 4 + 4 + 2 + 1"""
