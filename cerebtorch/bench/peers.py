@@ -54,8 +54,9 @@ def _time(fn, trials: int) -> float:
     return statistics.median(out)
 
 
-def time_cerebtorch(B: int, trials: int, fast: bool, params=ref.ReferenceParams()) -> float:
-    """ms per learner-trial of cerebtorch's reference network."""
+def time_cerebtorch(B: int, trials: int, event_driven: bool, params=ref.ReferenceParams()) -> float:
+    """ms per learner-trial of cerebtorch's reference network: its event-driven numba kernel
+    (:func:`~cerebtorch.bench.reference.run_fast`), or the dense torch loop it is tested against."""
     w = ref.initial_weights(params, B)
     g = torch.Generator().manual_seed(1)
 
@@ -63,14 +64,14 @@ def time_cerebtorch(B: int, trials: int, fast: bool, params=ref.ReferenceParams(
 
     def trial():
         seeds = ref.trial_seeds(B, g)
-        if fast:
+        if event_driven:
             counts.append(float(ref.run_fast(params, w, seeds).mean()))
         else:
             events = ref.poisson_events(params, seeds)
             counts.append(float(ref.run_eager(params, w, ref.dense_inputs(params, events)).mean()))
 
     ms = 1000.0 * _time(trial, trials) / B
-    OUTPUT_RATE[CEREBTORCH_FAST if fast else CEREBTORCH_EAGER, B] = statistics.mean(counts)
+    OUTPUT_RATE[CEREBTORCH_FAST if event_driven else CEREBTORCH_EAGER, B] = statistics.mean(counts)
     return ms
 
 
@@ -207,8 +208,8 @@ def time_bindsnet(B: int, trials: int, params=ref.ReferenceParams()) -> float:
 def run_peers(batch_sizes, trials: int, log=None, eager_max_b: int = EAGER_MAX_B) -> dict:
     """Every system at every B, in this process: ms per learner-trial (or the error), and ratios."""
     say = log or (lambda s: None)
-    systems = {CEREBTORCH_FAST: lambda B: time_cerebtorch(B, trials, fast=True),
-               CEREBTORCH_EAGER: lambda B: (time_cerebtorch(B, max(1, min(trials, 2)), fast=False)
+    systems = {CEREBTORCH_FAST: lambda B: time_cerebtorch(B, trials, event_driven=True),
+               CEREBTORCH_EAGER: lambda B: (time_cerebtorch(B, max(1, min(trials, 2)), event_driven=False)
                                             if B <= eager_max_b else None),
                BRIAN2: lambda B: time_brian2(B, trials),
                BINDSNET: lambda B: time_bindsnet(B, trials)}

@@ -53,10 +53,9 @@ class TaskSpec:
     """the desired swing (:mod:`cerebtorch.physics.swings`), with ``n_joints``"""
     target: TargetParams
     """the wall and the target"""
-    fast: bool = True
-    """cached swings, grouped products and compiled kernels (False: the straightforward path)"""
-    compiled_kernels: bool = True
-    """with ``fast``, the compiled CPU kernels on the CPU (False: the device-generic fast path)"""
+    backend: str = "auto"
+    """the config's ``backend`` switch (:data:`cerebtorch.network.backend.BACKENDS`); the learner
+    turns it into a :class:`~cerebtorch.network.backend.Backend` for its device"""
 
     @property
     def n_joints(self) -> int:

@@ -10,7 +10,7 @@ It observes only what the paper's circuit receives: the mossy-fibre state during
 own release command (AB), and after the throw the CF error and the too-high signal.
 
 The execution backend is chosen in one place (:attr:`CerebellarLearner.backend`): ``reference``
-(``fast=False``: per-learner tensors, the torch neuron loop, the rule as written), ``grouped``
+(per-learner tensors, the torch neuron loop, the rule as written), ``grouped``
 (learners on the same swing share one product; what a GPU runs) or ``compiled`` (the numba CPU
 kernels). The tests hold the three to the same spikes, releases and weights.
 """
@@ -26,7 +26,7 @@ import torch
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
 from cerebtorch.learners.granule_swings import GranuleSwings
 from cerebtorch.learners.rules import AbPfLtpParams, RuleParams
-from cerebtorch.network.backend import Backend, choose_backend
+from cerebtorch.network.backend import Backend, choose_backend, note_fallback
 from cerebtorch.network.compiled import row_threads
 from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
                                            spike_probability)
@@ -110,8 +110,7 @@ class CerebellarLearner(Learner):
         per device: a trial asks several times)."""
         device, memo = self.w_exc.device, self.__dict__.get("_backend_memo")
         if memo is None or memo[0] != device:
-            memo = self._backend_memo = (device, choose_backend(device, self.task_spec.fast,
-                                                                self.task_spec.compiled_kernels))
+            memo = self._backend_memo = (device, choose_backend(device, self.task_spec.backend))
         return memo[1]
 
     def clear_cache(self) -> None:
@@ -134,12 +133,15 @@ class CerebellarLearner(Learner):
         T = groups[0][0].t_s.shape[0]
         U = torch.empty(self.n_learners, T, self.n_purkinje, dtype=self.w_exc.dtype, device=self.device)
         normalise = self.purkinje.normalise
-        if backend is Backend.COMPILED and all(swing.events is not None for swing, _ in groups):
-            decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
-            swings, positions = self._swing_events(groups)
-            event_drive_cpu(swings, *learners_by_swing(groups, positions), self.w_exc, self.w_inh, decay,
-                            self.gain_exc, self.gain_inh, self.bias, normalise, U)
-            return U
+        if backend is Backend.COMPILED:
+            if all(swing.events is not None for swing, _ in groups):
+                decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
+                swings, positions = self._swing_events(groups)
+                event_drive_cpu(swings, *learners_by_swing(groups, positions), self.w_exc, self.w_inh, decay,
+                                self.gain_exc, self.gain_inh, self.bias, normalise, U)
+                return U
+            note_fallback("encoding.mode", f"{self.task_spec.encoding.mode!r} gives no spike lists for the "
+                                           "compiled event-driven PC drive; it runs as grouped products")
         for swing, idx in groups:
             exc = _shared_product(swing.granule, self.w_exc[idx])                  # (n_g, T, n_pc)
             inh = _shared_product(swing.stellate, self.w_inh[idx])

@@ -28,7 +28,7 @@ from typing import ClassVar
 
 import torch
 
-from cerebtorch.network.backend import Backend
+from cerebtorch.network.backend import Backend, note_fallback
 from cerebtorch.network.cerebellum import release_ab
 from cerebtorch.network.fast import learners_by_swing, ltp_commit_cpu, pack_ltp_swings
 from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update
@@ -118,11 +118,10 @@ class AbPfLtp(PlasticityRule):
     @staticmethod
     def commit_ab_ltp(learner, groups, release_time_s, keep: torch.Tensor) -> None:
         """AB–PF LTP of every PC, committed where ``keep`` (B, n_pc), on the learner's backend."""
-        a0 = learner.purkinje.ab_spontaneous
-        if learner.backend is Backend.COMPILED and a0 > 0:
+        pending = pending_change(learner)
+        if learner.backend is Backend.COMPILED and pending is pending_grouped:
             _ltp_commit_compiled(learner, groups, release_time_s, keep)
             return
-        pending = pending_grouped if learner.backend.fast and a0 > 0 else pending_reference
         dw_exc, dw_inh, _ = pending(learner, groups, release_time_s)
         commit(learner.w_exc, dw_exc, keep)
         commit(learner.w_inh, dw_inh, keep)
@@ -150,8 +149,7 @@ class CfLtd(PlasticityRule):
     def learn(self, learner, context, release_time_s, feedback) -> None:
         groups = context.groups
         keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
-        fast = learner.backend.fast and learner.purkinje.ab_spontaneous > 0
-        dw_exc, dw_inh, burst_exc = (pending_grouped if fast else pending_reference)(learner, groups, release_time_s)
+        dw_exc, dw_inh, burst_exc = pending_change(learner)(learner, groups, release_time_s)
         keep[:, 0] = feedback.cf_error          # no AB LTP on the release PC; a miss depresses instead
         dw_exc[..., 0] = cf_ltd(burst_exc, learner.w_exc[..., 0], self.params.ltd_rate_per_s)
         dw_inh[..., 0] = 0.0
@@ -163,6 +161,20 @@ CfLtdParams.rule_class = CfLtd
 
 
 # ---------------------------------------------------------------------- the trial's activity
+def pending_change(learner):
+    """The implementation of the AB–PF change for the learner's backend: :func:`pending_reference`
+    on ``reference``, :func:`pending_grouped` on ``grouped`` and ``compiled`` (where the compiled
+    rule fuses it with the commit). The grouped form needs a spontaneous AB level a_0 > 0; with
+    a_0 = 0 the reference form runs instead, and says so once."""
+    if learner.backend is Backend.REFERENCE:
+        return pending_reference
+    if learner.purkinje.ab_spontaneous > 0:
+        return pending_grouped
+    note_fallback("purkinje.ab_spontaneous", f"0 leaves the AB gate without the steady level that backend "
+                  f"'{learner.backend.value}' sums per swing; the AB-PF LTP runs the reference rule (the same change)")
+    return pending_reference
+
+
 def release_burst(t_s: torch.Tensor, release_time_s: torch.Tensor, purkinje) -> torch.Tensor:
     """The release command e(t) (B, T), so that the release PC's AB is a_0 + (1 - a_0) e."""
     return (release_ab(t_s, release_time_s, purkinje) - purkinje.ab_spontaneous) / (1.0 - purkinje.ab_spontaneous)

@@ -150,7 +150,7 @@ class SurrogateLearner(Learner):
 
     def groups(self, batch):
         """[(Swing, learner indices)] of this trial's swings (cached per key)."""
-        self.swings.backend = choose_backend(self.device, self.task_spec.fast, self.task_spec.compiled_kernels)
+        self.swings.backend = choose_backend(self.device, self.task_spec.backend)
         return self.swings.groups(batch, self.device)
 
     # ------------------------------------------------------------------ network

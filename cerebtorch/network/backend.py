@@ -3,23 +3,34 @@
 Three backends give the same spikes (the tests hold them to it):
 
 - ``reference``: the straightforward per-learner torch code, the definition the others are
-  checked against (``config.fast = False``);
-- ``grouped``: the device-generic torch fast path (cached swings, grouped products); what a GPU
-  runs, and what a CPU runs with ``compiled_kernels = False`` so that path can be checked there;
-- ``compiled``: ``grouped`` with the time loops in numba kernels (CPU only).
+  checked against;
+- ``grouped``: device-generic torch (cached swings, one product per swing for the learners on
+  it); what a GPU runs, and what a CPU runs when asked, so that this path can be checked there;
+- ``compiled``: ``grouped`` with the time loops in the numba kernels of
+  :mod:`cerebtorch.network.kernels` (CPU only).
 
-The choice is made once, by :func:`choose_backend`, from the device and the two config switches,
-and handed to the network's functions as an argument; a neuron model without a compiled kernel
-runs its reference loop whatever the backend (:class:`cerebtorch.network.neuron_model.NeuronModel`).
+The config's one switch, ``backend`` (:data:`BACKENDS`), adds ``auto``: ``compiled`` on the CPU,
+``grouped`` on any other device. :func:`choose_backend` turns the switch and the device into a
+:class:`Backend` once, one layer up (the learner), and the network's functions take it as an
+argument. Where a backend cannot serve a setting, the code either runs another implementation of
+the same model and says so once, in one line naming the setting (:func:`note_fallback`), or
+refuses with a :class:`~cerebtorch.validation.ConfigError`.
 """
 
 from __future__ import annotations
 
 import enum
+import logging
 
 import torch
 
-from cerebtorch.validation import ConfigError
+from cerebtorch.validation import ConfigError, check_choice
+
+BACKENDS = ("auto", "reference", "grouped", "compiled")
+"""the values of the config's ``backend`` switch"""
+
+_log = logging.getLogger("cerebtorch")
+_said: set[tuple[str, str]] = set()   # the fallbacks already reported by this process
 
 
 class Backend(enum.Enum):
@@ -28,33 +39,27 @@ class Backend(enum.Enum):
     REFERENCE = "reference"
     """per-learner torch, the definition"""
     GROUPED = "grouped"
-    """device-generic torch fast path (what a GPU runs)"""
+    """device-generic torch, learners grouped by swing (what a GPU runs)"""
     COMPILED = "compiled"
-    """fast path with numba CPU kernels"""
-
-    @property
-    def fast(self) -> bool:
-        """True for the fast paths (cached swings, grouped products): ``grouped`` and ``compiled``."""
-        return self is not Backend.REFERENCE
-
-    @property
-    def compiled(self) -> bool:
-        """True where the compiled CPU kernels run."""
-        return self is Backend.COMPILED
+    """grouped, with numba CPU kernels for the time loops"""
 
 
-def choose_backend(device: str | torch.device, fast: bool, compiled_kernels: bool = True) -> Backend:
-    """The backend for tensors on ``device``: ``fast=False`` -> reference; fast on the CPU with
-    ``compiled_kernels`` -> compiled; any other fast case (a GPU, or the CPU without compiled
-    kernels) -> grouped."""
-    if not isinstance(fast, bool):
-        raise ConfigError(f"fast must be true or false, got {fast!r}")
-    if not isinstance(compiled_kernels, bool):
-        raise ConfigError(f"compiled_kernels must be true or false, got {compiled_kernels!r}")
-    if not fast:
-        return Backend.REFERENCE
-    if torch.device(device).type == "cpu" and compiled_kernels:
+def choose_backend(device: str | torch.device, setting: str = "auto") -> Backend:
+    """The backend for tensors on ``device`` under the config's ``backend`` ``setting``.
+
+    ``auto``: ``compiled`` on the CPU, ``grouped`` elsewhere; ``compiled`` on a GPU runs
+    ``grouped`` and says so once (:func:`note_fallback`); ``reference`` and ``grouped`` are
+    taken as they are. Raises :class:`~cerebtorch.validation.ConfigError` for another value.
+    """
+    check_choice("backend", setting, BACKENDS)
+    on_cpu = torch.device(device).type == "cpu"
+    if setting in ("reference", "grouped"):
+        return Backend(setting)
+    if on_cpu:
         return Backend.COMPILED
+    if setting == "compiled":
+        note_fallback("backend", f"'compiled' runs on the CPU only; on {torch.device(device)} the network "
+                                 "runs 'grouped' (the same model in torch)")
     return Backend.GROUPED
 
 
@@ -63,3 +68,13 @@ def check_compiled_device(backend: Backend, tensor: torch.Tensor) -> None:
     if backend is Backend.COMPILED and tensor.device.type != "cpu":
         raise ConfigError(f"backend 'compiled' runs on the CPU only, got tensors on {tensor.device}; "
                           "use choose_backend(device, ...) to pick the backend for a device")
+
+
+def note_fallback(setting: str, message: str) -> None:
+    """Report, once per process and in one line, that a backend does not serve ``setting`` and
+    what runs instead (``"<setting>: <message>"``, a warning of the ``cerebtorch`` logger)."""
+    key = (setting, message)
+    if key in _said:
+        return
+    _said.add(key)
+    _log.warning("%s: %s", setting, message)

@@ -361,7 +361,7 @@ class MossyFibreEncoder(torch.nn.Module):
         :meth:`drive_by_pair` and the neuron models' compiled kernels; otherwise :meth:`drive` and
         their reference loops.
         """
-        backend = choose_backend(mossy.device, fast=True) if backend is None else backend
+        backend = choose_backend(mossy.device) if backend is None else backend
         if backend is Backend.COMPILED:
             check_compiled_device(backend, mossy)
             drives = [self.drive_by_pair(mossy, name) for name, _ in self._populations()]

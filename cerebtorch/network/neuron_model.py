@@ -30,7 +30,7 @@ from typing import ClassVar, NamedTuple
 
 import torch
 
-from cerebtorch.network.backend import Backend, check_compiled_device
+from cerebtorch.network.backend import Backend, check_compiled_device, note_fallback
 from cerebtorch.validation import ConfigError
 
 
@@ -134,6 +134,8 @@ class NeuronModel(abc.ABC):
             out = self.compiled_run(drive, params, dt_s, state, record_margin)
             if out is not None:
                 return out
+            note_fallback(f"neuron model {self.name!r}", "has no compiled kernel; it runs its reference loop on "
+                                                         "backend 'compiled'")
         return self.reference_run(drive, params, dt_s, state, record_margin)
 
     def reference_run(self, drive: torch.Tensor, params: NeuronParams, dt_s: float, state: NamedTuple,

@@ -19,6 +19,7 @@ from pathlib import Path
 import yaml
 
 from cerebtorch.runfiles.trials import RunFileError
+from cerebtorch.runfiles.upgrades import upgrade_fit_yaml
 
 MAX_YAML_BYTES = 1_000_000
 """largest config text read (bytes)"""
@@ -70,9 +71,10 @@ def check_yaml_text(text: str) -> None:
 
 
 def strict_yaml_load(stream: str):
-    """jsonargparse's YAML loader with :func:`check_yaml_text` first."""
+    """jsonargparse's YAML loader with :func:`check_yaml_text` first; a fit YAML written by an
+    earlier version comes back in today's keys (:func:`cerebtorch.runfiles.upgrades.upgrade_fit_yaml`)."""
     check_yaml_text(stream)
-    return _original_loader(stream)
+    return upgrade_fit_yaml(_original_loader(stream))
 
 
 def install() -> None:

@@ -1,12 +1,17 @@
 """Reading run files written by older versions: each shim in one place, named by what changed.
 
-(The task's checkpoint shim, ``_upgrade_state_dict`` in :mod:`cerebtorch.task.throwing`, is a
-``load_state_dict`` hook of the task itself and stays with it: the task is a lower layer.)
+The task's own shims (its checkpoint state, a ``model.config`` mapping) are in
+:mod:`cerebtorch.task.checkpoint_upgrades`, a lower layer; here they are applied to the files a
+run holds: a fit YAML (a run's ``config.yaml``, read by the strict YAML reader,
+:mod:`cerebtorch.runfiles.strict_yaml`), a checkpoint's model fingerprint and ``trials.csv``.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+
+from cerebtorch.task.checkpoint_upgrades import BACKEND_FLAGS, backend_from_flags, upgrade_config_dict
 
 
 def upgrade_trials(df, config: Callable[[], object]):
@@ -19,3 +24,27 @@ def upgrade_trials(df, config: Callable[[], object]):
     if "target_height_m" not in df.columns and "release_pc_spikes" in df.columns:
         df["target_height_m"] = config().target.height_m
     return df
+
+
+def upgrade_fit_yaml(data):
+    """A parsed fit YAML (``model.config`` inside) with its model config in today's keys
+    (:func:`~cerebtorch.task.checkpoint_upgrades.upgrade_config_dict`); anything else as it is."""
+    model = data.get("model") if isinstance(data, dict) else None
+    config = model.get("config") if isinstance(model, dict) else None
+    upgraded = upgrade_config_dict(config)
+    if upgraded is config:
+        return data
+    return {**data, "model": {**model, "config": upgraded}}
+
+
+def upgrade_fingerprint(flat: dict) -> dict:
+    """A checkpoint's model fingerprint (``{dotted key: JSON text}``,
+    :func:`cerebtorch.training.resume.model_fingerprint`) in today's keys: ``config.fast`` and
+    ``config.compiled_kernels`` become the ``config.backend`` they chose."""
+    keys = [f"config.{name}" for name in BACKEND_FLAGS]
+    if not any(k in flat for k in keys):
+        return flat
+    flags = {name: json.loads(flat[k]) for name, k in zip(BACKEND_FLAGS, keys) if k in flat}
+    out = {k: v for k, v in flat.items() if k not in keys}
+    out["config.backend"] = json.dumps(backend_from_flags(**flags))
+    return out

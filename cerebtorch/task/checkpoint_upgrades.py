@@ -1,12 +1,21 @@
-"""Checkpoints written by earlier versions of the task, brought up to the current layout.
+"""Checkpoints and configs written by earlier versions of the task, brought up to the current layout.
 
-Every shim that rewrites an old checkpoint's task state lives here, registered as a
-``load_state_dict`` pre-hook of :class:`~cerebtorch.task.throwing.ThrowingTask`.
+Every shim that rewrites an old checkpoint's task state or an old model config lives here:
+:func:`upgrade_task_state_dict` is registered as a ``load_state_dict`` pre-hook of
+:class:`~cerebtorch.task.throwing.ThrowingTask`; :func:`upgrade_config_dict` is applied to every
+``model.config`` mapping before it is parsed (:func:`cerebtorch.task.config_io.config_from_dict`,
+and through :mod:`cerebtorch.runfiles.upgrades` to the YAML files ``cerebtorch fit`` reads and to a
+checkpoint's model fingerprint).
 """
 
 from __future__ import annotations
 
 import torch
+
+from cerebtorch.validation import ConfigError
+
+BACKEND_FLAGS = ("fast", "compiled_kernels")
+"""the two booleans that chose the backend before the ``backend`` switch"""
 
 
 def upgrade_task_state_dict(module, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
@@ -20,3 +29,31 @@ def upgrade_task_state_dict(module, state_dict, prefix, local_metadata, strict, 
         state_dict[prefix + "target_height_m"] = torch.full((B,), module.config.target.height_m,
                                                             dtype=torch.float64)
         state_dict[prefix + "target_slot"] = torch.zeros(B, dtype=torch.int64)
+
+
+def backend_from_flags(fast=True, compiled_kernels=True) -> str:
+    """The ``backend`` that the two booleans of an earlier config chose: ``fast: false`` ->
+    ``reference``; ``fast`` with ``compiled_kernels`` -> ``auto`` (compiled on the CPU, grouped on
+    a GPU, as those two did); ``fast`` without -> ``grouped``."""
+    for name, value in (("fast", fast), ("compiled_kernels", compiled_kernels)):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} must be true or false, got {value!r}")
+    if not fast:
+        return "reference"
+    return "auto" if compiled_kernels else "grouped"
+
+
+def upgrade_config_dict(config, where: str = "model.config"):
+    """A ``model.config`` mapping in today's keys: ``fast`` and ``compiled_kernels`` become the
+    ``backend`` they chose (:func:`backend_from_flags`). Returns ``config`` itself when it has
+    nothing to upgrade (or is not a mapping), else a new dict; a mapping that gives both the old
+    booleans and ``backend`` is refused, naming them."""
+    if not isinstance(config, dict) or not any(k in config for k in BACKEND_FLAGS):
+        return config
+    if "backend" in config:
+        given = [k for k in BACKEND_FLAGS if k in config]
+        raise ConfigError(f"{where}: backend replaces {' and '.join(BACKEND_FLAGS)}; give backend alone "
+                          f"(also given: {', '.join(given)})")
+    out = {k: v for k, v in config.items() if k not in BACKEND_FLAGS}
+    out["backend"] = backend_from_flags(**{k: config[k] for k in BACKEND_FLAGS if k in config})
+    return out

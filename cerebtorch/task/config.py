@@ -16,6 +16,7 @@ import torch
 
 from cerebtorch.learners.base import LearnerParams, TaskSpec
 from cerebtorch.learners.cerebellar import CerebellarParams
+from cerebtorch.network.backend import BACKENDS
 from cerebtorch.network.encoding import EncodingParams
 from cerebtorch.physics.arm import ArmParams
 from cerebtorch.physics.target import TargetParams
@@ -83,11 +84,11 @@ class ThrowingConfig:
     (``GradientParams``, ``ReinforceParams``), or any LearnerParams subclass"""
     dtype: Literal["float32", "float64"] = "float32"
     """dtype of the network tensors ('float32' or 'float64'); physics is always float64"""
-    fast: bool = True
-    """cached swings, grouped products and compiled kernels (False: the straightforward path)"""
-    compiled_kernels: bool = True
-    """with ``fast``, the compiled CPU kernels on the CPU (False: the device-generic torch fast path
-    that a GPU runs, e.g. to check it on a CPU)"""
+    backend: Literal["auto", "reference", "grouped", "compiled"] = "auto"
+    """how the network runs, the same model on each (:mod:`cerebtorch.network.backend`): 'auto'
+    (compiled kernels on the CPU, grouped torch elsewhere), 'reference' (the straightforward
+    per-learner torch code), 'grouped' (the device-generic torch path a GPU runs, e.g. to check it
+    on a CPU) or 'compiled' (numba CPU kernels)"""
 
     def __post_init__(self) -> None:
         # below 0.1 ms a swing has > 5000 steps and its cached traces grow past memory (a hostile
@@ -109,6 +110,7 @@ class ThrowingConfig:
                               f"{round(0.5 / self.dt_s) * n_pf:.3g} trace values per swing, allowed at most "
                               f"{MAX_TRACE_VALUES:.3g} (raise dt_s or shrink encoding.*_grids)")
         check_choice("dtype", self.dtype, ("float32", "float64"))
+        check_choice("backend", self.backend, BACKENDS)
         if not isinstance(self.swing, SwingParams):
             raise ConfigError(f"swing must be a desired swing, given as class_path + init_args (e.g. "
                               f"{{class_path: cerebtorch.physics.swings.TwoLinkSwing}}), got {self.swing!r}")
@@ -139,5 +141,4 @@ class ThrowingConfig:
     def task_spec(self) -> TaskSpec:
         """What the learner is told about this task."""
         return TaskSpec(dt_s=self.dt_s, dtype=self.torch_dtype, encoding=self.encoding, arm=self.arm,
-                        swing=self.swing, target=self.target,
-                        fast=self.fast, compiled_kernels=self.compiled_kernels)
+                        swing=self.swing, target=self.target, backend=self.backend)

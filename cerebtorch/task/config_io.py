@@ -1,7 +1,9 @@
 """A :class:`~cerebtorch.task.config.ThrowingConfig` from a nested dict (a YAML's ``model.config``)
 and back, with the parser ``cerebtorch fit`` uses (jsonargparse), so a config file, a run's
 ``config.yaml`` and a study's YAML are read by one set of rules: unknown keys and wrong types are
-refused with the key named, plug-ins are chosen by ``class_path`` + ``init_args``.
+refused with the key named, plug-ins are chosen by ``class_path`` + ``init_args``. A mapping
+written by an earlier version is brought up to date first
+(:func:`~cerebtorch.task.checkpoint_upgrades.upgrade_config_dict`).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import functools
 import typing
 
 from cerebtorch.plugins import to_plain
+from cerebtorch.task.checkpoint_upgrades import upgrade_config_dict
 from cerebtorch.task.config import ThrowingConfig
 from cerebtorch.validation import ConfigError
 
@@ -31,6 +34,7 @@ def config_from_dict(data: dict | None, where: str = "model.config") -> Throwing
         return ThrowingConfig()
     if not isinstance(data, dict):
         raise ConfigError(f"{where} must be a mapping of config keys, got {type(data).__name__}")
+    data = upgrade_config_dict(data, where)
     _check_shape(ThrowingConfig, data, where)
     parser = _parser()
     try:

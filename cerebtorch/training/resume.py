@@ -19,6 +19,7 @@ import torch
 
 from cerebtorch.runfiles.safe_load import safe_torch_load
 from cerebtorch.runfiles.trials import RunFileError
+from cerebtorch.runfiles.upgrades import upgrade_fingerprint
 from cerebtorch.task.config_io import config_to_dict
 from cerebtorch.training.checkpoint_io import META_KEY, verify_integrity
 
@@ -81,7 +82,7 @@ def check_checkpoint(path: str | Path, model, allow_config_change: bool = False)
     trial = _trial_counter(path, state.get("task.trial_count"))
     meta = ckpt.get(META_KEY)
     if isinstance(meta, dict) and isinstance(meta.get("model"), dict) and meta["model"]:
-        diff = config_differences(meta["model"], model_fingerprint(model))
+        diff = config_differences(upgrade_fingerprint(meta["model"]), model_fingerprint(model))
         if diff and not allow_config_change:
             shown = "; ".join(diff[:6]) + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
             raise RunFileError(f"{path}: written for another model config ({shown}); resume with the "

@@ -54,9 +54,9 @@ def test_forward_spikes_are_the_adaptive_threshold_neurons(dtype, reset):
 
 def test_release_distribution_is_the_cerebellar_learners_for_the_same_weights():
     """Same release-PC weights in both learners -> the same release distribution."""
-    cfg = ThrowingConfig(dtype="float64", fast=False)
+    cfg = ThrowingConfig(dtype="float64", backend="reference")
     cereb = ThrowingTask(cfg, n_learners=2, seed=0).learner
-    surr = ThrowingTask(ThrowingConfig(dtype="float64", fast=False, learner=SurrogateParams()),
+    surr = ThrowingTask(ThrowingConfig(dtype="float64", backend="reference", learner=SurrogateParams()),
                         n_learners=2, seed=0)
     g = torch.Generator().manual_seed(4)
     with torch.no_grad():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import logging
 import math
 import pkgutil
 import sys
@@ -145,14 +146,22 @@ def test_module_shell_steps_equal_run_and_reset(cls):
     assert torch.equal(shell.run_steps(drive[:, 25:], Backend.COMPILED), expected[:, 25:])
 
 
-def test_choose_backend_reproduces_the_config_rules():
-    assert choose_backend("cpu", fast=False, compiled_kernels=True) is Backend.REFERENCE
-    assert choose_backend("cuda", fast=False, compiled_kernels=True) is Backend.REFERENCE
-    assert choose_backend("cpu", fast=True, compiled_kernels=True) is Backend.COMPILED
-    assert choose_backend("cpu", fast=True, compiled_kernels=False) is Backend.GROUPED
-    assert choose_backend(torch.device("cuda", 0), fast=True, compiled_kernels=True) is Backend.GROUPED
-    with pytest.raises(ConfigError, match="fast"):
-        choose_backend("cpu", fast="yes", compiled_kernels=True)
+def test_choose_backend_follows_the_switch_and_the_device(caplog):
+    """``auto`` is compiled on the CPU and grouped elsewhere; ``reference`` and ``grouped`` hold on
+    every device; ``compiled`` on a GPU runs grouped and says so once, in one line."""
+    for device in ("cpu", "cuda", torch.device("cuda", 0)):
+        assert choose_backend(device, "reference") is Backend.REFERENCE
+        assert choose_backend(device, "grouped") is Backend.GROUPED
+    assert choose_backend("cpu") is Backend.COMPILED and choose_backend("cpu", "compiled") is Backend.COMPILED
+    assert choose_backend("cuda", "auto") is Backend.GROUPED
+    assert not caplog.records                               # no fallback so far: every setting was served
+    with caplog.at_level(logging.WARNING, logger="cerebtorch"):
+        assert choose_backend("cuda:1", "compiled") is Backend.GROUPED
+        assert choose_backend("cuda:1", "compiled") is Backend.GROUPED
+    said = [r.getMessage() for r in caplog.records]
+    assert len(said) == 1 and "\n" not in said[0] and said[0].startswith("backend: 'compiled' runs on the CPU only")
+    with pytest.raises(ConfigError, match="backend must be one of"):
+        choose_backend("cpu", "fast")
 
 
 # --------------------------------------------------------------------------- the test-only model

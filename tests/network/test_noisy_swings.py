@@ -1,4 +1,4 @@
-"""Noisy (one-off) swings: the fast path gives what the straightforward path gives, on the same seed."""
+"""Noisy (one-off) swings: the compiled backend gives what the reference gives, on the same seed."""
 
 from __future__ import annotations
 
@@ -86,12 +86,12 @@ def test_batched_one_off_swings_equal_one_at_a_time():
 
 
 @pytest.mark.parametrize("noise", [dict(sensory_sd=0.03), dict(motor_sd_nm=3.0)])
-def test_noisy_fast_path_equals_straightforward_path(noise):
-    """Same seed, fast vs ``config.fast=False`` (torch neuron loop, reference drive and plasticity):
-    same spikes and releases every trial, weights to float64 rounding."""
+def test_noisy_compiled_backend_equals_the_reference(noise):
+    """Same seed, ``backend: compiled`` vs ``reference`` (torch neuron loop, reference drive and
+    plasticity): same spikes and releases every trial, weights to float64 rounding."""
     cfg = dict(dtype="float64", noise=NoiseParams(**noise))
-    fast = ThrowingTask(ThrowingConfig(**cfg, fast=True), n_learners=2, seed=7)
-    slow = ThrowingTask(ThrowingConfig(**cfg, fast=False), n_learners=2, seed=7)
+    fast = ThrowingTask(ThrowingConfig(**cfg, backend="compiled"), n_learners=2, seed=7)
+    slow = ThrowingTask(ThrowingConfig(**cfg, backend="reference"), n_learners=2, seed=7)
     for k in range(4):
         a, b = fast.trial(), slow.trial()
         assert torch.equal(a.spikes, b.spikes), f"trial {k}: PC spikes differ"

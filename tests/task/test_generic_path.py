@@ -18,7 +18,7 @@ def test_generic_fast_path_equals_the_compiled_kernels(noise):
     torch plasticity and torch neuron loop give what the event-driven numba kernels give."""
     cfg = dict(dtype="float64", noise=noise)
     compiled = ThrowingTask(ThrowingConfig(**cfg), n_learners=3, seed=5)
-    generic = ThrowingTask(ThrowingConfig(**cfg, compiled_kernels=False), n_learners=3, seed=5)
+    generic = ThrowingTask(ThrowingConfig(**cfg, backend="grouped"), n_learners=3, seed=5)
     assert compiled.learner.backend is Backend.COMPILED and generic.learner.backend is Backend.GROUPED
     assert_same_trials(compiled, generic, 8)
     assert float(compiled.learner.w_exc.abs().sum()) > 0          # something was learned and compared
@@ -58,7 +58,7 @@ def test_the_device_comparison_holds_on_the_cpu_paths(noise):
     on a machine without a GPU): compiled kernels against the grouped torch path."""
     cfg = dict(dtype="float64", noise=noise)
     assert_same_trials_across_devices(ThrowingTask(ThrowingConfig(**cfg), n_learners=3, seed=9),
-                                      ThrowingTask(ThrowingConfig(**cfg, compiled_kernels=False), n_learners=3,
+                                      ThrowingTask(ThrowingConfig(**cfg, backend="grouped"), n_learners=3,
                                                    seed=9), 4)
 
 
@@ -67,7 +67,7 @@ def test_one_off_swings_batched_as_on_a_gpu_give_the_same_trials(monkeypatch):
     batching on the CPU's grouped path against one swing at a time: the same trials."""
     from cerebtorch.learners.granule_swings import GranuleSwings
 
-    cfg = ThrowingConfig(dtype="float64", noise=NoiseParams(sensory_sd=0.01), compiled_kernels=False)
+    cfg = ThrowingConfig(dtype="float64", noise=NoiseParams(sensory_sd=0.01), backend="grouped")
     alone = ThrowingTask(cfg, n_learners=3, seed=2)
     together = ThrowingTask(cfg, n_learners=3, seed=2)
     calls = []

@@ -1,4 +1,4 @@
-"""One trial, many learners: fast path vs straightforward path, batch vs loop, CF gating, learning."""
+"""One trial, many learners: compiled backend vs reference, batch vs loop, CF gating, learning."""
 
 from __future__ import annotations
 
@@ -30,21 +30,21 @@ def test_untrained_release_distribution_is_exactly_uniform():
     torch.testing.assert_close(p, torch.full_like(p, 1.0 / T), rtol=1e-12, atol=0)
 
 
-def test_fast_path_equals_straightforward_path_float64():
+def test_compiled_backend_equals_the_reference_float64():
     cfg = dict(dtype="float64")
-    fast = ThrowingTask(ThrowingConfig(**cfg, fast=True), n_learners=3, seed=11)
-    slow = ThrowingTask(ThrowingConfig(**cfg, fast=False), n_learners=3, seed=11)
-    assert_same_trials(fast, slow, 12)
+    compiled = ThrowingTask(ThrowingConfig(**cfg, backend="compiled"), n_learners=3, seed=11)
+    reference = ThrowingTask(ThrowingConfig(**cfg, backend="reference"), n_learners=3, seed=11)
+    assert_same_trials(compiled, reference, 12)
 
 
-def test_fast_path_equals_straightforward_path_float32_first_trials():
-    fast = ThrowingTask(ThrowingConfig(fast=True), n_learners=2, seed=3)
-    slow = ThrowingTask(ThrowingConfig(fast=False), n_learners=2, seed=3)
+def test_compiled_backend_equals_the_reference_float32_first_trials():
+    compiled = ThrowingTask(ThrowingConfig(backend="compiled"), n_learners=2, seed=3)
+    reference = ThrowingTask(ThrowingConfig(backend="reference"), n_learners=2, seed=3)
     for _ in range(4):
-        a, b = fast.trial(), slow.trial()
+        a, b = compiled.trial(), reference.trial()
         assert torch.equal(a.release_step, b.release_step)
         assert torch.equal(a.outcome, b.outcome)
-        torch.testing.assert_close(fast.learner.w_exc, slow.learner.w_exc, rtol=1e-4, atol=1e-5)
+        torch.testing.assert_close(compiled.learner.w_exc, reference.learner.w_exc, rtol=1e-4, atol=1e-5)
 
 
 def test_batch_equals_separate_learners():
