@@ -38,7 +38,7 @@ import pandas as pd
 import torch
 from IPython.display import display
 
-from cerebtorch.network.cerebellum import sample_release_step
+from cerebtorch.network.release import sample_release_step
 from cerebtorch.physics import flight_to_wall, good_window, outcome_names, release_state
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
 

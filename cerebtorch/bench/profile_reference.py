@@ -23,9 +23,10 @@ PASSES = ("draw the input spikes (gap table, splitmix64)", "drive: one weight ro
 
 
 @numba.njit(cache=True)
-def _staged_kernel(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus_d_m, d_th, rest, jump,
-                   reset, v_reset, eta, spikes, cell_lanes, stop_after):
+def _staged_kernel(draw, trial, c, w, spikes, cell_lanes, stop_after):
     """The fast kernel (serial), stopping after pass ``stop_after`` (0 .. 4) for every learner."""
+    seeds, cells, cum, capacity = draw
+    T, gain, d_x, eta = trial
     B, n_in, _ = w.shape
     n_cells = len(cell_lanes)
     for b in range(B):
@@ -39,7 +40,7 @@ def _staged_kernel(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus_
         ref.draw_input_spikes(seeds[b], cells, cum, n_in, T, times[:0], times, starts, w[b], y, cell_lanes)
         if stop_after == 1:
             continue
-        ref.cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
+        ref.cells_pass(y, gain, c, spikes[b], cell_lanes)
         if stop_after == 2:
             continue
         q = np.empty((T + 1, n_cells))

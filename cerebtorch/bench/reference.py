@@ -11,7 +11,7 @@ Per learner ``b``, input ``i``, cell ``j`` and step ``t``:
     u_j(t) = g \sum_i s_i(t)\, w_{ij}, \qquad
     x_i(t) = d_x x_i(t-1) + (1 - d_x) s_i(t),
 
-the cells are :func:`cerebtorch.network.neurons.adaptive_threshold_step` neurons driven by ``u``,
+the cells are :func:`cerebtorch.network.adaptive_threshold.adaptive_threshold_step` neurons driven by ``u``,
 and after the trial each weight moves toward the presynaptic trace seen at the cell's spikes
 (post-gated instar Hebbian rule, bounded in [0, 1]):
 
@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba  # noqa: F401 - the kernels below are numba code
 import numpy as np
@@ -49,10 +50,12 @@ import torch
 from cerebtorch.bench.reference_inputs import (GAP_CELLS_LOG2, GAP_OUTCOMES, _capacity,  # noqa: F401
                                               dense_inputs, draw_input_spikes, gap_table, input_spikes,
                                               poisson_events, trial_seeds)
-from cerebtorch.network.compiled import compile_kernel, pick_kernel, kernel_thread_budget
 from cerebtorch.bench.lanes import sum_rows
-from cerebtorch.network.neurons import (AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_step,
-                                        neuron_step)
+from cerebtorch.network.adaptive_threshold import (AdaptiveThresholdParams, AdaptiveThresholdState,
+                                                   adaptive_threshold_step)
+from cerebtorch.network.backend import kernel_thread_budget
+from cerebtorch.network.kernels.adaptive_threshold import Constants, neuron_step
+from cerebtorch.network.kernels.runtime import compile_kernel, pick
 from cerebtorch.validation import ConfigError, check_int, check_positive, check_range
 
 
@@ -144,17 +147,17 @@ def run_eager(params: ReferenceParams, w: torch.Tensor, inputs: torch.Tensor) ->
 # loops over cells of constant length (unrolled), ~1.6x faster per input spike than a loop of unknown
 # length; the Hebbian pass starts its per-fibre sums from it.
 @numba.njit(inline="always")
-def cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes_b, cell_lanes):
-    """The adaptive-threshold cells on drive ``gain * y`` from rest; spikes into ``spikes_b`` (T, n_cells)."""
+def cells_pass(y, gain, c, spikes_b, cell_lanes):
+    """The adaptive-threshold cells (constants ``c``) on drive ``gain * y`` from rest; spikes into
+    ``spikes_b`` (T, n_cells)."""
     n_cells = len(cell_lanes)
     v = np.zeros(n_cells, spikes_b.dtype)
-    thr = np.full(n_cells, rest, spikes_b.dtype)
+    thr = np.full(n_cells, c.rest, spikes_b.dtype)
     drive = np.empty(n_cells, spikes_b.dtype)
     for t in range(y.shape[0]):
         for j in range(n_cells):
             drive[j] = gain * y[t, j]
-            vb, th, spiked, _ = neuron_step(v[j], thr[j], drive[j], d_m, one_minus_d_m, d_th, rest,
-                                            jump, reset, v_reset)
+            vb, th, spiked, _ = neuron_step(v[j], thr[j], drive[j], c)
             spikes_b[t, j] = 1.0 if spiked else 0.0
             v[j] = vb
             thr[j] = th
@@ -187,10 +190,29 @@ def hebbian_pass(wb, times, starts, q, post, eta, d_x, cell_lanes):
             wr[j] = min(1.0, max(0.0, nw))
 
 
-def _fast_kernel_py(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus_d_m, d_th, rest, jump,
-                    reset, v_reset, eta, spikes, cell_lanes, drawn):
-    # no raise inside the loop: a second exit from a prange makes numba run it serially (it did,
-    # with a NumbaPerformanceWarning, until the spike count went out through ``drawn``)
+class Draw(NamedTuple):
+    """What a learner's input spikes are drawn from: its seed, the gap table, the buffer size."""
+
+    seeds: np.ndarray             # (B,) int64
+    cells: np.ndarray             # the gap table (:func:`gap_table`)
+    cum: np.ndarray
+    capacity: int                 # input spikes a learner's buffer holds
+
+
+class Trial(NamedTuple):
+    """The trial's length, the drive's gain, the trace decay and the learning rate."""
+
+    n_steps: int
+    gain: float
+    d_x: float
+    eta: float
+
+
+def _fast_kernel_py(draw, trial, c, w, spikes, cell_lanes, drawn):
+    # no raise inside the loop: a second exit from a prange makes numba run it serially (and say so
+    # only in a NumbaPerformanceWarning); the spike count goes out through ``drawn``
+    seeds, cells, cum, capacity = draw
+    T, gain, d_x, eta = trial
     B, n_in, _ = w.shape
     n_cells = len(cell_lanes)
     for b in numba.prange(B):
@@ -199,7 +221,7 @@ def _fast_kernel_py(seeds, cells, cum, capacity, w, T, gain, d_x, d_m, one_minus
         y = np.zeros((T, n_cells))                   # and their drive, added as they are drawn
         drawn[b] = draw_input_spikes(seeds[b], cells, cum, n_in, T, times[:0], times, starts, w[b], y, cell_lanes)
         if drawn[b] >= 0:                            # -1: the spike buffer was too small
-            cells_pass(y, gain, d_m, one_minus_d_m, d_th, rest, jump, reset, v_reset, spikes[b], cell_lanes)
+            cells_pass(y, gain, c, spikes[b], cell_lanes)
             q = np.empty((T + 1, n_cells))
             post = np.empty(n_cells)
             post_filter(spikes[b], d_x, q, post, cell_lanes)
@@ -216,7 +238,7 @@ def run_fast(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray) -> tor
     args = kernel_args(params, w, seeds, spikes)
     drawn = np.empty(w.shape[0], np.int64)
     with kernel_thread_budget():
-        pick_kernel(_fast_kernel, w.shape[0])(*args, drawn)
+        pick(_fast_kernel, w.shape[0])(*args, drawn)
     if (drawn < 0).any():
         raise RuntimeError(f"run_fast: the input spike buffer ({_capacity(params)} spikes) was too small for "
                            f"learner(s) {np.flatnonzero(drawn < 0).tolist()}")
@@ -237,7 +259,9 @@ def kernel_args(params: ReferenceParams, w: torch.Tensor, seeds: np.ndarray, spi
     d_m, d_th = p.decays(params.dt_s)
     cast = {torch.float32: np.float32, torch.float64: np.float64}[w.dtype]
     cells, cum = gap_table(params.p_spike)
-    return (np.asarray(seeds, np.int64), cells, cum, _capacity(params), w.numpy(), params.n_steps,
-            float(params.drive_gain), math.exp(-params.dt_s / params.trace_tau_s), cast(d_m), cast(1.0 - d_m),
-            cast(d_th), cast(p.threshold_rest), cast(p.threshold_jump), bool(p.reset), cast(p.v_reset),
-            float(params.learning_rate), spikes.numpy(), (0.0,) * params.n_cells)
+    return (Draw(np.asarray(seeds, np.int64), cells, cum, _capacity(params)),
+            Trial(params.n_steps, float(params.drive_gain), math.exp(-params.dt_s / params.trace_tau_s),
+                  float(params.learning_rate)),
+            Constants(cast(d_m), cast(1.0 - d_m), cast(d_th), cast(p.threshold_rest), cast(p.threshold_jump),
+                      bool(p.reset), cast(p.v_reset)),
+            w.numpy(), spikes.numpy(), (0.0,) * params.n_cells)

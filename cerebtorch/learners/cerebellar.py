@@ -24,15 +24,15 @@ from typing import NamedTuple
 import torch
 
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
-from cerebtorch.learners.granule_swings import GranuleSwings
+from cerebtorch.learners.granule_swings import GranuleSwings, learners_by_swing
 from cerebtorch.learners.rules import AbPfLtpParams, RuleParams
 from cerebtorch.network.backend import Backend, choose_backend, note_fallback
-from cerebtorch.network.compiled import row_threads
-from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
-                                           spike_probability)
-from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.fast import (SwingEvents, all_finite_cpu, event_drive_cpu, learners_by_swing,
-                                     pack_swing_events)
+from cerebtorch.network.backend import row_threads
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.plasticity import all_finite
+from cerebtorch.network.purkinje import (PurkinjeParams, event_drive, pack_swing_events, purkinje_drive,
+                                         purkinje_spikes)
+from cerebtorch.network.release import release_distribution, spike_probability
 from cerebtorch.validation import ConfigError
 
 MAX_STATE_CELLS = 64
@@ -137,8 +137,8 @@ class CerebellarLearner(Learner):
             if all(swing.events is not None for swing, _ in groups):
                 decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
                 swings, positions = self._swing_events(groups)
-                event_drive_cpu(swings, *learners_by_swing(groups, positions), self.w_exc, self.w_inh, decay,
-                                self.gain_exc, self.gain_inh, self.bias, normalise, U)
+                event_drive(swings, learners_by_swing(groups, positions), (self.w_exc, self.w_inh),
+                            (self.gain_exc, self.gain_inh, self.bias), decay, normalise, U)
                 return U
             note_fallback("encoding.mode", f"{self.task_spec.encoding.mode!r} gives no spike lists for the "
                                            "compiled event-driven PC drive; it runs as grouped products")
@@ -151,7 +151,7 @@ class CerebellarLearner(Learner):
             U[idx] = self.gain_exc * exc - self.gain_inh * inh + self.bias
         return U
 
-    def _swing_events(self, groups) -> tuple[SwingEvents, list[int]]:
+    def _swing_events(self, groups) -> tuple[object, list[int]]:
         """The trial's swings laid out for one drive kernel call (:meth:`laid_out`)."""
         return self.laid_out("drive", groups, lambda swings: pack_swing_events(
             [(*s.events, *s.active_fibres(), s.inv_norm_granule, s.inv_norm_stellate) for s in swings]))
@@ -189,7 +189,7 @@ class CerebellarLearner(Learner):
 
     def purkinje_spikes(self, drive: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, T, n_pc) drive -> (spikes, margin), both (B, T, n_pc); each trial starts from rest
-        (:func:`cerebtorch.network.cerebellum.purkinje_spikes`). The rule's release-PC
+        (:func:`cerebtorch.network.purkinje.purkinje_spikes`). The rule's release-PC
         excitability, where it has one, is added to the release PC's drive first (in place)."""
         offset = self.rule.release_excitability()
         if offset is not None:
@@ -228,12 +228,12 @@ class CerebellarLearner(Learner):
         weights' version counters; the compiled LTP kernel checks the values it writes and hands
         the verdict on (:meth:`remember_finite`). Code that writes the weights through a NumPy view
         must advance the counters too (``torch.autograd.graph.increment_version``), as
-        :func:`~cerebtorch.network.fast.ltp_commit_cpu` does.
+        :func:`~cerebtorch.network.plasticity.ltp_commit` does.
         """
         if self.backend is Backend.COMPILED:
             known = self.finite_known()
             if known is None:
-                known = all_finite_cpu(self.w_exc, self.w_inh)
+                known = all_finite(self.w_exc, self.w_inh)
                 self.remember_finite(known)
             return known.clone()
         return torch.isfinite(self.w_exc).flatten(1).all(1) & torch.isfinite(self.w_inh).flatten(1).all(1)

@@ -9,14 +9,14 @@ inputs and the per-swing sums the grouped plasticity path needs (:class:`Swing`)
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from cerebtorch.network.backend import Backend
-from cerebtorch.network.cerebellum import NORMALISATION_EPS, inverse_norm
-from cerebtorch.network.compiled import torch_threads
-from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.threads import kernel_threads
-from cerebtorch.network.traces import trace_sums_from_events, traces_from_events
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.pf_traces import trace_sums_from_events, traces_from_events
+from cerebtorch.network.purkinje import NORMALISATION_EPS, inverse_norm
+from cerebtorch.network.threads import kernel_threads, torch_threads
 
 SWINGS_PER_THREAD = 2
 """one-off swings per kernel thread that go through the encoder together (compiled backend)"""
@@ -159,10 +159,10 @@ class GranuleSwings:
 
         ``one_off`` (a noisy swing, computed for one trial and thrown away): on the compiled
         backend in spiking mode the encoder's product drive and spike lists
-        (:meth:`~cerebtorch.network.encoding.MossyFibreEncoder.one_off_spikes`), from which the
+        (:meth:`~cerebtorch.network.mossy_fibres.MossyFibreEncoder.one_off_spikes`), from which the
         swing sums follow in closed form and the traces are rebuilt where needed, all n swings in
         one call. A cached swing (``one_off=False``, and any other backend) is
-        :meth:`~cerebtorch.network.encoding.MossyFibreEncoder.population_traces` and the dense
+        :meth:`~cerebtorch.network.mossy_fibres.MossyFibreEncoder.population_traces` and the dense
         sums, the n swings :meth:`chunk` at a time: each swing's result is the same whatever the
         chunk, and the encoder's temporaries stay a few swings large (at B = 256 all at once they
         were ~2 GB, each fresh page faulted in)."""
@@ -185,11 +185,11 @@ class GranuleSwings:
 
     def _from_events(self, t_s, state_ab, events) -> list[Swing]:
         """:class:`Swing` s known by their spike lists, ``events`` = (granule, stellate) lists of
-        :class:`~cerebtorch.network.events.SpikeEvents`, one per swing, with ``state_ab``
+        :class:`~cerebtorch.network.pf_traces.SpikeEvents`, one per swing, with ``state_ab``
         (n, T, n_state) in the learner's dtype: ``G``, ``A`` and the norms are the sums of their
-        traces in closed form per spike (:func:`~cerebtorch.network.traces.trace_sums_from_events`,
+        traces in closed form per spike (:func:`~cerebtorch.network.pf_traces.trace_sums_from_events`,
         all swings in one call), the traces themselves are rebuilt where needed
-        (:func:`~cerebtorch.network.traces.traces_from_events`)."""
+        (:func:`~cerebtorch.network.pf_traces.traces_from_events`)."""
         dt, tau, dtype = self.task.dt_s, self.task.encoding.trace_tau_s, self.dtype
         sizes = (self.encoder.n_granule, self.encoder.n_stellate)
         sums = [trace_sums_from_events(ev, n, w, tau, dt, dtype)
@@ -271,3 +271,15 @@ class GranuleSwings:
                 swing = self.get(key, batch.t_s, batch.mossy[first], device)
             out.append((swing, idx))
         return out
+
+
+def learners_by_swing(groups, positions=None) -> tuple[np.ndarray, np.ndarray]:
+    """The learners of ``groups`` [(swing, learner indices)] end to end and, for each, where its
+    swing lies in a kernel call's layout (``positions[g]`` for group g; default g), as int64
+    arrays: the compiled kernels' one-call layout over all of a trial's swings."""
+    positions = np.arange(len(groups), dtype=np.int64) if positions is None else np.asarray(positions, np.int64)
+    if len(groups) == 1:
+        learners = groups[0][1].cpu().numpy().astype(np.int64, copy=False)
+        return learners, np.full(len(learners), positions[0], np.int64)
+    learners = np.concatenate([idx.cpu().numpy() for _, idx in groups]).astype(np.int64, copy=False)
+    return learners, np.repeat(positions, [len(idx) for _, idx in groups])

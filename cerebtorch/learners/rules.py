@@ -14,7 +14,8 @@ and commits in place.
 Each has three implementations of the same change, chosen by the learner's backend: the
 straightforward one (:func:`pending_reference`, per-learner traces), the grouped one
 (:func:`pending_grouped`, per-swing sums plus a window around the release; needs a spontaneous AB
-level a_0 > 0) and, for AB LTP on the CPU, one compiled pass (:func:`ltp_commit_cpu`). The tests
+level a_0 > 0) and, for AB LTP on the CPU, one compiled pass
+(:func:`~cerebtorch.network.plasticity.ltp_commit`). The tests
 hold them to the same weights.
 """
 
@@ -28,10 +29,10 @@ from typing import ClassVar
 
 import torch
 
+from cerebtorch.learners.granule_swings import learners_by_swing
 from cerebtorch.network.backend import Backend, note_fallback
-from cerebtorch.network.cerebellum import release_ab
-from cerebtorch.network.fast import learners_by_swing, ltp_commit_cpu, pack_ltp_swings
-from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update
+from cerebtorch.network.plasticity import ab_pf_ltp, cf_ltd, commit, instar_update, ltp_commit, pack_ltp_swings
+from cerebtorch.network.release import release_ab
 from cerebtorch.plugins import plugin_base
 from cerebtorch.validation import ConfigError, check_positive
 
@@ -285,9 +286,9 @@ def _ltp_commit_compiled(learner, groups, release_time, keep) -> None:
             swings = pack_ltp_swings(inputs, dtype)
         rows, e = per_group[0] if len(groups) == 1 else (torch.cat(x) for x in zip(*per_group))
     known = learner.finite_known()        # the last verdict on the weights, if nothing wrote them since
-    wrote_finite = ltp_commit_cpu(swings, learners, swing_of, rows, e, learner.w_exc, learner.w_inh,
-                                  learner.rate_exc, learner.rate_inh, keep, learner.purkinje.ab_spontaneous,
-                                  learner.task_spec.dt_s)
+    wrote_finite = ltp_commit(swings, (learners, swing_of), (rows, e), (learner.w_exc, learner.w_inh),
+                              (learner.rate_exc, learner.rate_inh), keep, learner.purkinje.ab_spontaneous,
+                              learner.task_spec.dt_s)
     if known is not None:                 # only the kernel wrote, and it checked what it wrote
         known.numpy()[learners] &= wrote_finite.numpy()
         learner.remember_finite(known)

@@ -10,7 +10,7 @@ the same encoder and cache; nothing is differentiated there) -> the PC drive
 
 -> the adaptive-threshold release PC (``purkinje.neuron``) from its settled state -> the escape-noise
 spike probability :math:`\min(1, e^{m_b(t)/\beta})` of its margins, normalised with the uniform
-floor (:func:`~cerebtorch.network.cerebellum.release_distribution`). The weights
+floor (:func:`~cerebtorch.network.release.release_distribution`). The weights
 :math:`w_b` (B, n_gc) and :math:`v_b` (B, n_sc) start at 0 (uniform release, as the untrained
 PC) and are parameters; with ``learn_gains`` so are :math:`g^E_b, g^I_b, c_b` (B,).
 
@@ -46,9 +46,10 @@ from cerebtorch.learners.gradient import expected_squared_miss, release_heights,
 from cerebtorch.learners.granule_swings import GranuleSwings
 from cerebtorch.learners.surrogate_spike import SURROGATES, release_pc_run
 from cerebtorch.network.backend import choose_backend
-from cerebtorch.network.cerebellum import PurkinjeParams, release_distribution, spike_probability
-from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.neurons import AdaptiveThresholdParams
+from cerebtorch.network.purkinje import PurkinjeParams
+from cerebtorch.network.release import release_distribution, spike_probability
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.adaptive_threshold import AdaptiveThresholdParams
 from cerebtorch.physics.arm import SerialArm
 from cerebtorch.validation import ConfigError, check_choice, check_int, check_positive
 

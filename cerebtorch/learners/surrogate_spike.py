@@ -1,7 +1,7 @@
 r"""The spike with a surrogate derivative, and the release Purkinje cell run differentiably.
 
 Forward, a spike is the Heaviside step of the margin :math:`m = v - \vartheta` (spike where
-:math:`m \ge 0`, exactly :func:`cerebtorch.network.neurons.adaptive_threshold_step`'s
+:math:`m \ge 0`, exactly :func:`cerebtorch.network.adaptive_threshold.adaptive_threshold_step`'s
 ``v >= threshold``). Backward, its derivative :math:`\delta(m)` is replaced by a smooth
 *surrogate* :math:`\sigma'(m)`, one of two published forms with steepness :math:`k`
 (``steepness``, per threshold unit):
@@ -32,7 +32,7 @@ import math
 
 import torch
 
-from cerebtorch.network.neurons import AdaptiveThresholdParams
+from cerebtorch.network.adaptive_threshold import AdaptiveThresholdParams
 
 SURROGATES = ("fast_sigmoid", "arctan")
 """the surrogate derivatives :func:`surrogate_derivative` knows"""
@@ -88,8 +88,8 @@ def release_pc_run(drive: torch.Tensor, params: AdaptiveThresholdParams, dt_s: f
     """Drive (B, T) -> (spikes (B, T), margins (B, T)), differentiable through time.
 
     The cell starts settled at the first step's drive with its threshold at rest (as
-    :func:`cerebtorch.network.cerebellum.purkinje_spikes`), and each step is
-    :func:`~cerebtorch.network.neurons.adaptive_threshold_step`'s arithmetic with the spike
+    :func:`cerebtorch.network.purkinje.purkinje_spikes`), and each step is
+    :func:`~cerebtorch.network.adaptive_threshold.adaptive_threshold_step`'s arithmetic with the spike
     replaced by :func:`surrogate_spike`.
     """
     params.check_dt(dt_s, "dt_s (release Purkinje cell)")

@@ -15,15 +15,24 @@ The config's one switch, ``backend`` (:data:`BACKENDS`), adds ``auto``: ``compil
 argument. Where a backend cannot serve a setting, the code either runs another implementation of
 the same model and says so once, in one line naming the setting (:func:`note_fallback`), or
 refuses with a :class:`~cerebtorch.validation.ConfigError`.
+
+This module is also the one door from the model's definitions to the compiled kernels:
+:func:`kernels` imports :mod:`cerebtorch.network.kernels` on first use, and
+:func:`kernel_thread_budget` runs them on the thread count of :mod:`cerebtorch.network.threads`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import functools
+import importlib
 import logging
 
+import numpy as np
 import torch
 
+from cerebtorch.network.threads import kernel_threads, torch_threads
 from cerebtorch.validation import ConfigError, check_choice
 
 BACKENDS = ("auto", "reference", "grouped", "compiled")
@@ -78,3 +87,63 @@ def note_fallback(setting: str, message: str) -> None:
         return
     _said.add(key)
     _log.warning("%s: %s", setting, message)
+
+
+# ---------------------------------------------------------------------------- the compiled kernels
+@functools.cache
+def kernels():
+    """The package :mod:`cerebtorch.network.kernels` (numba), imported on first use."""
+    return importlib.import_module("cerebtorch.network.kernels")
+
+
+def array_dtype(dtype: torch.dtype):
+    """The NumPy scalar type the kernels use for a float32 / float64 torch dtype."""
+    try:
+        return {torch.float32: np.float32, torch.float64: np.float64}[dtype]
+    except KeyError:
+        raise TypeError(f"compiled kernels take float32 or float64 tensors, got {dtype}") from None
+
+
+def kernel_budget() -> int:
+    """Threads the kernels' parallel loops get now: :func:`~cerebtorch.network.threads.kernel_threads`,
+    at most numba's pool."""
+    return kernels().runtime.budget(kernel_threads())
+
+
+@contextlib.contextmanager
+def kernel_thread_budget():
+    """Run the kernels called in the block on :func:`kernel_budget` threads and leave torch's
+    thread count as it was.
+
+    numba's OpenMP layer shares libgomp with torch and, when it launches, sets the OpenMP thread
+    count to its own (all cores); left alone, that would override ``torch.set_num_threads`` /
+    ``OMP_NUM_THREADS`` for every later torch op, and spinning threads make small torch ops on a
+    busy machine many times slower.
+    """
+    n_torch = torch.get_num_threads()
+    kernels().runtime.use_threads(kernel_budget())
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != n_torch:
+            torch.set_num_threads(n_torch)
+
+
+def row_threads(n_rows: int):
+    """Run a block of torch ops over ``n_rows`` independent rows on the kernels' thread budget
+    (:func:`kernel_budget`), then put torch's count back (also on an exception).
+
+    Only for ops whose every output element comes out the same whichever thread computes it, and
+    wherever a thread's chunk starts (tests/network/test_threads.py holds them to it):
+
+    - exact IEEE arithmetic, comparisons, ``abs``, ``clamp``, ``where``, dtype casts;
+    - ``exp``: torch's CPU kernel gives each element the same bits at any offset;
+    - reductions (``sum``, ``amax``) and scans (``cumsum``) along the last dimension of two or more
+      rows, which torch splits over the rows and never within one; ``searchsorted`` (per query).
+
+    Not for matrix products (BLAS splits the sums between threads), a reduction of one row (torch
+    sums its halves on two threads), nor other transcendental ops without a test of their own:
+    ``sigmoid``, ``softplus``, ``exp2`` and ``pow`` change bits with the thread count (their
+    vectorised main loop against the scalar tail at each chunk's end).
+    """
+    return torch_threads(kernel_budget() if n_rows >= 2 else 1)

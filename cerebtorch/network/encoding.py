@@ -1,393 +1,133 @@
-r"""Mossy fibres -> granule cells (excitatory PFs) and stellate cells (inhibitory PFs).
-
-Mossy fibres carry the arm's state and the motor command, one value per variable per time step,
-in SI units: by default :math:`\theta` (rad), :math:`\dot\theta` (rad/s), :math:`\ddot\theta`
-(rad/s²) and the torque :math:`\tau` (N m). Each granule cell (GC) has a two-dimensional
-Gaussian receptive field over one *pair* of variables; the centres of a pair's cells lie on a
-regular grid spanning both variables' ranges, so the fields overlap and tile the pair's plane
-uniformly. Stellate cells (SC) are the same on coarser grids. A cell's drive is
-
-.. math::  u_i(t) = g \exp\Big(-\tfrac12 \sum_{d \in \text{pair}_i}
-           \big(\tfrac{z_d(t) - c_{id}}{\sigma_d}\big)^2\Big),
-           \qquad \sigma_d = w \cdot \Delta_d,
-
-with :math:`\Delta_d` the grid spacing along variable :math:`d`, :math:`w` the width in grid
-spacings and :math:`g` the peak drive in units of the cell's resting threshold. In ``spiking``
-mode (the paper's, and the default) the drive feeds adaptive-threshold neurons; in ``rate`` mode
-the activity is the Gaussian itself (a documented shortcut, no spikes).
-
-What the Purkinje cells see of a parallel fibre is its *trace*, the spike train low-pass filtered
-with time constant ``trace_tau_s`` (:math:`x_t = x_{t-1} e^{-dt/\tau_x} + (1 - e^{-dt/\tau_x}) s_t`,
-in spikes per step, so :math:`0 \le x \le 1`). The same trace is the synaptic current and the
-presynaptic term of the plasticity rule.
-
-Default layout (the paper's counts; its Figure 2 is lost, so the split is ours): 3680 GCs on
-five pairs — (θ, θ̇) 32×40 = 1280, and (θ, θ̈), (θ̇, θ̈), (θ, τ), (θ̇, τ) 24×25 = 600 each — and
-600 SCs on the same five pairs at 10×12 = 120 each. (θ, θ̇) gets the finest grid because the
-release's outcome depends on exactly that pair (Fig. 3B).
-"""
+"""What the mossy-fibre encoder is configured by: the mossy variables, the receptive-field grids
+of the granule and stellate cells, their gains and neuron models, the PF trace's time constant.
+The fields themselves are :mod:`cerebtorch.network.receptive_fields` (its docstring gives the
+equations), the encoder :mod:`cerebtorch.network.mossy_fibres`."""
 
 from __future__ import annotations
 
-import math
-from typing import NamedTuple
+from typing import Literal
 
-import numpy as np
-import torch
+from dataclasses import dataclass, field
 
-from cerebtorch.network.backend import Backend, check_compiled_device, choose_backend
-from cerebtorch.network.encoding_params import (PAIRS, EncodingParams, FieldGrid, MossyVariable,
-                                                default_variables)
-from cerebtorch.network.events import SpikeEvents, spike_events
-from cerebtorch.network.fast import pair_drive_cpu
-from cerebtorch.network.field_swings import axis_exponents_cpu
-from cerebtorch.network.neuron_model import NeuronParams
-from cerebtorch.network.traces import exponential_filter, exponential_filter_cpu
-
-__all__ = ["PAIRS", "EncodingParams", "FieldGrid", "MossyFibreEncoder", "MossyVariable", "PFTraces",
-           "ProductFactors", "default_variables", "exponential_filter"]
+from cerebtorch.network.neuron_model import NeuronParams, as_neuron_params
+from cerebtorch.network.adaptive_threshold import AdaptiveThresholdParams
+from cerebtorch.validation import ConfigError, check_choice, check_int, check_positive
 
 
-def _grid_axes(grids, variables, width, offset=0):
-    """Per grid, the 1-D axes its cells are the outer product of: [(first cell, last cell + 1,
-    (var index 0, var index 1), centres 0 (n0,) f64, centres 1 (n1,) f64, sigma 0 (1,) f64,
-    sigma 1 (1,) f64)], the same numbers :func:`_grid_fields` lays out per cell (cell ``i n1 + j``
-    is centre ``(c0[i], c1[j])``)."""
-    names = [v.name for v in variables]
-    out = []
-    for g in grids:
-        axes = []
-        for name, n in zip(g.variables, g.shape):
-            v = variables[names.index(name)]
-            axes.append((names.index(name), torch.linspace(v.low, v.high, n, dtype=torch.float64),
-                         torch.tensor([(v.high - v.low) / (n - 1) * width], dtype=torch.float64)))
-        (i0, c0, s0), (i1, c1, s1) = axes
-        out.append((offset, offset + g.n_cells, (i0, i1), c0, c1, s0, s1))
-        offset += g.n_cells
-    return out
+@dataclass(frozen=True)
+class MossyVariable:
+    """One mossy-fibre variable and the range its receptive fields cover (SI units)."""
+
+    name: str
+    """name as produced by the task: theta, theta_dot, theta_ddot, torque, target_height, ..."""
+    low: float
+    """lower end of the covered range"""
+    high: float
+    """upper end of the covered range"""
+
+    def __post_init__(self) -> None:
+        check_positive(f"mossy variable {self.name!r}: high - low", self.high - self.low)
 
 
-def _grid_fields(grids, variables, width):
-    """Centres and sigmas per cell over all grids: index (n, 2), centre (n, 2), sigma (n, 2)."""
-    names = [v.name for v in variables]
-    idx, centres, sigmas = [], [], []
-    for g in grids:
-        axes = []
-        for name, n in zip(g.variables, g.shape):
-            v = variables[names.index(name)]
-            axes.append((names.index(name), torch.linspace(v.low, v.high, n, dtype=torch.float64),
-                         (v.high - v.low) / (n - 1) * width))
-        (i0, c0, s0), (i1, c1, s1) = axes
-        cc0, cc1 = torch.meshgrid(c0, c1, indexing="ij")
-        n_cells = cc0.numel()
-        idx.append(torch.tensor([[i0, i1]]).expand(n_cells, 2))
-        centres.append(torch.stack([cc0.reshape(-1), cc1.reshape(-1)], dim=1))
-        sigmas.append(torch.tensor([[s0, s1]], dtype=torch.float64).expand(n_cells, 2))
-    return torch.cat(idx), torch.cat(centres), torch.cat(sigmas)
+@dataclass(frozen=True)
+class FieldGrid:
+    """A grid of receptive-field centres over one pair of mossy variables."""
 
+    variables: tuple[str, str]
+    """the two variable names"""
+    shape: tuple[int, int]
+    """number of centres along each of the two variables"""
 
-ONE_OFF_SWINGS_PER_CALL = 16
-"""one-off swings whose drive factors :meth:`MossyFibreEncoder.one_off_spikes` makes at a time
-(~9 MB of factors in float32; the kernel runs them in parallel)"""
-
-
-class MossyFibreEncoder(torch.nn.Module):
-    """Mossy-fibre state (B, T, n_vars) -> parallel-fibre traces (B, T, n_pf).
-
-    The first ``n_granule`` fibres are excitatory (granule cells), the rest inhibitory (stellate
-    cells); :attr:`is_excitatory` (n_pf,) says which. Fixed buffers only: nothing here learns.
-    """
-
-    def __init__(self, params: EncodingParams, dt_s: float):
-        super().__init__()
-        params.check_dt(dt_s)
-        self.params, self.dt_s = params, dt_s
-        gi, gc, gs = _grid_fields(params.granule_grids, params.variables, params.granule_width)
-        si, sc, ss = _grid_fields(params.stellate_grids, params.variables, params.stellate_width)
-        # Field geometry is kept in float64 and cast to the input's dtype when used, so a float64
-        # run sees the configured centres exactly and a float32 run the same values as before.
-        self.register_buffer("field_index", torch.cat([gi, si]))                 # (n_pf, 2)
-        self.register_buffer("field_centre", torch.cat([gc, sc]))                # (n_pf, 2) f64
-        self.register_buffer("field_sigma", torch.cat([gs, ss]))                 # (n_pf, 2) f64
-        gain = torch.cat([torch.full((params.n_granule,), params.granule_gain, dtype=torch.float64),
-                          torch.full((params.n_stellate,), params.stellate_gain, dtype=torch.float64)])
-        self.register_buffer("field_gain", gain)                                 # (n_pf,)
-        self.register_buffer("is_excitatory", torch.arange(params.n_parallel_fibres) < params.n_granule)
-        self.n_granule, self.n_stellate = params.n_granule, params.n_stellate
-        self._axes = (_grid_axes(params.granule_grids, params.variables, params.granule_width)
-                      + _grid_axes(params.stellate_grids, params.variables, params.stellate_width,
-                                   offset=params.n_granule))
-        self._drive_buffers: dict = {}      # drive buffers of the compiled path (:meth:`drive_by_pair`)
-        self._axis_tables: dict = {}        # :meth:`product_factors`' distinct axes, per population
+    def __post_init__(self) -> None:
+        if len(self.variables) != 2 or self.variables[0] == self.variables[1]:
+            raise ConfigError(f"a field grid needs two different variables, got {self.variables!r}")
+        for k, n in enumerate(self.shape):
+            check_int(f"grid {self.variables} shape[{k}]", n, 2, 1000)
 
     @property
-    def variable_names(self) -> list[str]:
-        return [v.name for v in self.params.variables]
-
-    def receptive_fields(self, mossy: torch.Tensor) -> torch.Tensor:
-        """Gaussian field activation in [0, 1]: mossy (..., n_vars) -> (..., n_pf)."""
-        z = mossy[..., self.field_index]                                # (..., n_pf, 2)
-        d = (z - self.field_centre.to(mossy.dtype)) / self.field_sigma.to(mossy.dtype)
-        return torch.exp(-0.5 * (d * d).sum(-1))
-
-    def drive_by_pair(self, mossy: torch.Tensor, population: str, compiled: bool = True,
-                      reuse_buffer: bool = False) -> torch.Tensor:
-        r""":meth:`drive` of one population (``"granule"`` or ``"stellate"``) computed grid by grid,
-        with activations below the dtype's smallest normal number set to 0:
-        mossy (..., n_vars) -> (..., n_cells of the population).
-
-        A grid's cells are the outer product of two 1-D axes, so the scaled distances
-        :math:`d_0 = (z_0 - c_{0i})/\sigma_0` are computed on (..., n0) and (..., n1) and only
-        :math:`-\tfrac12 d_{0i}^2 + (-\tfrac12 d_{1j}^2)` on (..., n0, n1). That is the same
-        floating-point arithmetic as :meth:`drive` (halving is exact, so
-        :math:`-\tfrac12(a + b) = (-\tfrac12 a) + (-\tfrac12 b)` bit for bit), without its
-        (..., n_pf, 2) gather (on the CPU the sum runs in a compiled kernel,
-        :func:`cerebtorch.network.fast.pair_drive_cpu`, and ``exp`` is still torch's): every kept
-        value is bit-identical to :meth:`drive`'s. Where the exponent is below :math:`\ln(\text{tiny})`
-        (tiny = ``torch.finfo(dtype).tiny``, 1.18e-38 in float32) the activation is set to 0
-        rather than evaluated: it would be sub-normal or 0 anyway, and ``exp`` into the sub-normal
-        range costs ~40x more than elsewhere on the CPU (about half the fibre-steps of a swing lie
-        that far from their field). The change is below ``gain * tiny`` per drive value.
-        ``compiled=False`` (and any non-CPU device) does the same in torch ops. ``reuse_buffer``
-        (compiled path only): write into this encoder's buffer for the population, which the next
-        such call overwrites; for a caller that consumes the drive at once.
-        """
-        first, n_cells, peak = self._population(population)
-        gain = torch.tensor(peak, dtype=torch.float64).to(mossy)
-        floor = math.log(torch.finfo(mossy.dtype).tiny)
-        rows = mossy.reshape(-1, mossy.shape[-1])                                  # (R, n_vars)
-        axes, halves = self._exponents(rows, first, n_cells)
-        if compiled and mossy.device.type == "cpu":
-            buffer = self._buffer(population, rows.shape[0] * n_cells, mossy.dtype) if reuse_buffer else None
-            out = pair_drive_cpu(torch.cat([h[0] for h in halves], 1), torch.cat([h[1] for h in halves], 1),
-                                 self._layout(axes, first), n_cells, floor, float(gain),
-                                 None if buffer is None else buffer.view(rows.shape[0], n_cells))
-            return out.reshape(mossy.shape[:-1] + (n_cells,))
-        out = torch.empty(rows.shape[0], n_cells, dtype=mossy.dtype, device=mossy.device)
-        for (start, stop, *_), (h0, h1) in zip(axes, halves):
-            out[:, start - first: stop - first] = (h0[:, :, None] + h1[:, None, :]).flatten(1)
-        far = out < floor
-        out.masked_fill_(far, 0.0).exp_().masked_fill_(far, 0.0).mul_(gain)
-        return out.reshape(mossy.shape[:-1] + (n_cells,))
-
-    def _population(self, population: str) -> tuple[int, int, float]:
-        """(first fibre, number of cells, peak drive) of ``"granule"`` or ``"stellate"``."""
-        if population not in ("granule", "stellate"):
-            raise ValueError(f"population must be 'granule' or 'stellate', got {population!r}")
-        p = self.params
-        if population == "granule":
-            return 0, self.n_granule, p.granule_gain
-        return self.n_granule, self.n_stellate, p.stellate_gain
-
-    def _exponents(self, rows: torch.Tensor, first: int, n_cells: int):
-        """The grids of the population starting at fibre ``first`` and, per grid, -d^2/2 along its
-        two axes for mossy rows (R, n_vars): (axes, [((R, n0), (R, n1)), ...])."""
-        axes = [a for a in self._axes if first <= a[0] < first + n_cells]
-        halves = []
-        for start, stop, (i0, i1), c0, c1, s0, s1 in axes:
-            d0 = (rows[:, i0, None] - c0.to(rows)) / s0.to(rows)                     # (R, n0)
-            d1 = (rows[:, i1, None] - c1.to(rows)) / s1.to(rows)                     # (R, n1)
-            halves.append((-0.5 * (d0 * d0), -0.5 * (d1 * d1)))
-        return axes, halves
-
-    @staticmethod
-    def _layout(axes, first: int) -> list[tuple[int, int, int, int, int]]:
-        """Per grid (offset in the row exponents, offset in the column exponents, n0, n1, first
-        cell within the population), the grids' axes laid side by side."""
-        layout, o0, o1 = [], 0, 0
-        for (start, _, _, c0, c1, _, _) in axes:
-            layout.append((o0, o1, c0.shape[0], c1.shape[0], start - first))
-            o0, o1 = o0 + c0.shape[0], o1 + c1.shape[0]
-        return layout
-
-    def product_factors(self, mossy: torch.Tensor, population: str, reuse_buffer: bool = False) -> ProductFactors:
-        r"""The drive of ``population`` as products of per-axis factors, for mossy (B, T, n_vars):
-        the factors :math:`e^{\max(h, c/2)}` of every distinct axis (B, T, K), held as both
-        ``row`` and ``column``, the peak drive g and the grids' layout
-        (:mod:`cerebtorch.network.field_swings`; :math:`c` = ln of the dtype's smallest normal
-        number). Cell ``first + i n1 + j`` of a grid is driven by
-        ``(g * row[..., offset0 + i]) * column[..., offset1 + j]``: :meth:`drive_by_pair`'s value to a
-        few units in the last place where that is at least :math:`g\,e^{c/2}`, within
-        :math:`g\,e^{c/2}` below (where a factor is floored, or :meth:`drive_by_pair` cuts to 0).
-        The exponents are :meth:`drive_by_pair`'s; on the CPU they run in a compiled kernel
-        (:func:`~cerebtorch.network.field_swings.axis_exponents_cpu`), the ``exp`` is torch's.
-        ``reuse_buffer`` (CPU): the factors live in this encoder's buffer for the population, which
-        the next such call overwrites.
-        """
-        first, n_cells, gain = self._population(population)
-        half_floor = 0.5 * math.log(torch.finfo(mossy.dtype).tiny)
-        rows = mossy.reshape(-1, mossy.shape[-1])
-        if population not in self._axis_tables:       # fixed per encoder: built once, not per call
-            axes = [a for a in self._axes if first <= a[0] < first + n_cells]
-            self._axis_tables[population] = self._axis_table(axes, first)
-        segments, centre, sigma, layout = self._axis_tables[population]
-        centre, sigma = centre.to(rows), sigma.to(rows)
-        if mossy.device.type == "cpu":
-            n = rows.shape[0] * centre.shape[0]
-            buffer = self._buffer(population + " factors", n, mossy.dtype).view(rows.shape[0], -1) if reuse_buffer else None
-            h = axis_exponents_cpu(rows, segments, centre, sigma, half_floor, buffer)
-        else:
-            h = torch.cat([-0.5 * torch.square((rows[:, v, None] - centre[lo:hi]) / sigma[lo:hi])
-                           for v, lo, hi in segments.tolist()], 1).clamp_(min=half_floor)
-        factors = h.exp_().reshape(mossy.shape[:-1] + (-1,))
-        return ProductFactors(factors, factors, gain, layout, n_cells)
-
-    @staticmethod
-    def _axis_table(axes, first: int):
-        """The distinct axes of the grids ``axes`` side by side (grids that share a variable at the
-        same resolution share its axis: 170 granule and 56 stellate factors instead of 268 and 110),
-        for :func:`~cerebtorch.network.field_swings.axis_exponents_cpu`: (segments (S, 3) int64 of
-        (variable, first, end), centres (K,) f64, sigmas (K,) f64, the grids' layout into them)."""
-        segments, centres, sigmas, where, layout, k = [], [], [], {}, [], 0
-        for (start, _, variables, c0, c1, s0, s1) in axes:
-            offsets = []
-            for var, c, sd in ((variables[0], c0, s0), (variables[1], c1, s1)):
-                key = (var, c.shape[0], float(sd))
-                if key not in where:
-                    where[key] = k
-                    segments.append((var, k, k + c.shape[0]))
-                    centres.append(c)
-                    sigmas.append(sd.expand(c.shape[0]))
-                    k += c.shape[0]
-                offsets.append(where[key])
-            layout.append((offsets[0], offsets[1], c0.shape[0], c1.shape[0], start - first))
-        return np.asarray(segments, dtype=np.int64), torch.cat(centres), torch.cat(sigmas), layout
-
-    def product_drive(self, factors: ProductFactors) -> torch.Tensor:
-        """The drive (..., n_cells) that :meth:`product_factors` stand for, materialised (for a
-        neuron model without a fused product kernel): each cell's factor product."""
-        row, column = factors.row * factors.gain, factors.column
-        out = torch.empty(row.shape[:-1] + (factors.n_cells,), dtype=row.dtype, device=row.device)
-        for o0, o1, n0, n1, start in factors.layout:
-            cells = row[..., o0:o0 + n0, None] * column[..., None, o1:o1 + n1]
-            out[..., start:start + n0 * n1] = cells.flatten(-2)
-        return out
-
-    @torch.no_grad()
-    def one_off_spikes(self, mossy: torch.Tensor) -> tuple[list[SpikeEvents], list[SpikeEvents]]:
-        """Granule and stellate spikes of swings computed once and not kept (noisy swings), on the
-        CPU in ``spiking`` mode: ``([SpikeEvents] * B, [SpikeEvents] * B)`` for mossy (B, T, n_vars).
-
-        The drive is :meth:`product_factors`'s product, made step by step inside the neuron model's
-        kernel (:meth:`~cerebtorch.network.neuron_model.NeuronModel.compiled_product_swing_spikes`;
-        materialised by :meth:`product_drive` for a model without one): no ``exp`` per cell-step
-        and nothing of size (B, T, n) in memory. The traces follow from the spike lists
-        (:func:`~cerebtorch.network.traces.traces_from_events`).
-        """
-        if self.params.mode != "spiking":
-            raise ValueError("one_off_spikes needs encoding.mode 'spiking'")
-        check_compiled_device(Backend.COMPILED, mossy)
-        events = ([], [])
-        for lo in range(0, mossy.shape[0], ONE_OFF_SWINGS_PER_CALL):
-            part = mossy[lo:lo + ONE_OFF_SWINGS_PER_CALL]
-            for k, (name, neuron) in enumerate(self._populations()):
-                factors = self.product_factors(part, name, reuse_buffer=True)
-                spikes = neuron.model.compiled_product_swing_spikes(factors, neuron, self.dt_s)
-                if spikes is None:
-                    fired = neuron.model.run(self.product_drive(factors), neuron, self.dt_s, None, Backend.COMPILED,
-                                             record_margin=False)[0]
-                    spikes = [spike_events(fired[b]) for b in range(fired.shape[0])]
-                events[k].extend(spikes)
-        return events
-
-    def _buffer(self, population: str, numel: int, dtype: torch.dtype) -> torch.Tensor:
-        """This encoder's reusable (numel,) CPU buffer for ``population``'s drive, grown as needed."""
-        key = (population, dtype)
-        buffer = self._drive_buffers.get(key)
-        if buffer is None or buffer.numel() < numel:
-            buffer = self._drive_buffers[key] = torch.empty(numel, dtype=dtype)
-        return buffer[:numel]
-
-    def drive(self, mossy: torch.Tensor) -> torch.Tensor:
-        """Neuron drive in threshold units: (B, T, n_vars) -> (B, T, n_pf)."""
-        return self.receptive_fields(mossy) * self.field_gain.to(mossy.dtype)
-
-    def _populations(self):
-        """((name, neuron params), ...) of granule then stellate cells."""
-        p = self.params
-        return (("granule", p.granule_neuron), ("stellate", p.stellate_neuron))
-
-    @torch.no_grad()
-    def population_traces(self, mossy: torch.Tensor, backend: Backend) -> PFTraces:
-        r"""Mossy values (B, T, n_vars) -> :class:`PFTraces` of the B swings.
-
-        ``rate`` mode: the field activity itself, on every backend. ``spiking`` mode: each
-        population's neuron model runs from rest under its drive
-        (:meth:`~cerebtorch.network.neuron_model.NeuronModel.run`) and its spikes are filtered
-        with time constant ``trace_tau_s``. On the ``compiled`` backend (CPU) the drive is
-        :meth:`drive_by_pair`, the neurons and the filter run compiled (in one fused pass where
-        the model has one, :meth:`~cerebtorch.network.neuron_model.NeuronModel.compiled_swing_traces`)
-        and the spikes are also listed for the event-driven PC drive; on the other backends the
-        drive is :meth:`drive` and the filter :func:`exponential_filter`.
-        """
-        n_gc = self.n_granule
-        if self.params.mode == "rate":
-            a = self.receptive_fields(mossy)
-            return PFTraces(a[..., :n_gc].contiguous(), a[..., n_gc:].contiguous(), None)
-        if backend is Backend.COMPILED:
-            check_compiled_device(backend, mossy)
-            (g, g_events), (s, s_events) = (self._compiled_traces(self.drive_by_pair(mossy, name, reuse_buffer=True), neuron)
-                                            for name, neuron in self._populations())
-            return PFTraces(g, s, (g_events, s_events))
-        u = self.drive(mossy)
-        spikes = torch.cat([neuron.model.run(part.contiguous(), neuron, self.dt_s, None, backend,
-                                             record_margin=False)[0]
-                            for part, (_, neuron) in zip((u[..., :n_gc], u[..., n_gc:]), self._populations())],
-                           dim=-1)
-        traces = exponential_filter(spikes, self.params.trace_tau_s, self.dt_s)      # (B, T, n_pf)
-        return PFTraces(traces[..., :n_gc].contiguous(), traces[..., n_gc:].contiguous(), None)
-
-    def _compiled_traces(self, drive: torch.Tensor, neuron: NeuronParams):
-        """One population on the CPU: drive (B, T, n) -> (traces (B, T, n), [SpikeEvents] * B)."""
-        fused = neuron.model.compiled_swing_traces(drive, neuron, self.dt_s, self.params.trace_tau_s)
-        if fused is not None:
-            return fused
-        spikes, _, _ = neuron.model.run(drive, neuron, self.dt_s, None, Backend.COMPILED, record_margin=False)
-        return (exponential_filter_cpu(spikes, self.params.trace_tau_s, self.dt_s),
-                [spike_events(spikes[b]) for b in range(spikes.shape[0])])
-
-    # ---------------------------------------------------------------- the earlier per-call forms
-    @torch.no_grad()
-    def spikes(self, mossy: torch.Tensor, backend: Backend | None = None) -> torch.Tensor:
-        """Granule then stellate spikes, (B, T, n_pf) in {0, 1} (``spiking`` mode only)."""
-        return torch.cat(self.population_spikes(mossy, backend), dim=-1)
-
-    @torch.no_grad()
-    def population_spikes(self, mossy: torch.Tensor, backend: Backend | None = None
-                          ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Granule spikes (B, T, n_gc) and stellate spikes (B, T, n_sc), each contiguous.
-
-        ``backend`` (default: the fastest for ``mossy``'s device): on ``compiled``,
-        :meth:`drive_by_pair` and the neuron models' compiled kernels; otherwise :meth:`drive` and
-        their reference loops.
-        """
-        backend = choose_backend(mossy.device) if backend is None else backend
-        if backend is Backend.COMPILED:
-            check_compiled_device(backend, mossy)
-            drives = [self.drive_by_pair(mossy, name) for name, _ in self._populations()]
-        else:
-            u = self.drive(mossy)
-            drives = [u[..., : self.n_granule].contiguous(), u[..., self.n_granule:].contiguous()]
-        g, s = (neuron.model.run(u, neuron, self.dt_s, None, backend, record_margin=False)[0]
-                for u, (_, neuron) in zip(drives, self._populations()))
-        return g, s
+    def n_cells(self) -> int:
+        return self.shape[0] * self.shape[1]
 
 
-class ProductFactors(NamedTuple):
-    """A population's drive as per-axis factors (:meth:`MossyFibreEncoder.product_factors`)."""
-
-    row: torch.Tensor             # (..., K0) exp(max(h0, c/2)) of the grids' row axes
-    column: torch.Tensor          # (..., K1) exp(max(h1, c/2)) of their column axes (may be ``row``)
-    gain: float                   # the population's peak drive g
-    layout: list                  # per grid (offset in row, offset in column, n0, n1, first cell)
-    n_cells: int
+PAIRS = (("theta", "theta_dot"), ("theta", "theta_ddot"), ("theta_dot", "theta_ddot"),
+         ("theta", "torque"), ("theta_dot", "torque"))
 
 
-class PFTraces(NamedTuple):
-    """The parallel-fibre traces of B swings, per population."""
+def default_variables() -> list[MossyVariable]:
+    """The paper's four mossy variables (θ, θ̇, θ̈, τ) with ranges covering its swing."""
+    # Ranges cover the paper swing at the initial gain alpha = 30 /s (and so every lower gain):
+    # theta in [0, pi]; theta_dot <= pi/2 * alpha = 47.1 rad/s; |theta_ddot| <= 0.385 * pi * alpha^2
+    # = 1088 rad/s^2; |torque| <= m L^2/3 * 1088 + m g L/2 = 93 N m.
+    return [MossyVariable("theta", 0.0, 3.14159265), MossyVariable("theta_dot", 0.0, 48.0),
+            MossyVariable("theta_ddot", -1100.0, 1100.0), MossyVariable("torque", -95.0, 95.0)]
 
-    granule: torch.Tensor         # (B, T, n_gc) excitatory PF traces, contiguous
-    stellate: torch.Tensor        # (B, T, n_sc) inhibitory PF traces, contiguous
-    events: tuple[list[SpikeEvents], list[SpikeEvents]] | None
-    """(granule, stellate) spikes as per-swing :class:`~cerebtorch.network.events.SpikeEvents`:
-    on the compiled backend in spiking mode, None otherwise"""
+
+@dataclass(frozen=True)
+class EncodingParams:
+    """Mossy-fibre variables and the granule/stellate receptive-field layout."""
+
+    variables: list[MossyVariable] = field(default_factory=default_variables)
+    """mossy-fibre variables, in the order the task supplies them"""
+    granule_grids: list[FieldGrid] = field(default_factory=lambda: [FieldGrid(PAIRS[0], (32, 40))] + [
+        FieldGrid(p, (24, 25)) for p in PAIRS[1:]])
+    """granule-cell grids (defaults: 3680 cells)"""
+    stellate_grids: list[FieldGrid] = field(default_factory=lambda: [FieldGrid(p, (10, 12)) for p in PAIRS])
+    """stellate-cell grids, coarser (defaults: 600 cells)"""
+    granule_width: float = 1.0
+    """Gaussian sigma in units of the grid spacing (1: neighbours overlap at exp(-1/2))"""
+    stellate_width: float = 1.0
+    """same for stellate cells, relative to their own (coarser) grid"""
+    granule_gain: float = 3.0
+    """peak drive of a granule cell, in units of its resting threshold"""
+    stellate_gain: float = 3.0
+    """peak drive of a stellate cell"""
+    granule_neuron: NeuronParams = AdaptiveThresholdParams(
+        tau_membrane_s=0.004, tau_threshold_s=0.020, threshold_jump=0.5)
+    """granule-cell neuron model and its parameters (any :class:`~cerebtorch.network.neuron_model.NeuronParams`;
+    in YAML ``class_path`` + ``init_args``, or the adaptive-threshold fields alone)"""
+    stellate_neuron: NeuronParams = AdaptiveThresholdParams(
+        tau_membrane_s=0.004, tau_threshold_s=0.020, threshold_jump=0.5)
+    """stellate-cell neuron model and its parameters (as ``granule_neuron``)"""
+    trace_tau_s: float = 0.005
+    """time constant of the parallel-fibre trace (synaptic current and plasticity term), s"""
+    mode: Literal["spiking", "rate"] = "spiking"
+    """'spiking' (adaptive-threshold units, the paper) or 'rate' (Gaussian activity, no spikes)"""
+
+    def __post_init__(self) -> None:
+        for name in ("granule_neuron", "stellate_neuron"):   # a mapping from a run's config.yaml
+            object.__setattr__(self, name, as_neuron_params(getattr(self, name), f"encoding.{name}",
+                                                            AdaptiveThresholdParams))
+        names = [v.name for v in self.variables]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"encoding.variables has duplicate names: {names}")
+        for grids, label in ((self.granule_grids, "granule_grids"), (self.stellate_grids, "stellate_grids")):
+            if not grids:
+                raise ConfigError(f"encoding.{label} must list at least one grid")
+            for g in grids:
+                for name in g.variables:
+                    if name not in names:
+                        raise ConfigError(f"encoding.{label}: variable {name!r} is not one of "
+                                          f"encoding.variables {names}")
+        check_positive("encoding.granule_width", self.granule_width, upper=20.0)
+        check_positive("encoding.stellate_width", self.stellate_width, upper=20.0)
+        check_positive("encoding.granule_gain", self.granule_gain, upper=1e3)
+        check_positive("encoding.stellate_gain", self.stellate_gain, upper=1e3)
+        check_positive("encoding.trace_tau_s", self.trace_tau_s, upper=1.0)
+        check_choice("encoding.mode", self.mode, ("spiking", "rate"))
+
+    @property
+    def n_granule(self) -> int:
+        return sum(g.n_cells for g in self.granule_grids)
+
+    @property
+    def n_stellate(self) -> int:
+        return sum(g.n_cells for g in self.stellate_grids)
+
+    @property
+    def n_parallel_fibres(self) -> int:
+        return self.n_granule + self.n_stellate
+
+    def check_dt(self, dt_s: float) -> None:
+        self.granule_neuron.check_dt(dt_s, "dt_s (granule cells)")
+        self.stellate_neuron.check_dt(dt_s, "dt_s (stellate cells)")
+        check_positive("dt_s", dt_s, upper=self.trace_tau_s, upper_reason="encoding.trace_tau_s")

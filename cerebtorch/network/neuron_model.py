@@ -8,14 +8,14 @@ A model is, in the functional-core / module-shell style:
 - a ``State``: a ``NamedTuple`` of tensors (..., N);
 - a pure :meth:`NeuronModel.step` ``(drive (..., N), state, params, dt_s) -> (spikes, state)``;
 - optionally a compiled :meth:`NeuronModel.compiled_run` (and the fused
-  :meth:`NeuronModel.compiled_swing_traces` and :meth:`NeuronModel.compiled_product_swing_spikes`)
-  beside its reference, used on the ``compiled`` backend; a model without one runs the reference
-  loop on every backend.
+  :meth:`NeuronModel.compiled_swing_traces`, :meth:`NeuronModel.compiled_product_swing_spikes` and
+  :meth:`NeuronModel.compiled_settled_blocks`) beside its reference, used on the ``compiled``
+  backend, its kernels in :mod:`cerebtorch.network.kernels`; a model without one runs the
+  reference loop on every backend (and says so once).
 
 :meth:`NeuronModel.run` is what the encoder and the Purkinje layer call, whatever the model:
 ``drive`` (B, T, N) -> spikes (B, T, N), final state (B, N), and the margin (B, T, N), the
 signed distance to the spike decision at each step (for an escape-noise read-out of the cell).
-:class:`NeuronPopulation` is the thin ``torch.nn.Module`` that owns one population's state.
 
 A new neuron model is therefore one file holding its params, state, step and model, and a config
 that names the params class (``class_path`` + ``init_args`` in the YAML).
@@ -107,8 +107,8 @@ class NeuronModel(abc.ABC):
 
     def compiled_product_swing_spikes(self, factors, params: NeuronParams, dt_s: float) -> list | None:
         """Neurons from rest on the CPU under the drive that ``factors``
-        (:class:`~cerebtorch.network.encoding.ProductFactors`, (B, T, ...)) stand for, made in the
-        kernel one step at a time (:mod:`cerebtorch.network.field_swings`): their spikes,
+        (:class:`~cerebtorch.network.receptive_fields.ProductFactors`, (B, T, ...)) stand for, made in
+        the kernel one step at a time (:func:`cerebtorch.network.kernels.adaptive_threshold.product_swing_spikes`): their spikes,
         ``[SpikeEvents] * B``; or None where the model has no such kernel (the default; the
         encoder then materialises the drive and runs :meth:`run`)."""
         return None
@@ -148,50 +148,6 @@ class NeuronModel(abc.ABC):
                 margin[:, t] = self.margin(drive[:, t], state, params, dt_s)
             spikes[:, t], state = self.step(drive[:, t], state, params, dt_s)
         return spikes, state, margin
-
-
-class NeuronPopulation(torch.nn.Module):
-    """``n`` neurons of any model for ``batch`` independent learners, owning their state.
-
-    The state lives in buffers named after the model's state fields (so it moves with
-    ``.to(device)`` and is checkpointed); :meth:`forward` advances one step in place.
-    """
-
-    def __init__(self, n: int, params: NeuronParams, dt_s: float, batch: int = 1,
-                 dtype: torch.dtype = torch.float32):
-        super().__init__()
-        params.check_dt(dt_s)
-        self.params, self.dt_s, self.model = params, dt_s, params.model
-        s = self.model.initial_state(params, (batch, n), dtype)
-        self._state_type = type(s)
-        for name, value in zip(s._fields, s):
-            self.register_buffer(name, value)
-
-    @property
-    def state(self) -> NamedTuple:
-        """The current state (views of the buffers)."""
-        return self._state_type(*(getattr(self, name) for name in self._state_type._fields))
-
-    def _store(self, s: NamedTuple) -> None:
-        for name, value in zip(s._fields, s):
-            getattr(self, name).copy_(value)
-
-    def reset_state(self) -> None:
-        first = self.state[0]
-        self._store(self.model.initial_state(self.params, first.shape, first.dtype, first.device))
-
-    @torch.no_grad()
-    def forward(self, drive: torch.Tensor) -> torch.Tensor:  # (B, n) -> (B, n)
-        spikes, s = self.model.step(drive, self.state, self.params, self.dt_s)
-        self._store(s)
-        return spikes
-
-    @torch.no_grad()
-    def run_steps(self, drive: torch.Tensor, backend: Backend = Backend.REFERENCE) -> torch.Tensor:
-        """(B, T, n) -> spikes (B, T, n), the state carried on from and into the buffers."""
-        spikes, s, _ = self.model.run(drive, self.params, self.dt_s, self.state, backend, record_margin=False)
-        self._store(s)
-        return spikes
 
 
 def neuron_params_classes() -> list[type]:

@@ -30,12 +30,16 @@ inhibitory weights carry the learned pattern (paper Fig. 3D).
 
 The change is returned as a tensor and applied by a separate call, so the climbing fibre can
 discard it: :func:`commit` with ``keep=False`` leaves the weights bit-for-bit as they were.
+
+Compiled twins (:mod:`cerebtorch.network.kernels.plasticity`): :func:`ltp_commit` fuses the
+instar change and its commit over every learner of a trial, :func:`all_finite` checks the weights.
 """
 
 from __future__ import annotations
 
 import torch
 
+from cerebtorch.network.backend import array_dtype, kernel_thread_budget, kernels
 
 
 def ab_pf_ltp(pf_trace: torch.Tensor, ab: torch.Tensor, w: torch.Tensor, rate_per_s: torch.Tensor,
@@ -86,3 +90,70 @@ def commit(w: torch.Tensor, dw: torch.Tensor, keep: torch.Tensor) -> None:
     rounding.
     """
     w.copy_(torch.where(keep[:, None, :], (w + dw).clamp_(0.0, 1.0), w))
+
+
+# ---------------------------------------------------------------------------- the compiled twins (CPU)
+def pack_ltp_swings(swings, dtype: torch.dtype):
+    """Lay out ``swings``, a sequence of ``(act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh)``
+    (see :func:`ltp_commit`), for one kernel call: a
+    :class:`cerebtorch.network.kernels.plasticity.LtpSwings`; their floats must be CPU ``dtype``."""
+    arrays = []
+    for act_e, tr_e, act_i, tr_i, G_exc, A_exc, G_inh, A_inh in swings:
+        tr_e, tr_i = tr_e.contiguous(), tr_i.contiguous()
+        if any(x.dtype != dtype or x.device.type != "cpu" for x in (tr_e, tr_i, G_exc, A_exc, G_inh, A_inh)):
+            raise ValueError(f"ltp_commit: a swing's traces, G and A must be CPU {dtype}, like the weights")
+        arrays.append((act_e.contiguous().numpy(), tr_e.numpy(), act_i.contiguous().numpy(), tr_i.numpy(),
+                       G_exc.numpy(), A_exc.numpy(), G_inh.numpy(), A_inh.numpy()))
+    return kernels().plasticity.pack_ltp_swings(arrays)
+
+
+def ltp_commit(swings, who, window, weights, rates, keep: torch.Tensor, a0: float, dt_s: float) -> torch.Tensor:
+    r"""The AB-PF instar change of the learners ``who`` = (learners, swing_of), learner
+    ``learners[k]`` on swing ``swing_of[k]`` of ``swings`` (:func:`pack_ltp_swings`), committed in
+    place into ``weights`` = (w_exc, w_inh) where ``keep`` (B, n_pc); one kernel call for all the
+    trial's swings. ``rates`` = (rate_exc, rate_inh) (n_pc,), ``a0`` the spontaneous AB level.
+
+    The arithmetic of :func:`cerebtorch.learners.rules.pending_grouped`, :func:`instar_update` and
+    :func:`commit`, in the weights' dtype. A swing is ``(act_e, tr_e, act_i, tr_i, G_exc, A_exc,
+    G_inh, A_inh)``. Only the active fibres take part: ``act_e`` and ``act_i`` (ascending int64)
+    are the fibres with ``G > 0`` (a silent one's synapses do not change) and ``tr_e`` (R, n_act_e),
+    ``tr_i`` (R, n_act_i) their traces
+    (:meth:`~cerebtorch.learners.granule_swings.Swing.active_traces`). ``window`` = (rows, e),
+    each (n, L): the rows of each learner's release window in its swing's traces and the release
+    command there (0 off the swing). A synapse whose learner does not keep is written back
+    unchanged, so a discarded change leaves it bit-for-bit as it was.
+
+    Returns (n,) bool: True where every weight the kernel wrote for that learner is finite
+    (checked as it writes them, instead of a scan of all the weights). The weights are written
+    through NumPy views, so their version counters are advanced here, as a torch op's would be:
+    :meth:`~cerebtorch.learners.cerebellar.CerebellarLearner.finite` keys its memo on them.
+    """
+    k, w_exc, w_inh = kernels(), *weights
+    cast = array_dtype(w_exc.dtype)
+    learners, swing_of = k.purkinje.check_learner_swings(*who, len(swings.n_rows), "ltp_commit")
+    rows, e = window
+    if rows.shape != e.shape or rows.shape[0] != len(learners):
+        raise ValueError(f"ltp_commit: one window per learner, got {len(learners)} learners, rows "
+                         f"{tuple(rows.shape)}, e {tuple(e.shape)}")
+    if swings.held and swings.held[0].dtype != cast:
+        raise ValueError(f"ltp_commit: the swings were laid out for torch.{swings.held[0].dtype}, the weights are "
+                         f"{w_exc.dtype}")
+    rate_exc, rate_inh = (r.contiguous().numpy() for r in rates)
+    constants = k.plasticity.LtpConstants(rate_exc, rate_inh, keep.contiguous().numpy(), cast(a0), cast(1.0 - a0),
+                                          cast(dt_s), cast(torch.finfo(w_exc.dtype).tiny), cast(0.0), cast(1.0))
+    try:
+        with kernel_thread_budget():
+            finite = k.plasticity.ltp_commit(
+                swings, k.plasticity.Windows(learners, swing_of, rows.contiguous().numpy(), e.contiguous().numpy()),
+                k.purkinje.Weights(w_exc.numpy(), w_inh.numpy()), constants)
+    finally:                              # written, or partly written if the kernel raised
+        torch.autograd.graph.increment_version(w_exc)
+        torch.autograd.graph.increment_version(w_inh)
+    return torch.from_numpy(finite)
+
+
+def all_finite(*weights: torch.Tensor) -> torch.Tensor:
+    """(B,) True where every entry of each (B, ...) CPU tensor is finite; one pass, no temporaries."""
+    with kernel_thread_budget():
+        out = kernels().plasticity.all_finite(*(w.detach().reshape(w.shape[0], -1).numpy() for w in weights))
+    return torch.from_numpy(out)

@@ -3,17 +3,17 @@ r"""How many CPU threads a run uses: chosen from the work, overridable, the same
 The model's time is spent in numba kernels whose outer loop runs over learners
 (``numba.prange``); each learner's arithmetic is the same whichever thread runs it, so a trial's
 spikes and weights do not depend on the thread count (``tests/network/test_threads.py`` holds
-them to it). torch's own intra-op threads are another matter: a trial is ~130 small torch ops,
-and on a 2-core host torch's default pool made a one-learner trial 13x slower (each op waits at an
-OpenMP barrier for a worker the scheduler has parked). So the plan here is:
+them to it). torch's own intra-op threads are another matter: a trial is a few hundred small
+torch ops, and on a small shared host each parallel op waits at an OpenMP barrier for a worker the
+scheduler may have parked (docs/performance.md). So the plan here is:
 
 - torch runs on **one** intra-op thread (:func:`apply_threads` sets it on the CPU), except in
   blocks of row-wise ops over the learners (the release distribution, its sampling, the finite
-  check), which run on the kernels' count (:func:`cerebtorch.network.compiled.row_threads`):
+  check), which run on the kernels' count (:func:`cerebtorch.network.backend.row_threads`):
   torch splits those over rows, so their bits do not depend on it (and small ops not at all);
   a cached swing's matrix product runs on one torch thread whatever the caller set
-  (:func:`cerebtorch.network.compiled.torch_threads`), so a task scripted without
-  :func:`apply_threads` on several torch threads gets the same bits too;
+  (:func:`torch_threads`), so a task scripted without :func:`apply_threads` on several torch
+  threads gets the same bits too;
 - the compiled kernels run on :func:`default_threads` threads: one per
   :data:`LEARNERS_PER_THREAD` learners, at most the cores this process may run on, at least one.
 
@@ -23,6 +23,7 @@ variable :data:`ENV_VAR`, the default from the work. ``0`` or ``auto`` means "ch
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import torch
@@ -34,9 +35,8 @@ ENV_VAR = "CEREBTORCH_THREADS"
 
 LEARNERS_PER_THREAD = 16
 """learners per kernel thread. Each kernel runs once per trial over all learners (all swings in
-one call), so a second thread pays from ~32 learners on this project's 2-core host (measured with
-``cerebtorch bench --threads 1,2``: 1.29x at B = 32, 1.12x at 16, none at 8); below that a parallel
-region's start-up and barrier cost what they save"""
+one call), and below a few dozen learners a parallel region's start-up and barrier cost about what
+a second thread saves (docs/performance.md, "Threads")"""
 
 MAX_THREADS = 1024
 """largest accepted thread count"""
@@ -106,3 +106,19 @@ def apply_threads(n_learners: int, requested=None, device: str | torch.device = 
         torch.set_num_threads(1)
     set_kernel_threads(n)
     return n
+
+
+@contextlib.contextmanager
+def torch_threads(n: int):
+    """Run a block on ``n`` torch intra-op threads, then put torch's count back (also on an
+    exception). ``torch_threads(1)`` is for work whose bits would depend on the count a user set:
+    a matrix product (BLAS splits its sums between threads)."""
+    n_torch = torch.get_num_threads()
+    if n == n_torch:
+        yield
+        return
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(n_torch)

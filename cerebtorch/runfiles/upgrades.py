@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 
-from cerebtorch.task.checkpoint_upgrades import BACKEND_FLAGS, backend_from_flags, upgrade_config_dict
+from cerebtorch.task.checkpoint_upgrades import BACKEND_FLAGS, backend_from_flags, moved_class_path, upgrade_config_dict
 
 
 def upgrade_trials(df, config: Callable[[], object]):
@@ -40,11 +40,22 @@ def upgrade_fit_yaml(data):
 def upgrade_fingerprint(flat: dict) -> dict:
     """A checkpoint's model fingerprint (``{dotted key: JSON text}``,
     :func:`cerebtorch.training.resume.model_fingerprint`) in today's keys: ``config.fast`` and
-    ``config.compiled_kernels`` become the ``config.backend`` they chose."""
+    ``config.compiled_kernels`` become the ``config.backend`` they chose, and a moved class's
+    ``class_path`` its new one."""
+    out = {k: _moved(v) if k.endswith(".class_path") else v for k, v in flat.items()}
     keys = [f"config.{name}" for name in BACKEND_FLAGS]
-    if not any(k in flat for k in keys):
-        return flat
-    flags = {name: json.loads(flat[k]) for name, k in zip(BACKEND_FLAGS, keys) if k in flat}
-    out = {k: v for k, v in flat.items() if k not in keys}
+    if not any(k in out for k in keys):
+        return out
+    flags = {name: json.loads(out[k]) for name, k in zip(BACKEND_FLAGS, keys) if k in out}
+    out = {k: v for k, v in out.items() if k not in keys}
     out["config.backend"] = json.dumps(backend_from_flags(**flags))
     return out
+
+
+def _moved(text: str) -> str:
+    """A JSON-encoded ``class_path`` with a moved class's new path."""
+    try:
+        path = json.loads(text)
+    except (TypeError, ValueError):
+        return text
+    return json.dumps(moved_class_path(path)) if isinstance(path, str) else text

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from cerebtorch.cli_args import OneLineParser
-from cerebtorch.network.cerebellum import PurkinjeParams
+from cerebtorch.network.purkinje import PurkinjeParams
 from cerebtorch.network.encoding import PAIRS, EncodingParams, FieldGrid, MossyVariable, default_variables
 from cerebtorch.task.targets import TargetHeights
 from cerebtorch.learners.cerebellar import CerebellarParams

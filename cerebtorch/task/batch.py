@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import torch
 
-from cerebtorch.network.compiled import row_threads
+from cerebtorch.network.backend import row_threads
 
 
 class SwingBatch:

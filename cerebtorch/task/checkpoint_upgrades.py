@@ -17,6 +17,11 @@ from cerebtorch.validation import ConfigError
 BACKEND_FLAGS = ("fast", "compiled_kernels")
 """the two booleans that chose the backend before the ``backend`` switch"""
 
+MOVED_CLASSES = {
+    "cerebtorch.network.neurons.AdaptiveThresholdParams": "cerebtorch.network.adaptive_threshold.AdaptiveThresholdParams",
+}
+"""plug-in classes that moved, by their earlier ``class_path``"""
+
 
 def upgrade_task_state_dict(module, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
                             error_msgs) -> None:
@@ -45,15 +50,36 @@ def backend_from_flags(fast=True, compiled_kernels=True) -> str:
 
 def upgrade_config_dict(config, where: str = "model.config"):
     """A ``model.config`` mapping in today's keys: ``fast`` and ``compiled_kernels`` become the
-    ``backend`` they chose (:func:`backend_from_flags`). Returns ``config`` itself when it has
-    nothing to upgrade (or is not a mapping), else a new dict; a mapping that gives both the old
-    booleans and ``backend`` is refused, naming them."""
-    if not isinstance(config, dict) or not any(k in config for k in BACKEND_FLAGS):
+    ``backend`` they chose (:func:`backend_from_flags`), and a ``class_path`` of a moved class
+    (:data:`MOVED_CLASSES`) its new one. Returns ``config`` itself when it has nothing to upgrade
+    (or is not a mapping), else a new dict; a mapping that gives both the old booleans and
+    ``backend`` is refused, naming them."""
+    if not isinstance(config, dict):
         return config
-    if "backend" in config:
-        given = [k for k in BACKEND_FLAGS if k in config]
+    out = _moved_class_paths(config)
+    if not any(k in out for k in BACKEND_FLAGS):
+        return out
+    if "backend" in out:
+        given = [k for k in BACKEND_FLAGS if k in out]
         raise ConfigError(f"{where}: backend replaces {' and '.join(BACKEND_FLAGS)}; give backend alone "
                           f"(also given: {', '.join(given)})")
-    out = {k: v for k, v in config.items() if k not in BACKEND_FLAGS}
-    out["backend"] = backend_from_flags(**{k: config[k] for k in BACKEND_FLAGS if k in config})
+    flags = {k: out[k] for k in BACKEND_FLAGS if k in out}
+    out = {k: v for k, v in out.items() if k not in BACKEND_FLAGS}
+    out["backend"] = backend_from_flags(**flags)
     return out
+
+
+def moved_class_path(path):
+    """The ``class_path`` a moved class has now (:data:`MOVED_CLASSES`), else ``path`` as it is."""
+    return MOVED_CLASSES.get(path, path) if isinstance(path, str) else path
+
+
+def _moved_class_paths(node):
+    """``node`` with every ``class_path`` of a moved class replaced; ``node`` itself where none is."""
+    if isinstance(node, dict):
+        out = {k: moved_class_path(v) if k == "class_path" else _moved_class_paths(v) for k, v in node.items()}
+        return node if all(out[k] is node[k] for k in node) else out
+    if isinstance(node, list):
+        out = [_moved_class_paths(v) for v in node]
+        return node if all(a is b for a, b in zip(out, node)) else out
+    return node

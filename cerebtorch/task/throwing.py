@@ -31,8 +31,8 @@ from typing import Literal
 import torch
 
 from cerebtorch.learners.base import Learner, check_checkpointable
-from cerebtorch.network.cerebellum import sample_release_step
-from cerebtorch.network.compiled import row_threads
+from cerebtorch.network.release import sample_release_step
+from cerebtorch.network.backend import row_threads
 from cerebtorch.physics.target import Outcome, classify, hits
 from cerebtorch.task.arm_swings import ArmSwings
 from cerebtorch.task.batch import (NONFINITE_CHECKS, Feedback, NonFiniteError, NonFiniteWarning, SwingBatch,

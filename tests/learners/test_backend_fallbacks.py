@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from cerebtorch.learners.cerebellar import CerebellarParams
-from cerebtorch.network.cerebellum import PurkinjeParams
+from cerebtorch.network.purkinje import PurkinjeParams
 from cerebtorch.network.encoding import EncodingParams
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
 

@@ -18,7 +18,7 @@ import torch
 
 from cerebtorch.learners.cerebellar import CerebellarParams
 from cerebtorch.learners.rules_matched import MatchedParams
-from cerebtorch.network.cerebellum import PurkinjeParams
+from cerebtorch.network.purkinje import PurkinjeParams
 from cerebtorch.physics.swings import swing_times
 from cerebtorch.physics.window import good_window
 from cerebtorch.task.drift import release_drift_s

@@ -11,8 +11,8 @@ import torch
 from cerebtorch.learners.surrogate import SurrogateLearner, SurrogateParams
 from cerebtorch.learners.surrogate_cf import SurrogateCfLearner, SurrogateCfParams
 from cerebtorch.learners.surrogate_spike import release_pc_run, surrogate_antiderivative, surrogate_spike
-from cerebtorch.network.cerebellum import release_distribution, spike_probability
-from cerebtorch.network.neurons import AdaptiveThresholdParams, adaptive_threshold_margin, adaptive_threshold_step
+from cerebtorch.network.release import release_distribution, spike_probability
+from cerebtorch.network.adaptive_threshold import AdaptiveThresholdParams, adaptive_threshold_margin, adaptive_threshold_step
 from cerebtorch.physics.arm import ArmParams, LinkParams
 from cerebtorch.physics.swings import TwoLinkSwing
 from cerebtorch.physics.window import good_window

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from cerebtorch.learners.rules import release_window
-from cerebtorch.network.fast import ltp_commit_cpu, pack_ltp_swings
+from cerebtorch.network.plasticity import ltp_commit, pack_ltp_swings
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -82,8 +82,8 @@ def test_ltp_kernel_writes_only_kept_synapses_of_active_fibres():
     a0, dt = learner.purkinje.ab_spontaneous, task.config.dt_s
     swings = pack_ltp_swings([(*swing.active_traces(), swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh)],
                              w_exc.dtype)
-    ltp_commit_cpu(swings, idx.numpy(), np.zeros(len(idx), np.int64), rows, e, w_exc, w_inh, learner.rate_exc,
-                   learner.rate_inh, keep, a0, dt)
+    ltp_commit(swings, (idx.numpy(), np.zeros(len(idx), np.int64)), (rows, e), (w_exc, w_inh),
+               (learner.rate_exc, learner.rate_inh), keep, a0, dt)
     silent_e, silent_i = swing.G_exc <= 0, swing.G_inh <= 0
     assert torch.equal(w_exc[:, silent_e], before_e[:, silent_e])
     assert torch.equal(w_inh[:, silent_i], before_i[:, silent_i])
@@ -123,9 +123,9 @@ def test_ltp_kernel_reports_which_learners_it_wrote_non_finite_and_advances_the_
     versions = (w_exc._version, w_inh._version)
     swings = pack_ltp_swings([(*swing.active_traces(), swing.G_exc, swing.A_exc, swing.G_inh, swing.A_inh)],
                              w_exc.dtype)
-    verdict = ltp_commit_cpu(swings, idx.numpy(), np.zeros(len(idx), np.int64), rows, e, w_exc, w_inh,
-                             learner.rate_exc, learner.rate_inh, keep, learner.purkinje.ab_spontaneous,
-                             task.config.dt_s)
+    verdict = ltp_commit(swings, (idx.numpy(), np.zeros(len(idx), np.int64)), (rows, e), (w_exc, w_inh),
+                         (learner.rate_exc, learner.rate_inh), keep, learner.purkinje.ab_spontaneous,
+                         task.config.dt_s)
     by_torch = torch.isfinite(w_exc[idx]).flatten(1).all(1) & torch.isfinite(w_inh[idx]).flatten(1).all(1)
     assert verdict.dtype == torch.bool and torch.equal(verdict, by_torch)
     assert verdict.tolist() == [k != 1 for k in range(len(idx))]
@@ -150,24 +150,23 @@ def test_ltp_kernel_over_several_swings_is_the_per_swing_kernel():
     together = (learner.w_exc.clone(), learner.w_inh.clone())
     order = [2, 0, 1]                                        # swings in another order than the groups'
     learners = np.concatenate([groups[g][1].numpy() for g in order])
-    ltp_commit_cpu(packed, learners, np.repeat(order, [len(groups[g][1]) for g in order]),
-                   torch.cat([windows[g][0] for g in order]), torch.cat([windows[g][1] for g in order]),
-                   *together, learner.rate_exc, learner.rate_inh, keep, a0, dt)
+    ltp_commit(packed, (learners, np.repeat(order, [len(groups[g][1]) for g in order])),
+               (torch.cat([windows[g][0] for g in order]), torch.cat([windows[g][1] for g in order])),
+               together, (learner.rate_exc, learner.rate_inh), keep, a0, dt)
     apart = (learner.w_exc.clone(), learner.w_inh.clone())
     for g, (_, idx) in enumerate(groups):
-        ltp_commit_cpu(pack_ltp_swings(inputs[g:g + 1], learner.w_exc.dtype), idx.numpy(),
-                       np.zeros(len(idx), np.int64), *windows[g], *apart, learner.rate_exc, learner.rate_inh, keep,
-                       a0, dt)
+        ltp_commit(pack_ltp_swings(inputs[g:g + 1], learner.w_exc.dtype), (idx.numpy(), np.zeros(len(idx), np.int64)),
+                   windows[g], apart, (learner.rate_exc, learner.rate_inh), keep, a0, dt)
     assert torch.equal(together[0], apart[0]) and torch.equal(together[1], apart[1])
     assert not torch.equal(together[0], learner.w_exc)       # something was learned
     rows, e = windows[0]
     idx = groups[0][1].numpy()
     with pytest.raises(ValueError, match="swing_of must index"):
-        ltp_commit_cpu(pack_ltp_swings(inputs[:1], learner.w_exc.dtype), idx, np.ones(len(idx), np.int64), rows,
-                       e, *apart, learner.rate_exc, learner.rate_inh, keep, a0, dt)
+        ltp_commit(pack_ltp_swings(inputs[:1], learner.w_exc.dtype), (idx, np.ones(len(idx), np.int64)), (rows, e),
+                   apart, (learner.rate_exc, learner.rate_inh), keep, a0, dt)
     with pytest.raises(ValueError, match="like the weights"):
         pack_ltp_swings([tuple(x.double() if x.is_floating_point() else x for x in inputs[0])], learner.w_exc.dtype)
     with pytest.raises(ValueError, match="laid out for torch.float64"):
-        ltp_commit_cpu(pack_ltp_swings([tuple(x.double() if x.is_floating_point() else x for x in inputs[0])],
-                                       torch.float64), idx, np.zeros(len(idx), np.int64), rows, e, *apart,
-                       learner.rate_exc, learner.rate_inh, keep, a0, dt)
+        ltp_commit(pack_ltp_swings([tuple(x.double() if x.is_floating_point() else x for x in inputs[0])],
+                                   torch.float64), (idx, np.zeros(len(idx), np.int64)), (rows, e), apart,
+                   (learner.rate_exc, learner.rate_inh), keep, a0, dt)

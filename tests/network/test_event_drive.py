@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from cerebtorch.network.cerebellum import normalised, purkinje_drive
-from cerebtorch.network.fast import event_drive_cpu, pack_swing_events
+from cerebtorch.network.purkinje import event_drive, normalised, pack_swing_events, purkinje_drive
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -39,9 +38,9 @@ def test_one_call_over_several_swings_is_each_learners_dense_product():
     order = [3, 0, 4, 1, 2]                              # learners in no particular order
     swing_of_learner = {int(b): g for g, (_, idx) in enumerate(groups) for b in idx}
     out = torch.full((5, groups[0][0].t_s.shape[0], learner.n_purkinje), float("nan"))
-    event_drive_cpu(_pack(groups), np.array(order), np.array([swing_of_learner[b] for b in order]),
-                    learner.w_exc, learner.w_inh, decay, learner.gain_exc, learner.gain_inh, learner.bias,
-                    learner.purkinje.normalise, out)
+    event_drive(_pack(groups), (np.array(order), np.array([swing_of_learner[b] for b in order])),
+                (learner.w_exc, learner.w_inh), (learner.gain_exc, learner.gain_inh, learner.bias), decay,
+                learner.purkinje.normalise, out)
     assert learner.purkinje.normalise
     for swing, idx in groups:
         dense = purkinje_drive(swing.granule.double().expand(len(idx), -1, -1),
@@ -59,14 +58,14 @@ def test_packing_does_not_change_a_learners_drive():
     """One call over all swings gives, bit for bit, what one call per swing gives."""
     task, groups = _swings_and_learner()
     learner = task.learner
-    args = (learner.w_exc, learner.w_inh, 0.97, learner.gain_exc, learner.gain_inh, learner.bias, True)
+    args = ((learner.w_exc, learner.w_inh), (learner.gain_exc, learner.gain_inh, learner.bias), 0.97, True)
     T = groups[0][0].t_s.shape[0]
     together, apart = torch.empty(5, T, learner.n_purkinje), torch.empty(5, T, learner.n_purkinje)
     learners = np.concatenate([idx.numpy() for _, idx in groups])
-    event_drive_cpu(_pack(groups), learners, np.repeat(np.arange(3), [len(i) for _, i in groups]), *args, together)
+    event_drive(_pack(groups), (learners, np.repeat(np.arange(3), [len(i) for _, i in groups])), *args, together)
     for g in range(3):
         idx = groups[g][1].numpy()
-        event_drive_cpu(_pack(groups[g:g + 1]), idx, np.zeros(len(idx), np.int64), *args, apart)
+        event_drive(_pack(groups[g:g + 1]), (idx, np.zeros(len(idx), np.int64)), *args, apart)
     assert torch.equal(together, apart)
 
 
@@ -79,8 +78,8 @@ def test_pack_rejects_swings_of_different_lengths_and_drive_mismatched_learners(
                            (short, s.events[1], *s.active_fibres(), s.inv_norm_granule, s.inv_norm_stellate)])
     learner = task.learner
     with pytest.raises(ValueError, match="one swing per learner"):
-        event_drive_cpu(_pack(groups), np.arange(3), np.zeros(2, np.int64), learner.w_exc, learner.w_inh, 0.9,
-                        learner.gain_exc, learner.gain_inh, learner.bias, True, torch.empty(5, 500, 6))
+        event_drive(_pack(groups), (np.arange(3), np.zeros(2, np.int64)), (learner.w_exc, learner.w_inh),
+                    (learner.gain_exc, learner.gain_inh, learner.bias), 0.9, True, torch.empty(5, 500, 6))
 
 
 def test_a_kept_layout_serves_a_later_trial_whose_swings_it_holds():
@@ -102,5 +101,5 @@ def test_a_kept_layout_serves_a_later_trial_whose_swings_it_holds():
     fresh = learner.drive(learner.groups(task.swing_batch()))
     assert torch.equal(reused, fresh)
     with pytest.raises(ValueError, match="swing_of must index"):
-        event_drive_cpu(layout, np.arange(2), np.array([0, 3]), learner.w_exc, learner.w_inh, 0.9,
-                        learner.gain_exc, learner.gain_inh, learner.bias, True, torch.empty(5, 500, 6))
+        event_drive(layout, (np.arange(2), np.array([0, 3])), (learner.w_exc, learner.w_inh),
+                    (learner.gain_exc, learner.gain_inh, learner.bias), 0.9, True, torch.empty(5, 500, 6))

@@ -11,11 +11,10 @@ import pytest
 import torch
 
 from cerebtorch.network.backend import Backend
-from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.events import spike_events
-from cerebtorch.network.field_swings import drive_floor
-from cerebtorch.network.neurons import swing_traces_cpu
-from cerebtorch.network.traces import exponential_filter, trace_sums_from_events
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.pf_traces import spike_events
+from cerebtorch.network.adaptive_threshold import drive_floor
+from cerebtorch.network.pf_traces import exponential_filter, trace_sums_from_events
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -53,14 +52,15 @@ def test_product_drive_is_the_field_drive_to_rounding(population, dtype):
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_fused_product_kernel_equals_the_materialised_drive_through_the_swing_kernel(dtype):
     """The drive made step by step inside the kernel is the materialised product, raised to the
-    kernel's drive floor: the same spike lists as :func:`swing_traces_cpu` on
+    kernel's drive floor: the same spike lists as the model's fused swing kernel on
     :meth:`product_drive`, which has no floor (so the floor changes no spike)."""
     enc = MossyFibreEncoder(ThrowingConfig().encoding, 0.001)
     mossy = noisy_mossy(3, seed=5).to(dtype)
     for name, neuron in enc._populations():
         factors = enc.product_factors(mossy, name)
         events = neuron.model.compiled_product_swing_spikes(factors, neuron, 0.001)
-        _, ref_events = swing_traces_cpu(enc.product_drive(factors), neuron, 0.001, enc.params.trace_tau_s)
+        _, ref_events = neuron.model.compiled_swing_traces(enc.product_drive(factors), neuron, 0.001,
+                                                           enc.params.trace_tau_s)
         assert sum(int(e.ptr[-1]) for e in events) > 100
         for mine, ref in zip(events, ref_events):
             assert np.array_equal(mine.ptr, ref.ptr) and np.array_equal(mine.index, ref.index)

@@ -23,10 +23,11 @@ import torch
 
 import cerebtorch.network
 from cerebtorch.network.backend import Backend, choose_backend
-from cerebtorch.network.cerebellum import PurkinjeParams, purkinje_spikes
-from cerebtorch.network.encoding import EncodingParams, MossyFibreEncoder
-from cerebtorch.network.neuron_model import NeuronModel, NeuronPopulation, neuron_params_classes
-from cerebtorch.network.traces import exponential_filter
+from cerebtorch.network.purkinje import PurkinjeParams, purkinje_spikes
+from cerebtorch.network.encoding import EncodingParams
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.neuron_model import NeuronModel, neuron_params_classes
+from cerebtorch.network.pf_traces import exponential_filter
 from cerebtorch.validation import ConfigError
 
 DT = 1e-3
@@ -135,15 +136,19 @@ def test_constant_drive_interval_where_the_model_has_a_closed_form(cls):
 
 
 @pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
-def test_module_shell_steps_equal_run_and_reset(cls):
+def test_a_run_continued_from_its_state_equals_one_run_on_every_backend(cls):
+    """The state a run ends in is the state to continue from: two runs in a row give one run's
+    spikes, on the reference and the compiled backend, without changing the caller's state."""
     p, model = cls(), cls.model
     drive = _random_drive((2, 60, 4), torch.float32, seed=4)
-    expected, _, _ = model.run(drive, p, DT)
-    shell = NeuronPopulation(4, p, DT, batch=2)
-    assert torch.equal(torch.stack([shell(drive[:, t]) for t in range(60)], 1), expected)
-    shell.reset_state()
-    assert torch.equal(shell.run_steps(drive[:, :25]), expected[:, :25])
-    assert torch.equal(shell.run_steps(drive[:, 25:], Backend.COMPILED), expected[:, 25:])
+    expected, end, _ = model.run(drive, p, DT)
+    for backend in (Backend.REFERENCE, Backend.COMPILED):
+        first, middle, _ = model.run(drive[:, :25], p, DT, backend=backend)
+        kept = [t.clone() for t in middle]
+        second, last, _ = model.run(drive[:, 25:], p, DT, middle, backend)
+        assert torch.equal(torch.cat([first, second], 1), expected)
+        assert all(torch.equal(a, b) for a, b in zip(last, end))
+        assert all(torch.equal(a, b) for a, b in zip(middle, kept))
 
 
 def test_choose_backend_follows_the_switch_and_the_device(caplog):

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from cerebtorch.network.cerebellum import inverse_norm
-from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.events import spike_events
-from cerebtorch.network.neurons import adaptive_threshold_run_cpu, initial_state, swing_traces_cpu
-from cerebtorch.network.traces import exponential_filter_cpu
+from cerebtorch.network.purkinje import inverse_norm
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.pf_traces import spike_events
+from cerebtorch.network.adaptive_threshold import initial_state
+from cerebtorch.network.pf_traces import exponential_filter_cpu
 from cerebtorch.physics.arm import ArmParams, LinkParams, SerialArm
 from cerebtorch.network.backend import Backend
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
@@ -63,8 +63,8 @@ def test_fused_swing_kernel_equals_neurons_then_filter_then_spike_lists():
     mossy = noisy_mossy(3, seed=2).float()
     drive = enc.drive_by_pair(mossy, "granule")
     p = enc.params.granule_neuron
-    traces, events = swing_traces_cpu(drive, p, 0.001, enc.params.trace_tau_s)
-    spikes, _ = adaptive_threshold_run_cpu(drive, p, 0.001, initial_state(drive.shape[::2], p, drive.dtype))
+    traces, events = p.model.compiled_swing_traces(drive, p, 0.001, enc.params.trace_tau_s)
+    spikes, _, _ = p.model.compiled_run(drive, p, 0.001, initial_state(drive.shape[::2], p, drive.dtype), False)
     assert spikes.sum() > 0
     assert torch.equal(traces, exponential_filter_cpu(spikes, enc.params.trace_tau_s, 0.001))
     for b in range(3):

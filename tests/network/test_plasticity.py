@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from cerebtorch.network.cerebellum import PurkinjeParams, purkinje_drive
+from cerebtorch.network.purkinje import PurkinjeParams, purkinje_drive
 from cerebtorch.network.plasticity import ab_pf_ltp, commit, instar_update
 
 DT = 1e-3
@@ -227,9 +227,9 @@ def test_committed_ltp_raises_drive_to_paired_pattern_only():
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_compiled_finite_check_is_torch_isfinite_per_learner(dtype):
-    """all_finite_cpu against torch.isfinite: NaN, +inf and -inf anywhere make a learner non-finite;
+    """all_finite against torch.isfinite: NaN, +inf and -inf anywhere make a learner non-finite;
     the largest and smallest finite numbers and signed zeros do not."""
-    from cerebtorch.network.fast import all_finite_cpu
+    from cerebtorch.network.plasticity import all_finite
     gen = torch.Generator().manual_seed(0)
     w_exc = torch.rand(40, 30, 6, generator=gen, dtype=dtype)
     w_inh = torch.rand(40, 20, 6, generator=gen, dtype=dtype)
@@ -239,4 +239,4 @@ def test_compiled_finite_check_is_torch_isfinite_per_learner(dtype):
     w_exc[10, 7, 2], w_exc[11, 29, 5], w_inh[12, 0, 0], w_inh[39, 19, 5] = math.nan, math.inf, -math.inf, math.nan
     expected = torch.isfinite(w_exc).flatten(1).all(1) & torch.isfinite(w_inh).flatten(1).all(1)
     assert int((~expected).sum()) == 4
-    assert torch.equal(all_finite_cpu(w_exc, w_inh), expected)
+    assert torch.equal(all_finite(w_exc, w_inh), expected)

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from cerebtorch.network import threads
-from cerebtorch.network.compiled import compile_kernel
+from cerebtorch.network.kernels.runtime import compile_kernel
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 from cerebtorch.validation import ConfigError
 
@@ -122,8 +122,8 @@ _thread_ids = compile_kernel(_thread_ids_py)
 def test_the_parallel_kernel_runs_on_several_threads_even_when_the_serial_one_was_cached_first():
     """compile_kernel's two versions have their own entries in numba's on-disk cache: the serial
     one compiled (and cached) first, the parallel one still spreads its loop over the threads.
-    (With one function behind both, the parallel version loaded the serial code from the cache
-    and a second thread bought nothing.)"""
+    (With one function behind both, the parallel version would load the serial code from the
+    cache.)"""
     parallel, serial = _thread_ids
     assert parallel.py_func.__qualname__ != serial.py_func.__qualname__
     out = np.full(64, -1, dtype=np.int64)
@@ -143,8 +143,8 @@ def test_row_thread_blocks_give_the_same_bits_on_two_torch_threads():
     finite check) are split over rows, never within one: the same bits as on one thread. The size
     is above torch's parallel grain (32,768 elements) and splits unevenly, so a chunk boundary
     falls mid-row and off the vector width."""
-    from cerebtorch.network.cerebellum import release_distribution, sample_release_step, spike_probability
-    from cerebtorch.network.compiled import row_threads
+    from cerebtorch.network.release import release_distribution, sample_release_step, spike_probability
+    from cerebtorch.network.backend import row_threads
     from cerebtorch.task.batch import rows_finite
 
     B, T = 67, 501
@@ -176,7 +176,7 @@ def test_row_thread_blocks_give_the_same_bits_on_two_torch_threads():
 
 
 def test_a_one_row_block_runs_on_one_thread_and_the_count_is_put_back():
-    from cerebtorch.network.compiled import row_threads
+    from cerebtorch.network.backend import row_threads
 
     threads.set_kernel_threads(2)
     torch.set_num_threads(2)

@@ -99,8 +99,8 @@ def test_compiled_finiteness_scans_only_after_a_write_the_kernel_did_not_check(m
     task = ThrowingTask(ThrowingConfig(), n_learners=3, seed=5)
     learner = task.learner
     scans = []
-    real = cerebellar.all_finite_cpu
-    monkeypatch.setattr(cerebellar, "all_finite_cpu", lambda *w: scans.append(1) or real(*w))
+    real = cerebellar.all_finite
+    monkeypatch.setattr(cerebellar, "all_finite", lambda *w: scans.append(1) or real(*w))
 
     def by_torch():
         return torch.isfinite(learner.w_exc).flatten(1).all(1) & torch.isfinite(learner.w_inh).flatten(1).all(1)

@@ -97,3 +97,16 @@ def test_old_booleans_beside_the_backend_or_not_booleans_are_refused_by_name():
         config_from_dict({"fast": True, "backend": "reference"})
     with pytest.raises(ConfigError, match="compiled_kernels must be true or false"):
         upgrade_config_dict({"compiled_kernels": "no"})
+
+
+def test_a_moved_neuron_class_path_reads_as_its_new_one_wherever_it_stands():
+    old = "cerebtorch.network.neurons.AdaptiveThresholdParams"
+    config = {"encoding": {"granule_neuron": {"class_path": old, "init_args": {"tau_membrane_s": 0.003}}},
+              "learner": {"class_path": "cerebtorch.learners.cerebellar.CerebellarParams",
+                          "init_args": {"purkinje": {"neuron": {"class_path": old}}}}}
+    read = config_from_dict(config)
+    assert read.encoding.granule_neuron.tau_membrane_s == 0.003
+    assert type(read.learner.purkinje.neuron).__module__ == "cerebtorch.network.adaptive_threshold"
+    assert upgrade_config_dict({"dt_s": 0.001, "encoding": {}}) == {"dt_s": 0.001, "encoding": {}}
+    assert upgrade_fingerprint({"config.encoding.granule_neuron.class_path": f'"{old}"'}) == {
+        "config.encoding.granule_neuron.class_path": '"cerebtorch.network.adaptive_threshold.AdaptiveThresholdParams"'}

@@ -1,4 +1,4 @@
-r"""The Purkinje-cell layer: PF weights per learner, AB teaching, CF gating, release sampling.
+r"""The Purkinje-cell layer: its parameters, the PC drive from the PF traces, and the PCs' spikes.
 
 Each learner has ``n_purkinje`` PCs (default 6). PC 0 is the *release PC*; PCs 1.. are *state
 PCs*, each taught through its ascending branch (AB) one mossy variable, optionally shifted ahead
@@ -17,8 +17,9 @@ activity is feed-forward shunting inhibition in its mean-field form; it makes th
 weighted *average* of the weights of the active fibres, so that with the instar rule of
 :mod:`cerebtorch.network.plasticity` a state PC's drive becomes a kernel-regression estimate of
 its AB variable (set ``normalise=False`` for the plain weighted sum). The drive feeds
-neurons of the configured model (adaptive-threshold by default, :mod:`cerebtorch.network.neurons`;
-:func:`purkinje_spikes`).
+neurons of the configured model (adaptive-threshold by default,
+:mod:`cerebtorch.network.adaptive_threshold`; :func:`purkinje_spikes`). Its compiled twin reads
+the PF spike lists instead of the traces (:func:`event_drive`, one weight row per spike).
 
 Ascending-branch inputs (all in [0, 1]):
 
@@ -31,12 +32,7 @@ Ascending-branch inputs (all in [0, 1]):
 The climbing fibre of the release PC signals a miss; a miss discards that PC's pending change.
 State PCs have no CF error in this task (their CF is silent) and commit every trial.
 
-Release: "the spike probability distribution of the release PC". The PC is the noise-free
-adaptive-threshold neuron above, read with escape noise: its probability of firing at step t is
-:math:`\min(1, e^{(v_t - \vartheta_t)/\beta})`. That, normalised over the swing and mixed with a
-small uniform floor, is the release-time distribution. Each trial the membrane starts at the
-equilibrium of its initial drive, so an untrained release PC (all weights zero, drive = bias)
-has the same probability at every step: the uniform distribution.
+The release PC's AB command and the release-time distribution are in :mod:`cerebtorch.network.release`.
 """
 
 from __future__ import annotations
@@ -45,10 +41,9 @@ from dataclasses import dataclass, field
 
 import torch
 
-from cerebtorch.network.backend import Backend
-from cerebtorch.network.fast import join_last_cpu, split_last_cpu
+from cerebtorch.network.adaptive_threshold import AdaptiveThresholdParams
+from cerebtorch.network.backend import Backend, kernel_thread_budget, kernels
 from cerebtorch.network.neuron_model import NeuronParams, as_neuron_params
-from cerebtorch.network.neurons import AdaptiveThresholdParams
 from cerebtorch.validation import ConfigError, check_positive, check_range
 
 
@@ -192,68 +187,78 @@ def purkinje_spikes(drive: torch.Tensor, params: PurkinjeParams, dt_s: float, ba
         out = neuron.model.compiled_settled_blocks(drive, [(neuron, 0, 1), (state_neuron, 1, drive.shape[-1])], dt_s)
         if out is not None:
             return out
-    # on the compiled backend, for many rows, the column blocks are split and joined by a kernel:
-    # torch copies a block of 1 or 5 columns at ~6 ns per row (~2.5 ms of a 256-learner trial; the
-    # kernels ~0.9). For a few learners torch's four ops cost less than three kernel calls.
+    # on the compiled backend, for many rows, the column blocks are split and joined by a kernel
+    # (torch's strided copy of a block of a few columns is slow per row); for a few learners
+    # torch's four ops cost less than three kernel calls (docs/performance.md)
     compiled = (backend is Backend.COMPILED and drive.device.type == "cpu" and drive.shape[-1] > 1
                 and drive.dtype in (torch.float32, torch.float64) and drive[..., 0].numel() >= BLOCK_KERNEL_ROWS)
-    parts = split_last_cpu(drive, 1) if compiled else (drive[..., :1].contiguous(), drive[..., 1:].contiguous())
+    parts = split_columns(drive, 1) if compiled else (drive[..., :1].contiguous(), drive[..., 1:].contiguous())
     out = []
     for neuron, part in zip((params.neuron, params.state_neuron), parts):
         start = neuron.model.settled_state(neuron, part[:, 0])
         spikes, _, margin = neuron.model.run(part, neuron, dt_s, start, backend, record_margin=True)
         out.append((spikes, margin))
-    return tuple(join_last_cpu(a, b) if compiled and a.dtype == b.dtype and a.device.type == "cpu"
+    return tuple(join_columns(a, b) if compiled and a.dtype == b.dtype and a.device.type == "cpu"
                  else torch.cat([a, b], -1) for a, b in zip(out[0], out[1]))
 
 
-def release_ab(t_s: torch.Tensor, release_time_s: torch.Tensor, params: PurkinjeParams) -> torch.Tensor:
-    """Release PC's AB input: (T,) swing times, (B,) release times -> (B, T) in [a_0, 1]."""
-    z = (t_s[None, :] - release_time_s[:, None]) / params.release_ab_sigma_s
-    a0 = params.ab_spontaneous
-    return a0 + (1.0 - a0) * torch.exp(-0.5 * z * z)
+# ---------------------------------------------------------------------------- the compiled twins (CPU)
+def pack_swing_events(swings):
+    """Lay out ``swings``, a sequence of ``(granule, stellate, active_granule, active_stellate,
+    inv_norm_granule, inv_norm_stellate)`` (:class:`~cerebtorch.network.pf_traces.SpikeEvents`,
+    ascending int64 tensors of the fibres that spike, (T,) tensors), for :func:`event_drive`:
+    a :class:`cerebtorch.network.kernels.purkinje.SwingEvents`. All must have the same T."""
+    k = kernels().purkinje
+    granule, stellate, act_g, act_s, inv_g, inv_s = zip(*swings)
+    if len({e.ptr.shape[0] for e in granule + stellate}) != 1:
+        raise ValueError("pack_swing_events: the swings must have the same number of steps")
+
+    def population(events, active, inv_norm):
+        return k.pack_population([e.ptr for e in events], [e.index for e in events],
+                                 [a.contiguous().numpy() for a in active], [x.contiguous().numpy() for x in inv_norm])
+    return k.SwingEvents(population(granule, act_g, inv_g), population(stellate, act_s, inv_s))
 
 
-def spike_probability(margin: torch.Tensor, beta: float) -> torch.Tensor:
-    r"""Per-step spike probability under escape noise: :math:`\min(1, e^{(v - \vartheta)/\beta})`.
+def event_drive(swings, who, weights, gains, trace_decay: float, normalise: bool, out: torch.Tensor) -> None:
+    r"""PC drive of the learners ``who`` = (learners, swing_of) (int64), learner ``learners[k]``
+    on swing ``swing_of[k]`` of ``swings`` (:func:`pack_swing_events`), written into ``out``
+    (B, T, n_pc): one kernel call for every swing of the trial. ``weights`` = (w_exc, w_inh) and
+    ``gains`` = (g^E, g^I, b) are the learners' (:func:`purkinje_drive`'s).
 
-    ``margin`` (B, T) is :math:`v - \vartheta` of the noise-free neuron at each step's decision
-    (:func:`purkinje_spikes`); ``beta``
-    is the noise width in threshold units. Where the PC fires the probability is 1; below
-    threshold it falls off exponentially, so the distribution covers the whole excited stretch of
-    the swing (and a little around it) rather than only the first threshold crossing.
+    The PF trace is a linear filter of the spikes, :math:`x_t = d x_{t-1} + (1 - d) s_t`, so the
+    dense product :math:`\sum_i x_i(t) w_{ij}` equals :math:`y_t = d\,y_{t-1} + (1-d)\sum_{i \in
+    s_t} w_{ij}`: one weight row per spike instead of ``n_pf`` multiply-adds per step. ``y`` runs
+    in float64 and is cast to the network dtype where the dense product would round, then
+    normalised and gained as in :func:`purkinje_drive`; the same value to rounding.
     """
-    scaled = margin / beta
-    if scaled.requires_grad:
-        return torch.exp(torch.clamp(scaled, max=0.0))
-    return scaled.clamp_(max=0.0).exp_()             # the same arithmetic in place: no (B, T) temporaries
+    k = kernels().purkinje
+    who = k.check_learner_swings(*who, swings.granule.ptr.shape[0], "event_drive")
+    gain_exc, gain_inh, bias = (g.contiguous().numpy() for g in gains)
+    with kernel_thread_budget():
+        k.event_drive(swings, who, k.Weights(weights[0].numpy(), weights[1].numpy()),
+                      k.DriveConstants(float(trace_decay), float(1.0 - trace_decay), gain_exc, gain_inh, bias,
+                                       bool(normalise)), out.numpy())
 
 
-def release_distribution(release_spikes: torch.Tensor, floor: float) -> torch.Tensor:
-    """(B, T) release-PC spikes -> (B, T) probabilities over the swing's time steps.
-
-    ``p = (1 - floor) * s / sum(s) + floor / T``, and uniform where the PC did not fire. ``s`` may
-    also be graded (a firing probability per step); it is normalised by its own total either way.
-    """
-    uniform = 1.0 / release_spikes.shape[-1]
-    total = release_spikes.sum(-1, keepdim=True)
-    # clamp only guards the division where total == 0 (that branch is discarded by the where)
-    learned = release_spikes / total.clamp(min=torch.finfo(release_spikes.dtype).tiny)
-    if learned.requires_grad:
-        mixed = (1.0 - floor) * learned + floor * uniform
-    else:                                            # the same arithmetic in place
-        mixed = learned.mul_(1.0 - floor).add_(floor * uniform)
-    return torch.where(total > 0, mixed, uniform)
+def split_columns(x: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``x[..., :k].contiguous(), x[..., k:].contiguous()`` of a (B, T, n) CPU tensor, in one
+    parallel pass."""
+    x = x.contiguous()
+    n = x.shape[-1]
+    left = torch.empty(x.shape[:-1] + (k,), dtype=x.dtype)
+    right = torch.empty(x.shape[:-1] + (n - k,), dtype=x.dtype)
+    with kernel_thread_budget():
+        kernels().purkinje.column_blocks(x.view(-1, n).numpy(), left.view(-1, k).numpy(),
+                                         right.view(-1, n - k).numpy(), True, x.shape[0])
+    return left, right
 
 
-def sample_release_step(probabilities: torch.Tensor, uniforms: torch.Tensor) -> torch.Tensor:
-    """Inverse-CDF sampling: (B, T) probabilities, (B,) uniforms in [0, 1) -> (B,) step index.
-
-    The uniforms come from each learner's own generator, so a learner's draw does not depend on
-    which other learners share its batch.
-    """
-    cdf = probabilities.cumsum(-1)
-    cdf = cdf / cdf[:, -1:]
-    u = uniforms.to(cdf.dtype).reshape(-1, 1).contiguous()                      # (B, 1)
-    idx = torch.searchsorted(cdf.contiguous(), u, right=True).squeeze(-1)
-    return idx.clamp(max=probabilities.shape[-1] - 1)
+def join_columns(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
+    """``torch.cat([left, right], -1)`` of two (B, T, .) CPU tensors of one dtype, in one pass."""
+    left, right = left.contiguous(), right.contiguous()
+    k, m = left.shape[-1], right.shape[-1]
+    out = torch.empty(left.shape[:-1] + (k + m,), dtype=left.dtype)
+    with kernel_thread_budget():
+        kernels().purkinje.column_blocks(out.view(-1, k + m).numpy(), left.view(-1, k).numpy(),
+                                         right.view(-1, m).numpy(), False, out.shape[0])
+    return out

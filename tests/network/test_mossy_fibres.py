@@ -7,8 +7,9 @@ import pytest
 import torch
 
 from cerebtorch.network.backend import Backend
-from cerebtorch.network.encoding import (EncodingParams, FieldGrid, MossyFibreEncoder, MossyVariable,
-                                         exponential_filter)
+from cerebtorch.network.encoding import EncodingParams, FieldGrid, MossyVariable
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.pf_traces import exponential_filter, exponential_filter_cpu
 from cerebtorch.physics.swings import paper_torque, paper_trajectory, swing_times
 
 DT = 1e-3
@@ -148,7 +149,9 @@ def test_spiking_traces_are_filtered_spikes_in_unit_range(encoder):
 
 
 @pytest.mark.parametrize("dtype,rtol", [(torch.float32, 2e-6), (torch.float64, 1e-13)])
-def test_exponential_filter_equals_a_loop(dtype, rtol):
+def test_exponential_filter_and_its_compiled_twin_equal_a_loop(dtype, rtol):
+    """The (T, T) kernel product to rounding; the compiled recursion (float64, cast on store) is
+    the loop's float64 recursion cast to the dtype, bit for bit."""
     g = torch.Generator().manual_seed(0)
     x = (torch.rand(2, 300, 7, generator=g, dtype=torch.float64) > 0.8).to(dtype)
     x[1, :, 3] = torch.rand(300, generator=g, dtype=torch.float64).to(dtype)  # and a graded input
@@ -162,6 +165,7 @@ def test_exponential_filter_equals_a_loop(dtype, rtol):
     out = exponential_filter(x, tau, DT)
     assert out.dtype == dtype
     np.testing.assert_allclose(out.double().numpy(), ref, rtol=rtol, atol=1e-7 if dtype == torch.float32 else 1e-15)
+    assert torch.equal(exponential_filter_cpu(x, tau, DT), torch.from_numpy(ref).to(dtype))
 
 
 def test_bad_encoding_configs_raise():

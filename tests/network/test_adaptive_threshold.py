@@ -13,9 +13,7 @@ import torch
 from scipy.optimize import brentq
 
 from cerebtorch.network.backend import Backend
-from cerebtorch.network.neurons import (AdaptiveThresholdNeurons, AdaptiveThresholdParams,
-                                        AdaptiveThresholdState, adaptive_threshold_run,
-                                        adaptive_threshold_step, initial_state)
+from cerebtorch.network.adaptive_threshold import AdaptiveThresholdParams, AdaptiveThresholdState, adaptive_threshold_run, adaptive_threshold_step, initial_state
 
 DT = 1e-3
 DTYPES = (torch.float32, torch.float64)
@@ -214,7 +212,7 @@ def test_batch_equals_one_at_a_time(reset, dtype):
 
 @pytest.mark.parametrize("reset", [False, True])
 @pytest.mark.parametrize("dtype", DTYPES)
-def test_fast_kernel_equals_torch_reference(reset, dtype):
+def test_compiled_run_equals_the_torch_loop(reset, dtype):
     """The numba kernel gives the torch loop's spikes and final state exactly, also from a
     non-resting initial state, and leaves the caller's state tensors untouched."""
     p = AdaptiveThresholdParams(tau_membrane_s=0.004, tau_threshold_s=0.03, threshold_jump=0.7,
@@ -234,8 +232,9 @@ def test_fast_kernel_equals_torch_reference(reset, dtype):
     assert torch.equal(start.v, before[0]) and torch.equal(start.threshold, before[1])
 
 
-def test_fast_kernel_leaves_torch_thread_count_alone():
-    """numba's OpenMP layer used to reset torch's thread count to all cores on launch."""
+def test_compiled_run_leaves_torch_thread_count_alone():
+    """numba's OpenMP layer sets the OpenMP thread count to all cores when it launches; the kernels
+    put torch's count back."""
     n_before = torch.get_num_threads()
     try:
         torch.set_num_threads(1)
@@ -246,21 +245,24 @@ def test_fast_kernel_leaves_torch_thread_count_alone():
         torch.set_num_threads(n_before)
 
 
-def test_module_steps_equal_run():
-    """The module's forward, step by step, equals its run (torch and fast) and the pure function."""
+def test_steps_equal_run_and_a_run_in_two_parts_carries_the_state():
+    """The pure step, looped by hand, equals the run on every backend, and a run continued from
+    the state the first part ended in equals the run in one part."""
     p = AdaptiveThresholdParams()
     drive = _random_drive((2, 100, 5), torch.float32, seed=4)
-    expected, _ = adaptive_threshold_run(drive, p, DT)
-    stepper = AdaptiveThresholdNeurons(5, p, DT, batch=2)
-    stepped = torch.stack([stepper(drive[:, t]) for t in range(100)], dim=1)
-    assert torch.equal(stepped, expected)
+    expected, end = adaptive_threshold_run(drive, p, DT)
+    state = initial_state((2, 5), p)
+    stepped = []
+    for t in range(100):
+        spikes, state = adaptive_threshold_step(drive[:, t], state, p, DT)
+        stepped.append(spikes)
+    assert torch.equal(torch.stack(stepped, dim=1), expected)
+    assert torch.equal(state.v, end.v) and torch.equal(state.threshold, end.threshold)
     for backend in (Backend.REFERENCE, Backend.COMPILED):
-        runner = AdaptiveThresholdNeurons(5, p, DT, batch=2)
-        assert torch.equal(runner.run(drive[:, :40], backend=backend), expected[:, :40])
-        assert torch.equal(runner.run(drive[:, 40:], backend=backend), expected[:, 40:])  # state carried
-        assert torch.equal(runner.v, stepper.v) and torch.equal(runner.threshold, stepper.threshold)
-    stepper.reset_state()
-    assert (stepper.v == 0).all() and (stepper.threshold == p.threshold_rest).all()
+        first, middle = adaptive_threshold_run(drive[:, :40], p, DT, backend=backend)
+        second, last = adaptive_threshold_run(drive[:, 40:], p, DT, state=middle, backend=backend)
+        assert torch.equal(torch.cat([first, second], 1), expected)
+        assert torch.equal(last.v, end.v) and torch.equal(last.threshold, end.threshold)
 
 
 @pytest.mark.parametrize("reset", [False, True])
@@ -303,8 +305,6 @@ def test_dt_longer_than_half_the_shortest_time_constant_raises():
     for bad in (0.0021, 0.01, 0.0, -1e-3, float("nan")):
         with pytest.raises(ValueError, match="dt_s"):
             p.check_dt(bad)
-        with pytest.raises(ValueError, match="dt_s"):
-            AdaptiveThresholdNeurons(3, p, bad)
         with pytest.raises(ValueError, match="dt_s"):
             adaptive_threshold_run(torch.zeros(1, 5, 3), p, bad)
 

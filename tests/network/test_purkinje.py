@@ -1,4 +1,5 @@
-"""The Purkinje layer: drive, ascending-branch signals, release distribution and sampling."""
+"""The Purkinje layer (drive, spikes, its compiled column blocks) and the release (ascending-branch
+command, release distribution and sampling)."""
 
 import math
 
@@ -7,9 +8,9 @@ import pytest
 import torch
 from scipy import stats
 
-from cerebtorch.network.cerebellum import (PurkinjeParams, StateCell, purkinje_drive, release_ab,
-                                           release_distribution, sample_release_step)
-from cerebtorch.network.neurons import adaptive_threshold_run
+from cerebtorch.network.adaptive_threshold import adaptive_threshold_run
+from cerebtorch.network.purkinje import PurkinjeParams, StateCell, purkinje_drive
+from cerebtorch.network.release import release_ab, release_distribution, sample_release_step
 from cerebtorch.physics.swings import SWING_START_S, swing_times
 
 DT = 1e-3
@@ -196,19 +197,19 @@ def test_purkinje_params_validation():
 def test_column_block_kernels_equal_slicing_and_cat(dtype):
     """The compiled split of the PC drive into its two populations and the join of their outputs
     are torch's slicing and torch.cat, bit for bit (odd sizes, both dtypes, NaN and inf kept)."""
-    from cerebtorch.network.fast import join_last_cpu, split_last_cpu
+    from cerebtorch.network.purkinje import join_columns, split_columns
     x = torch.randn(7, 13, 6, dtype=dtype)
     x[3, 4, 0], x[2, 5, 4] = float("nan"), float("inf")
-    left, right = split_last_cpu(x, 1)
+    left, right = split_columns(x, 1)
     assert left.is_contiguous() and right.is_contiguous()
     assert torch.equal(left.view(torch.int8), x[..., :1].contiguous().view(torch.int8))
     assert torch.equal(right.view(torch.int8), x[..., 1:].contiguous().view(torch.int8))
-    joined = join_last_cpu(left, right)
+    joined = join_columns(left, right)
     assert joined.dtype == dtype and torch.equal(joined.view(torch.int8), torch.cat([left, right], -1).view(torch.int8))
-    a, b = split_last_cpu(x, 4)
-    assert a.shape == (7, 13, 4) and torch.equal(join_last_cpu(a, b).view(torch.int8), x.view(torch.int8))
+    a, b = split_columns(x, 4)
+    assert a.shape == (7, 13, 4) and torch.equal(join_columns(a, b).view(torch.int8), x.view(torch.int8))
     strided = torch.randn(13, 7, 6, dtype=dtype).transpose(0, 1)          # not contiguous
-    assert torch.equal(split_last_cpu(strided, 2)[1], strided[..., 2:].contiguous())
+    assert torch.equal(split_columns(strided, 2)[1], strided[..., 2:].contiguous())
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
@@ -218,10 +219,10 @@ def test_settled_blocks_kernel_equals_each_population_run_on_its_own(dtype, thre
     state) equals running each block by itself through the model's compiled run and its torch
     reference loop: spikes and margins bit for bit, with reset on and off, a one-cell block, an
     empty block, NaN and inf in the drive, serial (B = 1) and parallel batches."""
+    from cerebtorch.network.adaptive_threshold import AdaptiveThresholdParams
     from cerebtorch.network.backend import Backend
-    from cerebtorch.network.compiled import kernel_thread_budget
-    from cerebtorch.network.neurons import AdaptiveThresholdParams, settled_blocks_run_cpu
     from cerebtorch.network.threads import kernel_threads, set_kernel_threads
+    settled_blocks = AdaptiveThresholdParams.model.compiled_settled_blocks
     p1 = AdaptiveThresholdParams(tau_membrane_s=0.012, tau_threshold_s=0.02, threshold_rest=0.3,
                                  threshold_jump=0.5, reset=False)
     p2 = AdaptiveThresholdParams(tau_membrane_s=0.004, tau_threshold_s=0.05, threshold_rest=0.5,
@@ -237,8 +238,7 @@ def test_settled_blocks_kernel_equals_each_population_run_on_its_own(dtype, thre
                 n = blocks[-1][2]
                 drive = (torch.rand(B, 120, n, generator=g, dtype=torch.float64) * 2.0 - 0.3).to(dtype)
                 drive[-1, 7, 0], drive[0, 50, n - 1] = float("nan"), float("inf")
-                with kernel_thread_budget():
-                    spikes, margin = settled_blocks_run_cpu(drive, blocks, DT)
+                spikes, margin = settled_blocks(drive, blocks, DT)
                 assert spikes.shape == margin.shape == drive.shape and spikes.dtype == margin.dtype == dtype
                 for params, k0, k1 in blocks:
                     part = drive[..., k0:k1].contiguous()
@@ -251,9 +251,9 @@ def test_settled_blocks_kernel_equals_each_population_run_on_its_own(dtype, thre
                             (blocks, B, backend)
         assert spikes.sum() > 0
         with pytest.raises(ValueError, match="end to end"):
-            settled_blocks_run_cpu(drive, [(p1, 0, 1), (p2, 2, 4)], DT)       # a gap
+            settled_blocks(drive, [(p1, 0, 1), (p2, 2, 4)], DT)               # a gap
         with pytest.raises(ValueError, match="end to end"):
-            settled_blocks_run_cpu(drive, [(p1, 0, 3)], DT)                   # short of the 4 columns
+            settled_blocks(drive, [(p1, 0, 3)], DT)                           # short of the 4 columns
     finally:
         set_kernel_threads(saved)
 
@@ -262,12 +262,11 @@ def test_settled_blocks_kernel_equals_each_population_run_on_its_own(dtype, thre
 def test_paper_pc_layer_runs_in_one_block_call_and_equals_the_reference(dtype, monkeypatch):
     """On the compiled backend the paper's PC layer (release PC and state PCs, one neuron model)
     takes the one-call block kernel, and gives the torch reference's spikes and margins bit for bit."""
-    from cerebtorch.network import neurons
-    from cerebtorch.network.backend import Backend
-    from cerebtorch.network.cerebellum import purkinje_spikes
+    from cerebtorch.network.backend import Backend, kernels
+    from cerebtorch.network.purkinje import purkinje_spikes
     calls = []
-    real = neurons.settled_blocks_run_cpu
-    monkeypatch.setattr(neurons, "settled_blocks_run_cpu", lambda *a: calls.append(1) or real(*a))
+    real = kernels().adaptive_threshold.settled_blocks
+    monkeypatch.setattr(kernels().adaptive_threshold, "settled_blocks", lambda *a: calls.append(1) or real(*a))
     p = PurkinjeParams()
     g = torch.Generator().manual_seed(8)
     drive = (torch.rand(3, T, p.n_purkinje, generator=g, dtype=torch.float64) * 2.5).to(dtype)
