@@ -24,6 +24,7 @@ from typing import NamedTuple
 import torch
 
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
+from cerebtorch.learners.finite_memo import FiniteMemo
 from cerebtorch.learners.granule_swings import GranuleSwings, learners_by_swing
 from cerebtorch.learners.rules import AbPfLtpParams, RuleParams
 from cerebtorch.network.backend import Backend, choose_backend, note_fallback
@@ -82,6 +83,7 @@ class CerebellarLearner(Learner):
         self.encoder = MossyFibreEncoder(task.encoding, task.dt_s).to(device)
         self.swings = GranuleSwings(self.encoder, p, task, dtype)
         self._laid_out: dict = {}         # kernel layouts of the last trial's held swings (laid_out)
+        self._finite_memo = FiniteMemo()  # the weights' last finiteness verdict (finite)
         self.rule = params.rule.build()
         n_gc, n_sc, B = task.encoding.n_granule, task.encoding.n_stellate, n_learners
         self.register_buffer("w_exc", torch.zeros(B, n_gc, p.n_purkinje, dtype=dtype, device=device))
@@ -220,16 +222,8 @@ class CerebellarLearner(Learner):
         self.rule.learn(self, ctx, release_time_s - self.purkinje.release_ab_lead_s, feedback)
 
     def finite(self) -> torch.Tensor:
-        """(B,) True where every weight of the learner is finite.
-
-        On the compiled backend the full scan (~26 MB at B = 256: ~1 ms of memory traffic every
-        trial, which a second thread barely shortens) runs only when its last verdict may no longer
-        hold: some write to the weights was not checked. Every torch in-place op advances the
-        weights' version counters; the compiled LTP kernel checks the values it writes and hands
-        the verdict on (:meth:`remember_finite`). Code that writes the weights through a NumPy view
-        must advance the counters too (``torch.autograd.graph.increment_version``), as
-        :func:`~cerebtorch.network.plasticity.ltp_commit` does.
-        """
+        """(B,) True where every weight of the learner is finite; on the compiled backend scanned
+        only after a write nobody checked (:mod:`cerebtorch.learners.finite_memo`)."""
         if self.backend is Backend.COMPILED:
             known = self.finite_known()
             if known is None:
@@ -239,24 +233,13 @@ class CerebellarLearner(Learner):
         return torch.isfinite(self.w_exc).flatten(1).all(1) & torch.isfinite(self.w_inh).flatten(1).all(1)
 
     def finite_known(self) -> torch.Tensor | None:
-        """The (B,) verdict last given to :meth:`remember_finite`, if the weights are the same
-        tensors at the same versions since; else None (a scan is needed)."""
-        memo = getattr(self, "_finite_memo", None)
-        if memo is None or memo[0] != self._weights_key():
-            return None
-        return memo[1]
+        """The (B,) verdict last given to :meth:`remember_finite`, if nothing has written the
+        weights since; else None (a scan is needed)."""
+        return self._finite_memo.known((self.w_exc, self.w_inh))
 
     def remember_finite(self, verdict: torch.Tensor) -> None:
         """Record ``verdict`` (B,) as the finiteness of the weights as they are now."""
-        key = self._weights_key()
-        self._finite_memo = None if key is None else (key, verdict)
-
-    def _weights_key(self) -> tuple | None:
-        """Which weight tensors these are and at which versions (no reference held, so the learner
-        still pickles); None for inference-mode tensors, which keep no version counter."""
-        if self.w_exc.is_inference() or self.w_inh.is_inference():
-            return None
-        return tuple((id(w), w.data_ptr(), w._version) for w in (self.w_exc, self.w_inh))
+        self._finite_memo.remember((self.w_exc, self.w_inh), verdict)
 
     # ------------------------------------------------------------------ what the loggers read
     def trial_spikes(self, context: CerebellarContext) -> torch.Tensor:
