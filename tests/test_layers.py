@@ -4,11 +4,17 @@ import each other, and no two modules import each other (directly or round a lon
 Layers, low to high (docs/extending.md): the base (validation, plugins); physics and network;
 learners; task; runfiles; training, analysis, studies and bench; commands. Every import counts,
 also one inside a function, since a lazy import is still a dependency.
+
+Inside the network, the compiled kernels (``cerebtorch.network.kernels``) import only numpy,
+numba, the standard library and each other, and the model's definitions reach them only through
+``cerebtorch.network.backend``: nothing else imports the kernels but the benchmarks, which build
+their own kernels on the same runtime.
 """
 
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "cerebtorch"
@@ -95,3 +101,41 @@ def test_no_import_cycles():
         if node not in state:
             visit(node, [node])
     assert not cycles, "\n".join(" -> ".join(c) for c in cycles)
+
+
+KERNELS = "cerebtorch.network.kernels"
+KERNEL_DEPENDENCIES = {"numpy", "numba", "llvmlite"}
+"""what a kernel module may import beyond the standard library and its own package"""
+
+
+def top_level_imports(path: Path) -> set[str]:
+    """Every module ``path`` imports, absolute, by its top-level name (``numpy``, ``cerebtorch``...)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+def test_kernels_import_only_numpy_numba_and_their_own_package():
+    bad = []
+    for name, path in modules().items():
+        if not (name == KERNELS or name.startswith(KERNELS + ".")):
+            continue
+        for top in top_level_imports(path) - KERNEL_DEPENDENCIES - set(sys.stdlib_module_names) - {"cerebtorch"}:
+            bad.append(f"{name} imports {top}")
+        bad += [f"{name} imports {t}" for t in imports(path, name) if not t.startswith(KERNELS)]
+    assert not bad, "\n".join(bad)
+
+
+def test_only_the_backend_opens_the_door_to_the_kernels():
+    """The definitions (and every layer above) never import a kernel module except through
+    ``cerebtorch.network.backend.kernels()``; the benchmarks may, for their own kernels."""
+    bad = []
+    for name, path in modules().items():
+        if name.startswith(KERNELS) or name == "cerebtorch.network.backend" or layer_of(name)[0] == "bench":
+            continue
+        bad += [f"{name} imports {t}" for t in imports(path, name) if t.startswith(KERNELS)]
+    assert not bad, "\n".join(bad)
