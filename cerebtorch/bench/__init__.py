@@ -1,2 +1,2 @@
-"""Benchmarks: ``cerebtorch bench`` (:mod:`cerebtorch.bench.bench`), the issue's reference network
+"""Benchmarks: ``cerebtorch bench`` (:mod:`cerebtorch.bench.bench`), the reference network
 (:mod:`cerebtorch.bench.reference`) and its Brian2 / BindsNET versions (:mod:`cerebtorch.bench.peers`)."""

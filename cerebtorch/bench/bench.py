@@ -8,7 +8,7 @@ reported apart. It then times ``--trials`` trials one by one and reports the med
 per B makes the peak memory clean: on the CPU it is the peak resident set (``ru_maxrss``) minus
 the resident set before the task was built; on CUDA ``torch.cuda.max_memory_allocated``.
 
-``--peers`` runs the issue's reference network (:mod:`cerebtorch.bench.reference`) in this
+``--peers`` runs the reference network (:mod:`cerebtorch.bench.reference`) in this
 process: cerebtorch's event-driven path and its eager dense-torch path, Brian2 and BindsNET
 (:mod:`cerebtorch.bench.peers`) on the same work, and prints the ratios. A peer that is not
 installed is reported as such (``scripts/peers_env.sh`` sets them up in their own venv).

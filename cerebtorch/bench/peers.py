@@ -40,7 +40,7 @@ OUTPUT_RATE: dict = {}
 """(system, B) -> output spikes per cell-step seen in the timed trials (a check that every system
 does the same work: the cells fire at about the same rate)"""
 EAGER_MAX_B = 32
-"""the eager dense path is timed up to this B (its cost is the issue's 'straightforward' row)"""
+"""the eager dense path is timed up to this B (the dense straightforward form, slow by design)"""
 
 
 def _time(fn, trials: int) -> float:

@@ -1,4 +1,4 @@
-r"""The benchmark's reference network, built from cerebtorch's own modules (issue 5).
+r"""The benchmark's reference network, built from cerebtorch's own modules.
 
 4280 Poisson inputs (20 Hz) -> 6 adaptive-threshold cells, dense weights, 500 steps of 1 ms, and
 a trace-based Hebbian update after each trial; B independent learners (own weights, own inputs).
@@ -19,7 +19,7 @@ and after the trial each weight moves toward the presynaptic trace seen at the c
            w \leftarrow \mathrm{clip}(w + \Delta w, 0, 1).
 
 Two paths give the same spikes: :func:`run_eager` (dense torch, one op sequence per step: the
-straightforward batched torch of the issue's table) and :func:`run_fast` (event-driven numba:
+straightforward batched torch) and :func:`run_fast` (event-driven numba:
 an input spike adds one weight row, so the work scales with the ~2 % of input-steps that spike).
 
 Inputs are drawn as events from a per-learner seed (:func:`trial_seeds`): fibre by fibre, the
@@ -65,7 +65,7 @@ MAX_INPUT_STEPS = 100_000_000
 
 @dataclass(frozen=True)
 class ReferenceParams:
-    """The issue's reference network."""
+    """The reference network: inputs, cells, weights, learning rule and trial length."""
 
     n_inputs: int = 4280
     """Poisson input fibres"""
@@ -144,7 +144,7 @@ def run_eager(params: ReferenceParams, w: torch.Tensor, inputs: torch.Tensor) ->
 
 # ---------------------------------------------------------------------------- the fast kernel's passes
 # ``cell_lanes`` is a tuple of n_cells float zeros: numba compiles one kernel per n_cells, with the
-# loops over cells of constant length (unrolled), ~1.6x faster per input spike than a loop of unknown
+# loops over cells of constant length (unrolled), which run faster per input spike than loops of unknown
 # length; the Hebbian pass starts its per-fibre sums from it.
 @numba.njit(inline="always")
 def cells_pass(y, gain, c, spikes_b, cell_lanes):

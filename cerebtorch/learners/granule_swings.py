@@ -164,8 +164,8 @@ class GranuleSwings:
         one call. A cached swing (``one_off=False``, and any other backend) is
         :meth:`~cerebtorch.network.mossy_fibres.MossyFibreEncoder.population_traces` and the dense
         sums, the n swings :meth:`chunk` at a time: each swing's result is the same whatever the
-        chunk, and the encoder's temporaries stay a few swings large (at B = 256 all at once they
-        were ~2 GB, each fresh page faulted in)."""
+        chunk, and the encoder's temporaries stay a few swings large (all of B = 256 at once would
+        be ~2 GB of fresh pages to fault in)."""
         if one_off and self.backend is Backend.COMPILED and self.task.encoding.mode == "spiking":
             return self._from_events(t_s, self.state_ab(mossy).to(self.dtype),
                                      self.encoder.one_off_spikes(mossy.to(self.dtype)))

@@ -38,8 +38,7 @@ class MlpReleaseParams(LearnerParams):
     hidden: int = 32
     """hidden units of the MLP that scores each step of the swing from the arm state"""
     learning_rate: float = 0.03
-    """Adam learning rate (0.03: the better of 0.01 and 0.03 for both comparators in a 300-trial
-    pilot on 32 learners; see docs/comparators.md)"""
+    """Adam learning rate; how 0.03 was chosen: docs/comparators.md"""
     init_scale: float = 4.0
     """sd of the first-layer weights at initialisation, times 1/sqrt(n_vars) (inputs are the mossy
     values scaled to [-1, 1]); large enough that the tanh units have kinks across the swing. The

@@ -67,8 +67,7 @@ class SurrogateParams(LearnerParams):
     """k of the surrogate, per threshold unit: fast sigmoid 1/(1 + k|m|)^2, arctan
     (k/2)/(1 + (pi k m / 2)^2)"""
     learning_rate: float = 0.03
-    """Adam learning rate on the weights (in [0, 1]); 0.03: the better of 0.01 and 0.03 in a
-    300-trial pilot on 32 learners (hit rate in trials 201-300: 0.973 -> 0.980), the MLP comparators' protocol"""
+    """Adam learning rate on the weights (in [0, 1]); how 0.03 was chosen: docs/comparators.md"""
     learn_gains: bool = False
     """also train the release PC's excitatory and inhibitory gains (kept >= 0) and its bias, per learner"""
     clamp_weights: bool = True

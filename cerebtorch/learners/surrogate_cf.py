@@ -36,8 +36,7 @@ class SurrogateCfParams(SurrogateParams):
     """The surrogate-gradient comparator told only the CF error and too-high (module docstring)."""
 
     learning_rate: float = 0.03
-    """Adam learning rate on the weights (in [0, 1]); 0.03: the better of 0.01 and 0.03 in a
-    300-trial pilot on 32 learners (hit rate in trials 201-300: 0.875 -> 0.888), the MLP comparators' protocol"""
+    """Adam learning rate on the weights (in [0, 1]); how 0.03 was chosen: docs/comparators.md"""
     baseline_rate: float = 0.05
     """rate of the per-learner running-mean baseline, ``b <- b + rate (r - b)``"""
     too_high_penalty: float = 0.0

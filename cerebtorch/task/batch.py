@@ -18,8 +18,8 @@ class SwingBatch:
     """This trial's swings: what a learner may observe of the arm before the release.
 
     ``mossy`` is built on first access where the task gives a builder instead of a tensor: a
-    learner whose swings are all cached never reads it, and at one learner building it was a
-    tenth of a trial."""
+    learner whose swings are all cached never reads it, and at one learner building it would be
+    a noticeable part of a trial."""
 
     __slots__ = ("t_s", "alpha_per_s", "_mossy", "groups", "actual")
 
@@ -87,7 +87,7 @@ def rows_finite(x: torch.Tensor) -> torch.Tensor:
 
     The same verdict as ``torch.isfinite(x).all(-1)``, for a real floating tensor in one pass
     instead of five (the largest magnitude is finite exactly when every element is: ``amax``
-    propagates NaN), which at B = 256 is ~0.2 ms of a trial's serial time less. Other tensors
+    propagates NaN), on the trial's serial path. Other tensors
     (integer, complex, 0-d, empty rows) take ``isfinite().all(-1)`` itself.
     """
     if not x.is_floating_point() or x.dim() == 0 or x.shape[-1] == 0:

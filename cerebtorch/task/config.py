@@ -91,8 +91,8 @@ class ThrowingConfig:
     on a CPU) or 'compiled' (numba CPU kernels)"""
 
     def __post_init__(self) -> None:
-        # below 0.1 ms a swing has > 5000 steps and its cached traces grow past memory (a hostile
-        # dt_s = 1e-5 once took 21 GB for one learner); above 10 ms the neurons are not resolved
+        # below 0.1 ms a swing has > 5000 steps and its cached traces grow past memory (at
+        # dt_s = 1e-5 one learner's would take tens of GB); above 10 ms the neurons are not resolved
         check_range("dt_s", self.dt_s, MIN_DT_S, 0.01, reason="at most 5000 steps per 0.5 s swing")
         steps = 0.5 / self.dt_s
         if abs(steps - round(steps)) > 1e-6:
