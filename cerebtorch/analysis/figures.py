@@ -193,7 +193,7 @@ def representative_learner(df) -> int:
 
 
 FORMATS = ("png", "svg", "pdf")
-"""what :func:`write_paper_figures` writes: PNG at :data:`PNG_DPI`, or vector SVG / PDF"""
+"""what :func:`write_paper_figures` writes: PNG at ``PNG_DPI`` dots per inch, or vector SVG / PDF"""
 PNG_DPI = 200
 
 

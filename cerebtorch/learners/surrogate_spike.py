@@ -18,7 +18,7 @@ forward: the check mode in which ``torch.autograd.gradcheck`` holds the backward
 :func:`release_pc_run`'s BPTT through every step to finite differences. Training always runs the
 Heaviside forward.
 
-:func:`release_pc_run` is :meth:`AdaptiveThresholdModel.run` from the settled state written
+:func:`release_pc_run` is :meth:`~cerebtorch.network.neuron_model.NeuronModel.run` from the settled state written
 with differentiable torch ops: the same per-step arithmetic in the same order, so its spikes and
 margins equal the project's neuron's bit for bit. Without reset the membrane does not depend on
 the spikes; the spikes act on later steps through the threshold jumps, and that is the path the

@@ -64,10 +64,11 @@ class MossyFibreEncoder(ReceptiveFields):
         population's neuron model runs from rest under its drive
         (:meth:`~cerebtorch.network.neuron_model.NeuronModel.run`) and its spikes are filtered
         with time constant ``trace_tau_s``. On the ``compiled`` backend (CPU) the drive is
-        :meth:`drive_by_pair`, the neurons and the filter run compiled (in one fused pass where
+        :meth:`~cerebtorch.network.receptive_fields.ReceptiveFields.drive_by_pair`, the neurons and the filter run compiled (in one fused pass where
         the model has one, :meth:`~cerebtorch.network.neuron_model.NeuronModel.compiled_swing_traces`)
         and the spikes are also listed for the event-driven PC drive; on the other backends the
-        drive is :meth:`drive` and the filter :func:`exponential_filter`.
+        drive is :meth:`~cerebtorch.network.receptive_fields.ReceptiveFields.drive` and the filter
+        :func:`~cerebtorch.network.pf_traces.exponential_filter`.
         """
         n_gc = self.n_granule
         if self.params.mode == "rate":
@@ -126,8 +127,7 @@ class MossyFibreEncoder(ReceptiveFields):
     def spikes(self, mossy: torch.Tensor, backend: Backend | None = None) -> torch.Tensor:
         """Granule then stellate spikes, (B, T, n_pf) in {0, 1} (``spiking`` mode only), on
         ``backend`` (default: the one ``auto`` gives for ``mossy``'s device): on ``compiled``,
-        :meth:`drive_by_pair` and the neuron models' compiled kernels; otherwise :meth:`drive`
-        and their reference loops."""
+        :meth:`~cerebtorch.network.receptive_fields.ReceptiveFields.drive_by_pair` and the neuron models' compiled kernels; otherwise :meth:`~cerebtorch.network.receptive_fields.ReceptiveFields.drive` and their reference loops."""
         backend = choose_backend(mossy.device) if backend is None else backend
         if backend is Backend.COMPILED:
             check_compiled_device(backend, mossy)

@@ -75,7 +75,7 @@ class ReceptiveFields(torch.nn.Module):
     mossy state (..., n_vars) -> drive (..., n_pf), granule cells first.
 
     The first ``n_granule`` fibres are excitatory (granule cells), the rest inhibitory (stellate
-    cells); :attr:`is_excitatory` (n_pf,) says which.
+    cells); the buffer ``is_excitatory`` (n_pf,) says which.
     """
 
     def __init__(self, params: EncodingParams):

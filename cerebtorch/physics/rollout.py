@@ -36,7 +36,7 @@ class ArmDynamics(Protocol):
     n_joints: int
     """joint count n"""
     params: Any
-    """the arm's :class:`cerebtorch.physics.arm.ArmParams` (``links``, ``gravity_m_s2``); read only by
+    """the arm's :class:`cerebtorch.physics.arm_params.ArmParams` (``links``, ``gravity_m_s2``); read only by
     the compiled single-link path"""
 
     def forward_dynamics(self, q: torch.Tensor, qd: torch.Tensor, tau: torch.Tensor) -> torch.Tensor:

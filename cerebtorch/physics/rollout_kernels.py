@@ -1,10 +1,10 @@
 r"""The compiled (numba) twins of :func:`cerebtorch.physics.rollout.rollout`'s RK4 loop, for the
 package's :class:`~cerebtorch.physics.arm.SerialArm` under a held float64 torque on the CPU.
 
-One link: the closed-form equation of motion (:func:`_single_link_rk4_py`); any number of
+One link: the closed-form equation of motion (``_single_link_rk4_py``); any number of
 links: the same RNEA and Lagrangian mass matrix as
 :meth:`~cerebtorch.physics.arm.SerialArm.forward_dynamics`, solved by Cholesky
-(:func:`_serial_rk4_py`). The same RK4 stages, element by element in the same order, so the
+(``_serial_rk4_py``). The same RK4 stages, element by element in the same order, so the
 trajectory is the reference loop's to float rounding (``tests/physics/test_compiled_serial_rollout.py``,
 ``tests/network/test_noisy_swings.py``). The kernels are compiled on first use: physics imports
 no numba unless a motor-noise rollout asks for it.
@@ -20,7 +20,7 @@ import torch
 
 def single_link_rk4(link, gravity_m_s2: float, q0: torch.Tensor, qd0: torch.Tensor,
                          tau: torch.Tensor, dt_s: float) -> tuple[torch.Tensor, torch.Tensor]:
-    r"""Classical RK4 for one link (a :class:`cerebtorch.physics.arm.LinkParams`) under a held
+    r"""Classical RK4 for one link (a :class:`cerebtorch.physics.arm_params.LinkParams`) under a held
     torque, float64 on the CPU: q0, qd0 (..., 1), tau (..., T, 1) -> q, qd (..., T + 1, 1).
 
     The single link's equation of motion, which :meth:`cerebtorch.physics.arm.SerialArm.forward_dynamics` evaluates by
@@ -61,7 +61,7 @@ def _rk4_kernel():
 
 def serial_rk4(params, q0: torch.Tensor, qd0: torch.Tensor, tau: torch.Tensor,
                     dt_s: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """RK4 of an n-link :class:`cerebtorch.physics.arm.ArmParams` arm under a held torque, float64
+    """RK4 of an n-link :class:`cerebtorch.physics.arm_params.ArmParams` arm under a held torque, float64
     on the CPU: q0, qd0 (..., n), tau (..., T, n) -> q, qd (..., T + 1, n)."""
     n = len(params.links)
     lead = torch.broadcast_shapes(q0.shape[:-1], qd0.shape[:-1], tau.shape[:-2])

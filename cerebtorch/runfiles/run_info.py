@@ -16,6 +16,7 @@ import cerebtorch
 from cerebtorch.runfiles.trials import RunFileError
 
 FILE_NAME = "run_info.json"
+"""the run directory's record of which code made the run"""
 
 
 def git_commit(folder: Path | None = None) -> tuple[str | None, bool | None]:

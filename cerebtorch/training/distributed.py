@@ -7,7 +7,7 @@ exactly (learner ``b``'s stream is seeded ``seed + b`` and its results do not de
 it runs in). Nothing is averaged between ranks; results, health values and checkpoint state are
 *gathered* so that rank 0 writes the same run directory a single-process run writes.
 
-:class:`LearnerShardStrategy` is Lightning's :class:`DDPStrategy` (its launcher, its process
+:class:`LearnerShardStrategy` is Lightning's ``DDPStrategy`` (its launcher, its process
 group over gloo or NCCL, its ``broadcast`` and ``barrier``; tensors are gathered with
 ``torch.distributed`` on that group) with one change: the module is *not*
 wrapped in :class:`torch.nn.parallel.DistributedDataParallel`. DDP would broadcast rank 0's buffers

@@ -8,9 +8,10 @@ under DDP) is :attr:`ThrowingModule.last_result` for the callbacks.
 
 Everything else a run writes is a callback (:mod:`cerebtorch.training.callbacks`, listed under
 ``trainer.callbacks`` in the YAML): TensorBoard scalars, health, histograms, figure images,
-hyper-parameters, snapshots and the checkpoint. Callbacks read the task (:attr:`task`), the run
-directory (:attr:`run_dir`), :attr:`last_result`, and gather per-learner tensors with
-:meth:`whole`, :meth:`learner_state` and :meth:`gather_values` (collectives under DDP: call them
+hyper-parameters, snapshots and the checkpoint. Callbacks read the task (``task``), the run
+directory (:attr:`ThrowingModule.run_dir`), :attr:`ThrowingModule.last_result`, and gather per-learner
+tensors with :meth:`ThrowingModule.whole`, :meth:`ThrowingModule.learner_state` and
+:meth:`ThrowingModule.gather_values` (collectives under DDP: call them
 on every rank at the same trial).
 
 Reliability: a learner that becomes non-finite is reported on stderr (index, seed, trial) and,
@@ -20,7 +21,7 @@ CLI's SIGINT/SIGTERM handler) makes the next training step run no trial and end 
 checkpoint callback saves at that trial boundary), so an interrupted run resumes where it stopped.
 
 Across processes (``trainer.strategy="ddp_learners"``, :mod:`cerebtorch.training.distributed`):
-:meth:`setup` replaces the task by this rank's slice of the learners; every trial's result and
+:meth:`ThrowingModule.setup` replaces the task by this rank's slice of the learners; every trial's result and
 the checkpoint are gathered, so rank 0 writes what a single process writes.
 """
 

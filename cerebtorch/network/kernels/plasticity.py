@@ -72,7 +72,7 @@ class LtpConstants(NamedTuple):
 
 
 def element_strides(x: np.ndarray) -> tuple[int, int, int]:
-    """(s0, s1, extent) of a 1-D or 2-D array, in elements, for :func:`_strided_view`."""
+    """(s0, s1, extent) of a 1-D or 2-D array, in elements, as the kernel's ``_strided_view`` reads it."""
     st = [s // x.itemsize for s in x.strides] + [0] * (2 - x.ndim)
     extent = 0 if x.size == 0 else 1 + sum((n - 1) * s for n, s in zip(x.shape, st))
     return st[0], st[1], extent
