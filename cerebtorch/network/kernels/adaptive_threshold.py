@@ -181,17 +181,23 @@ def settled_blocks(drive: np.ndarray, blocks: Blocks):
 
 
 # ---------------------------------------------------------------------------- a swing's layer, fused
+@numba.njit(inline="always")
+def _fired_flags(n):
+    """One step's spike flags for ``n`` cells, zero past them, and their uint64 view: the spike
+    lists are collected 8 cells a word (:func:`~cerebtorch.network.kernels.runtime.list_fired`)."""
+    fired = np.zeros(8 * ((n + 7) // 8), np.uint8)
+    return fired, fired.view(np.uint64)
+
+
 def _swing_kernel_py(drive, v, thr, traces, lists, c, decay):
     B, T, N = drive.shape
     ptr, index = lists
     zero, one = np.zeros(1, drive.dtype)[0], np.ones(1, drive.dtype)[0]   # in the drive's dtype
-    words = (N + 7) // 8
     for b in numba.prange(B):
         acc = np.zeros(N)                          # float64 trace state, cast on store
         vb_n = v[b]
         th_n = thr[b]
-        fired = np.zeros(8 * words, np.uint8)      # this step's spikes, scanned 8 cells a word
-        fired_words = fired.view(np.uint64)
+        fired, fired_words = _fired_flags(N)
         p = 0
         ptr[b, 0] = 0
         for t in range(T):
@@ -218,13 +224,11 @@ def _product_swing_kernel_py(factors, grids, v, thr, lists, c):
     B, N = v.shape
     T = f0.shape[1]
     zero, one = np.zeros(1, v.dtype)[0], np.ones(1, v.dtype)[0]
-    words = (N + 7) // 8
     for b in numba.prange(B):
         x = np.empty(N, f0.dtype)                  # this step's drive
         vb_n = v[b]
         th_n = thr[b]
-        fired = np.zeros(8 * words, np.uint8)      # this step's spikes, scanned 8 cells a word
-        fired_words = fired.view(np.uint64)
+        fired, fired_words = _fired_flags(N)
         p = 0
         ptr[b, 0] = 0
         for t in range(T):
