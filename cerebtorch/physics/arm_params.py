@@ -13,9 +13,17 @@ from dataclasses import dataclass, field
 from cerebtorch.validation import ConfigError
 
 
-def _check_finite_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+MAX_LENGTH_M = 1e3
+"""longest link (m): the task's swing, torque and flight stay finite in float64 far past it"""
+MAX_MASS_KG = 1e6
+"""heaviest link (kg)"""
+MAX_GRAVITY_M_S2 = 1e3
+"""strongest gravity (m/s^2)"""
+
+
+def _check_finite_positive(name: str, value: float, upper: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 < value <= upper):
+        raise ConfigError(f"{name} must be a finite number in (0, {upper:g}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -23,9 +31,9 @@ class LinkParams:
     """One DH row of a planar revolute link: ``a = length_m, alpha = 0, d = 0, theta = q + offset``."""
 
     length_m: float = 0.5
-    """link length L (m), joint to next joint (or tip); finite, > 0"""
+    """link length L (m), joint to next joint (or tip); in (0, :data:`MAX_LENGTH_M`]"""
     mass_kg: float = 1.0
-    """link mass m (kg); finite, > 0"""
+    """link mass m (kg); in (0, :data:`MAX_MASS_KG`]"""
     com_m: float | None = None
     """distance from the joint to the centre of mass along the link (m), in [0, L]; None -> L/2"""
     inertia_kgm2: float | None = None
@@ -35,8 +43,8 @@ class LinkParams:
     """constant DH offset added to the joint coordinate (rad), finite"""
 
     def __post_init__(self) -> None:
-        _check_finite_positive("LinkParams.length_m", self.length_m)
-        _check_finite_positive("LinkParams.mass_kg", self.mass_kg)
+        _check_finite_positive("LinkParams.length_m", self.length_m, MAX_LENGTH_M)
+        _check_finite_positive("LinkParams.mass_kg", self.mass_kg, MAX_MASS_KG)
         if self.com_m is not None and not (
             math.isfinite(self.com_m) and 0.0 <= self.com_m <= self.length_m
         ):
@@ -73,12 +81,12 @@ class ArmParams:
     """DH rows, pivot first; at least one; the default is the paper's 0.5 m, 1 kg uniform rod
     (a list rather than a tuple so that the config layer can write it back to YAML)"""
     gravity_m_s2: float = 9.81
-    """gravitational acceleration along -y (m/s^2); finite, >= 0 (0 switches gravity off)"""
+    """gravitational acceleration along -y (m/s^2); in [0, :data:`MAX_GRAVITY_M_S2`] (0 switches gravity off)"""
 
     def __post_init__(self) -> None:
         if not isinstance(self.links, (list, tuple)) or len(self.links) == 0:
             raise ConfigError(f"ArmParams.links must be a non-empty list of LinkParams, got {self.links!r}")
         if not all(isinstance(link, LinkParams) for link in self.links):
             raise ConfigError("ArmParams.links must contain only LinkParams")
-        if not (math.isfinite(self.gravity_m_s2) and self.gravity_m_s2 >= 0):
-            raise ConfigError(f"ArmParams.gravity_m_s2 must be finite and >= 0, got {self.gravity_m_s2!r}")
+        if not (math.isfinite(self.gravity_m_s2) and 0 <= self.gravity_m_s2 <= MAX_GRAVITY_M_S2):
+            raise ConfigError(f"ArmParams.gravity_m_s2 must be in [0, {MAX_GRAVITY_M_S2:g}], got {self.gravity_m_s2!r}")

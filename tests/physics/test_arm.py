@@ -193,6 +193,14 @@ def test_link_params_validation():
         LinkParams(inertia_kgm2=-1.0)
     with pytest.raises(ValueError, match="links"):
         ArmParams(links=())
+    # bounded above, so that the swing's torque (m L^2 theta'' / 3) cannot overflow a float
+    with pytest.raises(ValueError, match=r"length_m must be a finite number in \(0, 1000\]"):
+        LinkParams(length_m=1e308)
+    with pytest.raises(ValueError, match="mass_kg"):
+        LinkParams(mass_kg=1e300)
+    with pytest.raises(ValueError, match="gravity_m_s2"):
+        ArmParams(gravity_m_s2=1e308)
+    assert LinkParams(length_m=1e3, mass_kg=1e6).length_m == 1e3
     link = LinkParams()
     assert link.com == 0.25 and link.inertia == pytest.approx(0.25 / 12)
 
