@@ -39,7 +39,7 @@ import torch
 from IPython.display import display
 
 from cerebtorch.analysis.script_figures import figures_to_files
-from cerebtorch.network.cerebellum import sample_release_step
+from cerebtorch.network.release import sample_release_step
 from cerebtorch.physics import flight_to_wall, good_window, outcome_names, release_state
 from cerebtorch.task.throwing import ThrowingConfig, ThrowingTask
 

@@ -3,16 +3,13 @@ r"""The paper's learner: B sets of Purkinje-cell weights that choose the release
 :meth:`CerebellarLearner.release_probability`: the swing -> mossy fibres -> granule/stellate
 traces (:mod:`cerebtorch.learners.granule_swings`) -> PC drive -> spikes -> the release PC's
 spike probability. :meth:`CerebellarLearner.learn`: the plasticity rule (``rule``, a plug-in of
-:mod:`cerebtorch.learners.rules`) changes every PC's weights in place: by default the self-timed
-release rule (:mod:`cerebtorch.learners.rules_self_timed`) for the release PC and the paper's AB–PF
-LTP for the state PCs; ``AbPfLtpParams`` is the paper's rule for every PC, with the CF discarding a
-miss's learning.
-
-It observes only what the paper's circuit receives: the mossy-fibre state during the swing, its
-own release command (AB), and after the throw the CF error and the too-high signal.
+:mod:`cerebtorch.learners.rules`; by default the self-timed release rule,
+:mod:`cerebtorch.learners.rules_self_timed`) changes every PC's weights in place. It observes only
+what the paper's circuit receives: the mossy-fibre state during the swing, its own release command
+(AB), and after the throw the CF error and the too-high signal.
 
 The execution backend is chosen in one place (:attr:`CerebellarLearner.backend`): ``reference``
-(``fast=False``: per-learner tensors, the torch neuron loop, the rule as written), ``grouped``
+(per-learner tensors, the torch neuron loop, the rule as written), ``grouped``
 (learners on the same swing share one product; what a GPU runs) or ``compiled`` (the numba CPU
 kernels). The tests hold the three to the same spikes, releases and weights.
 """
@@ -26,16 +23,17 @@ from typing import NamedTuple
 import torch
 
 from cerebtorch.learners.base import Learner, LearnerParams, TaskSpec
-from cerebtorch.learners.granule_swings import GranuleSwings
+from cerebtorch.learners.finite_memo import FiniteMemo
+from cerebtorch.learners.granule_swings import GranuleSwings, learners_by_swing
 from cerebtorch.learners.rules import RuleParams
 from cerebtorch.learners.rules_self_timed import SelfTimedParams
-from cerebtorch.network.backend import Backend, choose_backend
-from cerebtorch.network.compiled import row_threads
-from cerebtorch.network.cerebellum import (PurkinjeParams, purkinje_drive, purkinje_spikes, release_distribution,
-                                           release_distribution_and_output, spike_probability)
-from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.fast import (SwingEvents, all_finite_cpu, event_drive_cpu, learners_by_swing,
-                                     pack_swing_events)
+from cerebtorch.network.backend import Backend, choose_backend, note_fallback
+from cerebtorch.network.backend import row_threads
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.plasticity import all_finite
+from cerebtorch.network.purkinje import (PurkinjeParams, event_drive, pack_swing_events, purkinje_drive,
+                                         purkinje_spikes)
+from cerebtorch.network.release import release_distribution, release_distribution_and_output, spike_probability
 from cerebtorch.validation import ConfigError
 
 MAX_STATE_CELLS = 64
@@ -49,8 +47,7 @@ class CerebellarParams(LearnerParams):
     purkinje: PurkinjeParams = field(default_factory=PurkinjeParams)
     """Purkinje layer, AB signals and release sampling"""
     rule: RuleParams = field(default_factory=SelfTimedParams)
-    """the plasticity rule: the self-timed release rule (the default,
-    :class:`~cerebtorch.learners.rules_self_timed.SelfTimedParams`), the paper's AB-PF LTP with CF
+    """the plasticity rule: the self-timed release rule (the default), the paper's AB-PF LTP with CF
     forgetting (:class:`~cerebtorch.learners.rules.AbPfLtpParams`), or an ablation"""
 
     def check_task(self, task: TaskSpec) -> None:
@@ -88,6 +85,7 @@ class CerebellarLearner(Learner):
         self.encoder = MossyFibreEncoder(task.encoding, task.dt_s).to(device)
         self.swings = GranuleSwings(self.encoder, p, task, dtype)
         self._laid_out: dict = {}         # kernel layouts of the last trial's held swings (laid_out)
+        self._finite_memo = FiniteMemo()  # the weights' last finiteness verdict (finite)
         self.rule = params.rule.build()
         n_gc, n_sc, B = task.encoding.n_granule, task.encoding.n_stellate, n_learners
         self.register_buffer("w_exc", torch.zeros(B, n_gc, p.n_purkinje, dtype=dtype, device=device))
@@ -116,8 +114,7 @@ class CerebellarLearner(Learner):
         per device: a trial asks several times)."""
         device, memo = self.w_exc.device, self.__dict__.get("_backend_memo")
         if memo is None or memo[0] != device:
-            memo = self._backend_memo = (device, choose_backend(device, self.task_spec.fast,
-                                                                self.task_spec.compiled_kernels))
+            memo = self._backend_memo = (device, choose_backend(device, self.task_spec.backend))
         return memo[1]
 
     def clear_cache(self) -> None:
@@ -140,12 +137,15 @@ class CerebellarLearner(Learner):
         T = groups[0][0].t_s.shape[0]
         U = torch.empty(self.n_learners, T, self.n_purkinje, dtype=self.w_exc.dtype, device=self.device)
         normalise = self.purkinje.normalise
-        if backend is Backend.COMPILED and all(swing.events is not None for swing, _ in groups):
-            decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
-            swings, positions = self._swing_events(groups)
-            event_drive_cpu(swings, *learners_by_swing(groups, positions), self.w_exc, self.w_inh, decay,
-                            self.gain_exc, self.gain_inh, self.bias, normalise, U)
-            return U
+        if backend is Backend.COMPILED:
+            if all(swing.events is not None for swing, _ in groups):
+                decay = math.exp(-self.task_spec.dt_s / self.task_spec.encoding.trace_tau_s)
+                swings, positions = self._swing_events(groups)
+                event_drive(swings, learners_by_swing(groups, positions), (self.w_exc, self.w_inh),
+                            (self.gain_exc, self.gain_inh, self.bias), decay, normalise, U)
+                return U
+            note_fallback("encoding.mode", f"{self.task_spec.encoding.mode!r} gives no spike lists for the "
+                                           "compiled event-driven PC drive; it runs as grouped products")
         for swing, idx in groups:
             exc = _shared_product(swing.granule, self.w_exc[idx])                  # (n_g, T, n_pc)
             inh = _shared_product(swing.stellate, self.w_inh[idx])
@@ -155,7 +155,7 @@ class CerebellarLearner(Learner):
             U[idx] = self.gain_exc * exc - self.gain_inh * inh + self.bias
         return U
 
-    def _swing_events(self, groups) -> tuple[SwingEvents, list[int]]:
+    def _swing_events(self, groups) -> tuple[object, list[int]]:
         """The trial's swings laid out for one drive kernel call (:meth:`laid_out`)."""
         return self.laid_out("drive", groups, lambda swings: pack_swing_events(
             [(*s.events, *s.active_fibres(), s.inv_norm_granule, s.inv_norm_stellate) for s in swings]))
@@ -193,7 +193,7 @@ class CerebellarLearner(Learner):
 
     def purkinje_spikes(self, drive: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, T, n_pc) drive -> (spikes, margin), both (B, T, n_pc); each trial starts from rest
-        (:func:`cerebtorch.network.cerebellum.purkinje_spikes`). The rule's release-PC
+        (:func:`cerebtorch.network.purkinje.purkinje_spikes`). The rule's release-PC
         excitability, where it has one, is added to the release PC's drive first (in place)."""
         offset = self.rule.release_excitability()
         if offset is not None:
@@ -206,65 +206,42 @@ class CerebellarLearner(Learner):
         p = self.purkinje
         with row_threads(margin.shape[0]):      # row-wise ops: the same bits on any thread count
             spikes = spike_probability(margin[..., 0].to(torch.float64), p.release_noise_beta)
-            if with_output:
-                return release_distribution_and_output(spikes, p.release_floor)
-            return release_distribution(spikes, p.release_floor)
+            return (release_distribution_and_output if with_output else release_distribution)(spikes, p.release_floor)
 
     @torch.no_grad()
     def release_probability(self, batch) -> tuple[torch.Tensor, CerebellarContext]:
         """The learner's release distribution (B, T) for this trial's swings, and its context."""
         groups = self.groups(batch)
         spikes, margin = self.purkinje_spikes(self.drive(groups))                # (B, T, n_pc)
-        if self.rule.wants_output:
-            probs, output = self.release_from_margin(margin, with_output=True)
-            return probs, CerebellarContext(groups, spikes, margin, output)
-        return self.release_from_margin(margin), CerebellarContext(groups, spikes, margin)
+        probs, output = self.release_from_margin(margin, with_output=True) if self.rule.wants_output else (
+            self.release_from_margin(margin), None)
+        return probs, CerebellarContext(groups, spikes, margin, output)
 
     # ------------------------------------------------------------------ learning
     @torch.no_grad()
     def learn(self, batch, ctx: CerebellarContext, release_time_s: torch.Tensor, feedback) -> None:
-        """The rule's change for every PC, applied in place (the rule places the release command on
-        the release PC's AB, :meth:`~cerebtorch.learners.rules.PlasticityRule.command_centre`)."""
+        """The rule's change for every PC, applied in place."""
         self.rule.learn(self, ctx, release_time_s, feedback)
 
     def finite(self) -> torch.Tensor:
-        """(B,) True where every weight of the learner is finite.
-
-        On the compiled backend the full scan (~26 MB at B = 256: ~1 ms of memory traffic every
-        trial, which a second thread barely shortens) runs only when its last verdict may no longer
-        hold: some write to the weights was not checked. Every torch in-place op advances the
-        weights' version counters; the compiled LTP kernel checks the values it writes and hands
-        the verdict on (:meth:`remember_finite`). Code that writes the weights through a NumPy view
-        must advance the counters too (``torch.autograd.graph.increment_version``), as
-        :func:`~cerebtorch.network.fast.ltp_commit_cpu` does.
-        """
+        """(B,) True where every weight of the learner is finite; on the compiled backend scanned
+        only after a write nobody checked (:mod:`cerebtorch.learners.finite_memo`)."""
         if self.backend is Backend.COMPILED:
             known = self.finite_known()
             if known is None:
-                known = all_finite_cpu(self.w_exc, self.w_inh)
+                known = all_finite(self.w_exc, self.w_inh)
                 self.remember_finite(known)
             return known.clone()
         return torch.isfinite(self.w_exc).flatten(1).all(1) & torch.isfinite(self.w_inh).flatten(1).all(1)
 
     def finite_known(self) -> torch.Tensor | None:
-        """The (B,) verdict last given to :meth:`remember_finite`, if the weights are the same
-        tensors at the same versions since; else None (a scan is needed)."""
-        memo = getattr(self, "_finite_memo", None)
-        if memo is None or memo[0] != self._weights_key():
-            return None
-        return memo[1]
+        """The (B,) verdict last given to :meth:`remember_finite`, if nothing has written the
+        weights since; else None (a scan is needed)."""
+        return self._finite_memo.known((self.w_exc, self.w_inh))
 
     def remember_finite(self, verdict: torch.Tensor) -> None:
         """Record ``verdict`` (B,) as the finiteness of the weights as they are now."""
-        key = self._weights_key()
-        self._finite_memo = None if key is None else (key, verdict)
-
-    def _weights_key(self) -> tuple | None:
-        """Which weight tensors these are and at which versions (no reference held, so the learner
-        still pickles); None for inference-mode tensors, which keep no version counter."""
-        if self.w_exc.is_inference() or self.w_inh.is_inference():
-            return None
-        return tuple((id(w), w.data_ptr(), w._version) for w in (self.w_exc, self.w_inh))
+        self._finite_memo.remember((self.w_exc, self.w_inh), verdict)
 
     # ------------------------------------------------------------------ what the loggers read
     def trial_spikes(self, context: CerebellarContext) -> torch.Tensor:

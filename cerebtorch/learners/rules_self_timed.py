@@ -9,15 +9,15 @@ trial on the batched tensors (B, ...), no gradient:
 1. **Output matching, timed by the release** (CF silent: the throw was kept). With
    :math:`\hat p` the PC's noise-free release distribution, :math:`\hat e` a Gaussian kernel of
    width ``teacher_sigma_s`` around the release and :math:`q = \mu\hat e + (1-\mu)\,
-   \mathrm{normalise}(\hat e\hat p)` (:func:`~cerebtorch.network.release_matching.gated_teacher`),
+   \mathrm{normalise}(\hat e\hat p)` (:func:`~cerebtorch.learners.release_matching.gated_teacher`),
    each synapse moves by its PSP times the error :math:`q - \hat p`
-   (:func:`~cerebtorch.network.release_matching.matching_update`): PF x teacher is LTP, PF x the
+   (:func:`~cerebtorch.learners.release_matching.matching_update`): PF x teacher is LTP, PF x the
    PC's own output is LTD, a delta rule whose fixed point is an output with the teacher's moments.
    The timing comes from the PC's own spike, not from the release command on its AB, so an AB
    that leads or lags the release (``purkinje.release_ab_lead_s``) does not move what is learned.
 2. **A step scaled by the PC's uncertainty**: rate :math:`\rho + \kappa u` with
    :math:`u = \max(0, \log(\max\hat e / \max\hat p))`
-   (:func:`~cerebtorch.network.release_matching.uncertainty`): one kept throw concentrates an
+   (:func:`~cerebtorch.learners.release_matching.uncertainty`): one kept throw concentrates an
    untrained PC's output on it (the paper's one-shot learning), a trained PC averages kept throws.
    The rise of the margin at the release is capped so that the PC stays ``cap_nats`` escape-noise
    widths below threshold there (it reads out through escape noise, never by crossing threshold).
@@ -41,10 +41,9 @@ import math
 import numpy as np
 import torch
 
+from cerebtorch.learners import release_matching as matching
 from cerebtorch.learners.rules import AbPfLtp, AbPfLtpParams
-from cerebtorch.network import matching_kernel as kernel
-from cerebtorch.network import release_matching as matching
-from cerebtorch.network.backend import Backend
+from cerebtorch.network.backend import Backend, kernels
 from cerebtorch.validation import check_positive, check_range
 
 
@@ -135,7 +134,7 @@ class SelfTimedRelease(AbPfLtp):
         """What the release PC learns from this trial, per learner: ``(error (B, T) float64, rate (B,)
         float64 signed (+ kept, - CF LTD), release step (B,) int64, room (B,) float64)``: the room is
         how far (threshold units) a kept throw may raise the margin at the release step. The
-        teacher lives in a window around the release (:func:`~cerebtorch.network.release_matching.kernel_window`)."""
+        teacher lives in a window around the release (:func:`~cerebtorch.learners.release_matching.kernel_window`)."""
         q, p, dt = self.params, learner.purkinje, learner.task_spec.dt_s
         beta = p.release_noise_beta
         t = context.groups[0][0].t_s
@@ -186,7 +185,7 @@ class SelfTimedRelease(AbPfLtp):
         learner.w_exc[idx, :, 0] = (learner.w_exc[idx, :, 0] + scale * dw_e).clamp_(0.0, 1.0)
         learner.w_inh[idx, :, 0] = (learner.w_inh[idx, :, 0] + scale * dw_i).clamp_(0.0, 1.0)
 
-    def active_features(self, learner, swing) -> tuple[kernel.ActiveFeatures, float, tuple]:
+    def active_features(self, learner, swing) -> tuple:
         """The PSPs of a swing's active fibres for the compiled commit, its ``k_bar``, and the
         tensors behind the NumPy views (kept alive with them); kept while the swing is cached."""
         hit = self._active.get(id(swing))
@@ -197,19 +196,20 @@ class SelfTimedRelease(AbPfLtp):
         if p.normalise:
             tr_e, tr_i = tr_e * swing.inv_norm_granule[:, None], tr_i * swing.inv_norm_stellate[:, None]
         decay = math.exp(-dt / p.neuron.tau_membrane_s)
-        psi_e, psi_i = kernel.membrane_features_cpu(tr_e, decay), kernel.membrane_features_cpu(tr_i, decay)
+        psi_e, psi_i = matching.membrane_features_cpu(tr_e, decay), matching.membrane_features_cpu(tr_i, decay)
         k_bar = matching.mean_kernel(psi_e, psi_i, p.release_excitatory_gain, p.release_inhibitory_gain)
-        held = (act_e.contiguous(), psi_e, *kernel.live_steps(psi_e), act_i.contiguous(), psi_i,
-                *kernel.live_steps(psi_i))
-        out = (kernel.ActiveFeatures(*(x.numpy() for x in held)), k_bar, held)
+        held = (act_e.contiguous(), psi_e, *matching.live_steps(psi_e), act_i.contiguous(), psi_i,
+                *matching.live_steps(psi_i))
+        out = (kernels().release_matching.ActiveFeatures(*(x.numpy() for x in held)), k_bar, held)
         if learner.swings.is_cached(swing):
             self._active[id(swing)] = (swing, out)
         return out
 
     def _learn_compiled(self, learner, context, release_time_s, cf_error) -> None:
         """:meth:`errors`, :meth:`_commit_group` and the excitability step of every learner in one
-        compiled call per swing (:func:`~cerebtorch.network.matching_kernel.learn_cpu`)."""
+        compiled call per swing (:func:`~cerebtorch.learners.release_matching.learn_cpu`)."""
         q, p, dt = self.params, learner.purkinje, learner.task_spec.dt_s
+        kernel = kernels().release_matching
         t_s = context.groups[0][0].t_s
         no_error = torch.zeros(learner.n_learners, dtype=torch.bool)
         trial = kernel.Trial(t_s.contiguous().numpy(), context.output.contiguous().numpy(), context.margin.numpy(),
@@ -224,8 +224,8 @@ class SelfTimedRelease(AbPfLtp):
             features, k_bar, _ = self.active_features(learner, swing)
             gains = kernel.Gains(p.release_noise_beta / k_bar, p.release_excitatory_gain, p.release_inhibitory_gain)
             learners = idx.cpu().numpy().astype(np.int64, copy=False)
-            finite = kernel.learn_cpu(features, trial, rule, gains, learners, learner.w_exc, learner.w_inh,
-                                      self.excitability)
+            finite = matching.learn_cpu(features, trial, rule, gains, learners, learner.w_exc, learner.w_inh,
+                                        self.excitability)
             if known is not None:
                 known.numpy()[learners] &= finite
         if known is not None:                 # only the kernel wrote, and it checked what it wrote

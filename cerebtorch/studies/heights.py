@@ -57,7 +57,7 @@ def heights_config(heights_m=HEIGHTS_M, per: str = "trial", sense_height: bool =
     (``learner.purkinje.release_ab_lead_s``, 0 in the paper)."""
     from cerebtorch.learners.cerebellar import CerebellarParams
     from cerebtorch.learners.rules import AbPfLtpParams
-    from cerebtorch.network.cerebellum import PurkinjeParams
+    from cerebtorch.network.purkinje import PurkinjeParams
     from cerebtorch.task.targets import TargetHeights
     from cerebtorch.task.throwing import ThrowingConfig
 

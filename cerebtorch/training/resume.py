@@ -19,6 +19,7 @@ import torch
 
 from cerebtorch.runfiles.safe_load import safe_torch_load
 from cerebtorch.runfiles.trials import RunFileError
+from cerebtorch.runfiles.upgrades import upgrade_fingerprint
 from cerebtorch.task.config_io import config_to_dict
 from cerebtorch.training.checkpoint_io import META_KEY, verify_integrity
 
@@ -88,7 +89,7 @@ def _check_config(path: Path, meta, model, allow_config_change: bool) -> None:
     named (or a warning, with ``allow_config_change``)."""
     if not (isinstance(meta, dict) and isinstance(meta.get("model"), dict) and meta["model"]):
         return
-    diff = config_differences(meta["model"], model_fingerprint(model))
+    diff = config_differences(upgrade_fingerprint(meta["model"]), model_fingerprint(model))
     if diff and not allow_config_change:
         shown = "; ".join(diff[:6]) + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
         raise RunFileError(f"{path}: written for another model config ({shown}); resume with the "

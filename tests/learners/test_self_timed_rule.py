@@ -17,9 +17,9 @@ from cerebtorch.learners.cerebellar import CerebellarParams
 from cerebtorch.learners.rules import AbPfLtpParams
 from cerebtorch.learners.rules_matched import MatchedParams
 from cerebtorch.learners.rules_self_timed import SelfTimedParams
-from cerebtorch.network import release_matching as matching
-from cerebtorch.network.cerebellum import PurkinjeParams
-from cerebtorch.network.matching_kernel import membrane_features_cpu
+from cerebtorch.learners import release_matching as matching
+from cerebtorch.learners.release_matching import membrane_features_cpu
+from cerebtorch.network.purkinje import PurkinjeParams
 from cerebtorch.physics.swings import swing_times
 from cerebtorch.physics.window import good_window
 from cerebtorch.task.config import NoiseParams
@@ -84,7 +84,7 @@ def test_it_is_the_default_rule():
 def test_the_compiled_commit_is_the_torch_path(noise, dtype):
     B, N = (6, 12) if noise.sensory_sd == 0 else (3, 5)     # one-off swings: the torch path builds each in full
     a = ThrowingTask(config(noise=noise, dtype=dtype), n_learners=B, seed=2)
-    b = ThrowingTask(config(noise=noise, dtype=dtype, compiled_kernels=False), n_learners=B, seed=2)
+    b = ThrowingTask(config(noise=noise, dtype=dtype, backend="grouped"), n_learners=B, seed=2)
     tol = dict(rtol=1e-4, atol=1e-5) if dtype == "float32" else dict(rtol=1e-9, atol=1e-11)
     for _ in range(N):
         ra, rb = a.trial(), b.trial()

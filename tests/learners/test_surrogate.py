@@ -11,8 +11,8 @@ import torch
 from cerebtorch.learners.surrogate import SurrogateLearner, SurrogateParams
 from cerebtorch.learners.surrogate_cf import SurrogateCfLearner, SurrogateCfParams
 from cerebtorch.learners.surrogate_spike import release_pc_run, surrogate_antiderivative, surrogate_spike
-from cerebtorch.network.cerebellum import release_distribution, spike_probability
-from cerebtorch.network.neurons import AdaptiveThresholdParams, adaptive_threshold_margin, adaptive_threshold_step
+from cerebtorch.network.release import release_distribution, spike_probability
+from cerebtorch.network.adaptive_threshold import AdaptiveThresholdParams, adaptive_threshold_margin, adaptive_threshold_step
 from cerebtorch.physics.arm import ArmParams, LinkParams
 from cerebtorch.physics.swings import TwoLinkSwing
 from cerebtorch.physics.window import good_window
@@ -54,9 +54,9 @@ def test_forward_spikes_are_the_adaptive_threshold_neurons(dtype, reset):
 
 def test_release_distribution_is_the_cerebellar_learners_for_the_same_weights():
     """Same release-PC weights in both learners -> the same release distribution."""
-    cfg = ThrowingConfig(dtype="float64", fast=False)
+    cfg = ThrowingConfig(dtype="float64", backend="reference")
     cereb = ThrowingTask(cfg, n_learners=2, seed=0).learner
-    surr = ThrowingTask(ThrowingConfig(dtype="float64", fast=False, learner=SurrogateParams()),
+    surr = ThrowingTask(ThrowingConfig(dtype="float64", backend="reference", learner=SurrogateParams()),
                         n_learners=2, seed=0)
     g = torch.Generator().manual_seed(4)
     with torch.no_grad():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import logging
 import math
 import pkgutil
 import sys
@@ -22,10 +23,11 @@ import torch
 
 import cerebtorch.network
 from cerebtorch.network.backend import Backend, choose_backend
-from cerebtorch.network.cerebellum import PurkinjeParams, purkinje_spikes
-from cerebtorch.network.encoding import EncodingParams, MossyFibreEncoder
-from cerebtorch.network.neuron_model import NeuronModel, NeuronPopulation, neuron_params_classes
-from cerebtorch.network.traces import exponential_filter
+from cerebtorch.network.purkinje import PurkinjeParams, purkinje_spikes
+from cerebtorch.network.encoding import EncodingParams
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.neuron_model import NeuronModel, neuron_params_classes
+from cerebtorch.network.pf_traces import exponential_filter
 from cerebtorch.validation import ConfigError
 
 DT = 1e-3
@@ -134,25 +136,37 @@ def test_constant_drive_interval_where_the_model_has_a_closed_form(cls):
 
 
 @pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
-def test_module_shell_steps_equal_run_and_reset(cls):
+def test_a_run_continued_from_its_state_equals_one_run_on_every_backend(cls):
+    """The state a run ends in is the state to continue from: two runs in a row give one run's
+    spikes, on the reference and the compiled backend, without changing the caller's state."""
     p, model = cls(), cls.model
     drive = _random_drive((2, 60, 4), torch.float32, seed=4)
-    expected, _, _ = model.run(drive, p, DT)
-    shell = NeuronPopulation(4, p, DT, batch=2)
-    assert torch.equal(torch.stack([shell(drive[:, t]) for t in range(60)], 1), expected)
-    shell.reset_state()
-    assert torch.equal(shell.run_steps(drive[:, :25]), expected[:, :25])
-    assert torch.equal(shell.run_steps(drive[:, 25:], Backend.COMPILED), expected[:, 25:])
+    expected, end, _ = model.run(drive, p, DT)
+    for backend in (Backend.REFERENCE, Backend.COMPILED):
+        first, middle, _ = model.run(drive[:, :25], p, DT, backend=backend)
+        kept = [t.clone() for t in middle]
+        second, last, _ = model.run(drive[:, 25:], p, DT, middle, backend)
+        assert torch.equal(torch.cat([first, second], 1), expected)
+        assert all(torch.equal(a, b) for a, b in zip(last, end))
+        assert all(torch.equal(a, b) for a, b in zip(middle, kept))
 
 
-def test_choose_backend_reproduces_the_config_rules():
-    assert choose_backend("cpu", fast=False, compiled_kernels=True) is Backend.REFERENCE
-    assert choose_backend("cuda", fast=False, compiled_kernels=True) is Backend.REFERENCE
-    assert choose_backend("cpu", fast=True, compiled_kernels=True) is Backend.COMPILED
-    assert choose_backend("cpu", fast=True, compiled_kernels=False) is Backend.GROUPED
-    assert choose_backend(torch.device("cuda", 0), fast=True, compiled_kernels=True) is Backend.GROUPED
-    with pytest.raises(ConfigError, match="fast"):
-        choose_backend("cpu", fast="yes", compiled_kernels=True)
+def test_choose_backend_follows_the_switch_and_the_device(caplog):
+    """``auto`` is compiled on the CPU and grouped elsewhere; ``reference`` and ``grouped`` hold on
+    every device; ``compiled`` on a GPU runs grouped and says so once, in one line."""
+    for device in ("cpu", "cuda", torch.device("cuda", 0)):
+        assert choose_backend(device, "reference") is Backend.REFERENCE
+        assert choose_backend(device, "grouped") is Backend.GROUPED
+    assert choose_backend("cpu") is Backend.COMPILED and choose_backend("cpu", "compiled") is Backend.COMPILED
+    assert choose_backend("cuda", "auto") is Backend.GROUPED
+    assert not caplog.records                               # no fallback so far: every setting was served
+    with caplog.at_level(logging.WARNING, logger="cerebtorch"):
+        assert choose_backend("cuda:1", "compiled") is Backend.GROUPED
+        assert choose_backend("cuda:1", "compiled") is Backend.GROUPED
+    said = [r.getMessage() for r in caplog.records]
+    assert len(said) == 1 and "\n" not in said[0] and said[0].startswith("backend: 'compiled' runs on the CPU only")
+    with pytest.raises(ConfigError, match="backend must be one of"):
+        choose_backend("cpu", "fast")
 
 
 # --------------------------------------------------------------------------- the test-only model

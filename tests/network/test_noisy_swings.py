@@ -1,4 +1,4 @@
-"""Noisy (one-off) swings: the fast path gives what the straightforward path gives, on the same seed."""
+"""Noisy (one-off) swings: the compiled backend gives what the reference gives, on the same seed."""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from cerebtorch.network.cerebellum import inverse_norm
-from cerebtorch.network.encoding import MossyFibreEncoder
-from cerebtorch.network.events import spike_events
-from cerebtorch.network.neurons import adaptive_threshold_run_cpu, initial_state, swing_traces_cpu
-from cerebtorch.network.traces import exponential_filter_cpu
+from cerebtorch.network.purkinje import inverse_norm
+from cerebtorch.network.mossy_fibres import MossyFibreEncoder
+from cerebtorch.network.pf_traces import spike_events
+from cerebtorch.network.adaptive_threshold import initial_state
+from cerebtorch.network.pf_traces import exponential_filter_cpu
 from cerebtorch.physics.arm import ArmParams, LinkParams, SerialArm
 from cerebtorch.network.backend import Backend
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
@@ -63,8 +63,8 @@ def test_fused_swing_kernel_equals_neurons_then_filter_then_spike_lists():
     mossy = noisy_mossy(3, seed=2).float()
     drive = enc.drive_by_pair(mossy, "granule")
     p = enc.params.granule_neuron
-    traces, events = swing_traces_cpu(drive, p, 0.001, enc.params.trace_tau_s)
-    spikes, _ = adaptive_threshold_run_cpu(drive, p, 0.001, initial_state(drive.shape[::2], p, drive.dtype))
+    traces, events = p.model.compiled_swing_traces(drive, p, 0.001, enc.params.trace_tau_s)
+    spikes, _, _ = p.model.compiled_run(drive, p, 0.001, initial_state(drive.shape[::2], p, drive.dtype), False)
     assert spikes.sum() > 0
     assert torch.equal(traces, exponential_filter_cpu(spikes, enc.params.trace_tau_s, 0.001))
     for b in range(3):
@@ -86,12 +86,12 @@ def test_batched_one_off_swings_equal_one_at_a_time():
 
 
 @pytest.mark.parametrize("noise", [dict(sensory_sd=0.03), dict(motor_sd_nm=3.0)])
-def test_noisy_fast_path_equals_straightforward_path(noise):
-    """Same seed, fast vs ``config.fast=False`` (torch neuron loop, reference drive and plasticity):
-    same spikes and releases every trial, weights to float64 rounding."""
+def test_noisy_compiled_backend_equals_the_reference(noise):
+    """Same seed, ``backend: compiled`` vs ``reference`` (torch neuron loop, reference drive and
+    plasticity): same spikes and releases every trial, weights to float64 rounding."""
     cfg = dict(dtype="float64", noise=NoiseParams(**noise))
-    fast = ThrowingTask(ThrowingConfig(**cfg, fast=True), n_learners=2, seed=7)
-    slow = ThrowingTask(ThrowingConfig(**cfg, fast=False), n_learners=2, seed=7)
+    fast = ThrowingTask(ThrowingConfig(**cfg, backend="compiled"), n_learners=2, seed=7)
+    slow = ThrowingTask(ThrowingConfig(**cfg, backend="reference"), n_learners=2, seed=7)
     for k in range(4):
         a, b = fast.trial(), slow.trial()
         assert torch.equal(a.spikes, b.spikes), f"trial {k}: PC spikes differ"

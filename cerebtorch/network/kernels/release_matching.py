@@ -1,7 +1,8 @@
-r"""Compiled CPU twin of the self-timed release rule's release-PC learning
+r"""The compiled twins of :mod:`cerebtorch.learners.release_matching`: the PSP filter, and the
+self-timed release rule's release-PC learning
 (:meth:`cerebtorch.learners.rules_self_timed.SelfTimedRelease.errors`,
 :meth:`~cerebtorch.learners.rules_self_timed.SelfTimedRelease._commit_group` and the excitability
-step), one learner per iteration: the teacher in its window, the uncertainty and the signed rate,
+step) one learner per iteration: the teacher in its window, the uncertainty and the signed rate,
 the error over the swing and its support, the sums :math:`D_j = \sum_t e(t)\,\psi_j(t)` of the
 error with the PSP of each fibre live in that support (the swing's active fibres only: a silent
 fibre's PSP is zero), the margin change they give at the release step, the rate capped there, the
@@ -17,15 +18,14 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-import torch
 
-from cerebtorch.network.compiled import compile_kernel, kernel_thread_budget, pick_kernel
+from cerebtorch.network.kernels.runtime import compile_kernel, pick
 
 
 class ActiveFeatures(NamedTuple):
     """One swing's PSP features of its active fibres: indices (n,) int64 ascending, PSPs (T, n),
     and each fibre's live steps ``[first, last]`` (n,) int64, outside which its PSP is below
-    the dtype's epsilon times its own peak (:func:`live_steps`)."""
+    the dtype's epsilon times its own peak (:func:`cerebtorch.learners.release_matching.live_steps`)."""
 
     granule: np.ndarray
     psi_granule: np.ndarray
@@ -76,15 +76,6 @@ class Gains(NamedTuple):
     scale: float
     excitatory: float
     inhibitory: float
-
-
-def live_steps(psi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """First and last step (n,) int64 at which each fibre's PSP (T, n) is at least the dtype's
-    epsilon times its own peak: a sum over other steps changes that fibre's synapse by less than
-    its rounding."""
-    live = psi >= torch.finfo(psi.dtype).eps * psi.amax(0, keepdim=True)
-    T = psi.shape[0]
-    return live.to(torch.uint8).argmax(0), T - 1 - live.flip(0).to(torch.uint8).argmax(0)
 
 
 def _learn_kernel_py(features, trial, rule, gains, learners, w_exc, w_inh, excitability, finite):
@@ -159,7 +150,7 @@ def _teaching(trial, rule, b, T):
 @numba.njit(inline="always")
 def _support(error, tolerance):
     """``[lo, hi)``: the first and one past the last step whose |error| is at least ``tolerance``
-    times the largest and above 0 (:func:`cerebtorch.network.release_matching.learner_supports`)."""
+    times the largest and above 0 (:func:`cerebtorch.learners.release_matching.learner_supports`)."""
     largest = 0.0
     for t in range(error.shape[0]):
         largest = max(largest, abs(error[t]))
@@ -225,30 +216,19 @@ def _membrane_kernel_py(x, out, decay, one_minus_decay):
 _membrane_kernel = compile_kernel(_membrane_kernel_py)
 
 
-def membrane_features_cpu(traces: torch.Tensor, decay: float) -> torch.Tensor:
-    r"""The PSPs (T, n) of PF inputs (T, n), ``psi_t = d psi_{t-1} + (1 - d) x_t`` from
-    ``psi_0 = x_0``: the compiled twin of :func:`cerebtorch.network.release_matching.membrane_features`
-    (float64 state, cast on store)."""
-    x = traces.detach().contiguous()
-    out = torch.empty_like(x)
-    with kernel_thread_budget():
-        pick_kernel(_membrane_kernel, x.shape[1] // 64)(x.numpy(), out.numpy(), float(decay), float(1.0 - decay))
+def membrane(x: np.ndarray, decay: float) -> np.ndarray:
+    """The PSPs (T, n) of inputs ``x`` (T, n), ``psi_t = d psi_{t-1} + (1 - d) x_t`` from ``psi_0 = x_0``
+    (float64 state, stored in ``x``'s dtype)."""
+    out = np.empty_like(x)
+    pick(_membrane_kernel, x.shape[1] // 64)(x, out, float(decay), float(1.0 - decay))
     return out
 
 
-def learn_cpu(features: ActiveFeatures, trial: Trial, rule: Rule, gains: Gains, learners: np.ndarray,
-              w_exc: torch.Tensor, w_inh: torch.Tensor, excitability: torch.Tensor) -> np.ndarray:
-    """The self-timed release-PC learning of learners ``learners`` (n,) on one swing, committed in
-    place into the release PC's column of ``w_exc`` (B, n_gc, n_pc) and ``w_inh`` (B, n_sc, n_pc)
-    and into ``excitability`` (B,). Returns (n,) bool: True where every weight written is finite.
-    The tensors are written through NumPy views, so their version counters are advanced here, as
-    a torch op's would be."""
+def learn(features: ActiveFeatures, trial: Trial, rule: Rule, gains: Gains, learners: np.ndarray,
+          w_exc: np.ndarray, w_inh: np.ndarray, excitability: np.ndarray) -> np.ndarray:
+    """The self-timed release-PC learning of learners ``learners`` (n,) on one swing, in place into
+    the release PC's column of ``w_exc`` (B, n_gc, n_pc), ``w_inh`` (B, n_sc, n_pc) and into
+    ``excitability`` (B,); (n,) bool: True where every weight written is finite."""
     finite = np.empty(len(learners), np.bool_)
-    try:
-        with kernel_thread_budget():
-            pick_kernel(_learn_kernel, len(learners))(features, trial, rule, gains, learners, w_exc.numpy(),
-                                                      w_inh.numpy(), excitability.numpy(), finite)
-    finally:
-        for tensor in (w_exc, w_inh, excitability):
-            torch.autograd.graph.increment_version(tensor)
+    pick(_learn_kernel, len(learners))(features, trial, rule, gains, learners, w_exc, w_inh, excitability, finite)
     return finite

@@ -35,7 +35,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
+
+from cerebtorch.network.backend import kernel_thread_budget, kernels
 
 
 def membrane_features(traces: torch.Tensor, tau_membrane_s: float, dt_s: float) -> torch.Tensor:
@@ -148,3 +151,34 @@ def learner_supports(error: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     hi = T - inside.flip(-1).to(torch.uint8).argmax(-1)
     zero = torch.zeros_like(lo)
     return torch.where(any_inside, lo, zero), torch.where(any_inside, hi, zero)
+
+
+# ---------------------------------------------------------------------------- the compiled twins (CPU)
+def live_steps(psi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """First and last step (n,) int64 at which each fibre's PSP (T, n) is at least the dtype's
+    epsilon times its own peak: a sum over other steps changes that fibre's synapse by less than
+    its rounding."""
+    live = psi >= torch.finfo(psi.dtype).eps * psi.amax(0, keepdim=True)
+    T = psi.shape[0]
+    return live.to(torch.uint8).argmax(0), T - 1 - live.flip(0).to(torch.uint8).argmax(0)
+
+
+def membrane_features_cpu(traces: torch.Tensor, decay: float) -> torch.Tensor:
+    """:func:`membrane_features` by its compiled twin (``decay`` = exp(-dt / tau_m)), on the CPU."""
+    with kernel_thread_budget():
+        return torch.from_numpy(kernels().release_matching.membrane(traces.detach().contiguous().numpy(), decay))
+
+
+def learn_cpu(features, trial, rule, gains, learners: np.ndarray, w_exc: torch.Tensor, w_inh: torch.Tensor,
+              excitability: torch.Tensor) -> np.ndarray:
+    """The self-timed release-PC learning of learners ``learners`` (n,) on one swing by its compiled
+    twin (:mod:`cerebtorch.network.kernels.release_matching`), in place into ``w_exc``, ``w_inh``
+    and ``excitability``; (n,) bool, True where every weight written is finite. The tensors are
+    written through NumPy views, so their version counters are advanced here, as a torch op's would be."""
+    try:
+        with kernel_thread_budget():
+            return kernels().release_matching.learn(features, trial, rule, gains, learners, w_exc.numpy(),
+                                                    w_inh.numpy(), excitability.numpy())
+    finally:
+        for tensor in (w_exc, w_inh, excitability):
+            torch.autograd.graph.increment_version(tensor)
