@@ -33,7 +33,8 @@ TWO_LINK = {
             ["theta", "torque"], ["theta_dot", "torque"], ["theta2", "theta2_dot"])],
     },
     "learner": {"class_path": "cerebtorch.learners.cerebellar.CerebellarParams",
-                "init_args": {"purkinje": {"release_ab_lead_s": 0.003}}},
+                "init_args": {"purkinje": {"release_ab_lead_s": 0.003},
+                              "rule": {"class_path": "cerebtorch.learners.rules.AbPfLtpParams"}}},
 }
 """the two-link model of configs/two_link.yaml (``model.config``; a test holds them equal)"""
 

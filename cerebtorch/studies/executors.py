@@ -3,7 +3,7 @@
 Both run a condition as :func:`run_in_worker` does: the condition's function on one CPU thread
 (torch and the compiled kernels; the condition's cost is measured in that single-thread process)
 and give back an envelope, ``{"result", "wall_s", "cpu_s", "host", "code"}``, as each condition
-finishes (:meth:`map_unordered`), in whatever order they finish.
+finishes (``map_unordered``), in whatever order they finish.
 
 - :class:`LocalExecutor`: ``--jobs 1`` runs the conditions one after another in this process;
   ``--jobs N`` in N spawned worker processes.
@@ -13,7 +13,7 @@ finishes (:meth:`map_unordered`), in whatever order they finish.
   Ray runs with usage reporting off (``RAY_USAGE_STATS_ENABLED=0`` unless set) and no dashboard.
 
 Ray is an optional extra (``pip install 'cerebtorch[scale]'``); without it ``--executor ray`` is
-refused in one line (:data:`RAY_HINT`).
+refused in one line (``RAY_HINT``).
 """
 
 from __future__ import annotations

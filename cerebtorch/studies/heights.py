@@ -37,7 +37,7 @@ def heights_encoding(sense_height: bool = True):
     """The paper's layout plus granule cells over (height, θ) and (height, θ̇), 7 x 60 each, and
     stellate cells over (height, θ), 7 x 12: cells tuned to one height (0.5 m apart, so the
     study's heights, 1 m apart, overlap at exp(-2)); an
-    :class:`~cerebtorch.network.encoding_params.EncodingParams`."""
+    :class:`~cerebtorch.network.encoding.EncodingParams`."""
     from cerebtorch.network.encoding import PAIRS, EncodingParams, FieldGrid, MossyVariable, default_variables
 
     variables = default_variables()

@@ -1,6 +1,6 @@
 """Noise study report: the figures, the Markdown table, the study's files, and merging runs.
 
-A study is the dict :func:`cerebtorch.studies.noise_conditions.run_study` returns plus the run's
+A study is the dict :func:`cerebtorch.studies.noise_conditions.assemble` returns plus the run's
 metadata (command, sizes, CPU time); it is written as ``noise_study.json`` (strict JSON: NaN and
 infinities as null), ``noise_table.md``, ``noise_summary.png`` and ``noise_edge_distance.png``.
 """

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from cerebtorch.learners.rules import release_window
+from cerebtorch.learners.ab_ltp import release_window
+from cerebtorch.learners.cerebellar import CerebellarParams
+from cerebtorch.learners.rules import AbPfLtpParams
 from cerebtorch.network.plasticity import ltp_commit, pack_ltp_swings
 from cerebtorch.task.throwing import NoiseParams, ThrowingConfig, ThrowingTask
 
@@ -27,7 +29,9 @@ def test_active_fibres_are_those_that_spike(noise):
 
 
 def _task_with_learning(n: int = 4) -> ThrowingTask:
-    task = ThrowingTask(ThrowingConfig(), n_learners=n, seed=2)
+    # the paper's rule, whose LTP kernel this file checks; its learners here share one swing
+    config = ThrowingConfig(learner=CerebellarParams(rule=AbPfLtpParams()))
+    task = ThrowingTask(config, n_learners=n, seed=2)
     for _ in range(6):
         task.trial()
     return task

@@ -206,7 +206,9 @@ def test_the_trial_runs_its_release_blocks_on_the_kernels_threads(monkeypatch, k
             return fn(*args, **kwargs)
         return run
 
-    monkeypatch.setattr(cerebellar, "release_distribution", spy("distribution", cerebellar.release_distribution))
+    # the default rule reads the release PC's output too, so the trial takes the _and_output form
+    for name in ("release_distribution", "release_distribution_and_output"):
+        monkeypatch.setattr(cerebellar, name, spy("distribution", getattr(cerebellar, name)))
     monkeypatch.setattr(throwing, "sample_release_step", spy("sampling", throwing.sample_release_step))
     threads.set_kernel_threads(kernel_threads)
     task = ThrowingTask(ThrowingConfig(), n_learners=4, seed=0)

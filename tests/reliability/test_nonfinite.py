@@ -58,7 +58,9 @@ class _Inject(pl.Callback):
 
     def on_train_batch_start(self, trainer, module, batch, batch_idx):
         if int(module.task.trial_count) == self.at:
-            module.task.learner.w_inh[self.learner, 0, 0] = float("inf")
+            # NaN, not inf: the self-timed rule clips its weights to their bounds, which turns an inf
+            # into a bound before the check; a NaN passes through a clip and must be caught
+            module.task.learner.w_inh[self.learner, 0, 0] = float("nan")
 
 
 def _fit(tmp_path, policy: str):

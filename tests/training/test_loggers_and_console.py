@@ -58,7 +58,7 @@ def test_csv_logger_gets_the_scalars_and_the_final_metrics(csv_run):
     assert final["final/hit_rate_last100"].iloc[0] == pytest.approx(df.hit.mean(), abs=1e-6)
     assert (metrics.dropna(subset=["health/active_learners"])["health/active_learners"] == 2).all()
     hparams = (log_dir / "hparams.yaml").read_text()
-    assert "learner: CerebellarParams" in hparams and "learner.rule: AbPfLtpParams" in hparams
+    assert "learner: CerebellarParams" in hparams and "learner.rule: SelfTimedParams" in hparams          # the default rule (tiny.yaml names none)
     assert "n_learners: 2" in hparams and "seed: 0" in hparams
 
 

@@ -1,7 +1,7 @@
 r"""The compiled twins of :mod:`cerebtorch.learners.release_matching`: the PSP filter, and the
 self-timed release rule's release-PC learning
 (:meth:`cerebtorch.learners.rules_self_timed.SelfTimedRelease.errors`,
-:meth:`~cerebtorch.learners.rules_self_timed.SelfTimedRelease._commit_group` and the excitability
+``SelfTimedRelease._commit_group`` and the excitability
 step) one learner per iteration: the teacher in its window, the uncertainty and the signed rate,
 the error over the swing and its support, the sums :math:`D_j = \sum_t e(t)\,\psi_j(t)` of the
 error with the PSP of each fibre live in that support (the swing's active fibres only: a silent
