@@ -49,6 +49,15 @@ def test_the_set_is_the_folders_configs_and_names_are_checked(tmp_path):
     assert {"surrogate", "surrogate_cf", "cerebellum", "gradient", "reinforce"} <= names
 
 
+def test_each_comparison_config_writes_its_run_under_its_own_name():
+    """The study finds a model's run at runs/compare/<file stem>: two configs with one run.name
+    would overwrite each other's runs."""
+    import yaml
+
+    for path in sorted((ROOT / "configs" / "compare").glob("*.yaml")):
+        assert yaml.safe_load(path.read_text())["run"]["name"] == path.stem, path.name
+
+
 def test_paths_default_to_the_checkout_only_inside_one(tmp_path, monkeypatch, capsys):
     assert find_checkout(ROOT / "cerebtorch" / "studies") == ROOT
     assert find_checkout(tmp_path) is None

@@ -28,5 +28,5 @@ trainer:
     - {class_path: cerebtorch.training.callbacks.RunCheckpoint, init_args: {every_n_trials: 100}}
 run:
   root: runs/compare
-  name: matched
+  name: self_timed
   figures: false
