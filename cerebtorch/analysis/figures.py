@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 
 from cerebtorch.physics.target import TargetParams
 from cerebtorch.physics.swings import paper_trajectory
+from cerebtorch.analysis.formats import FORMATS
 from cerebtorch.analysis.good_region import plot_good_region
 from cerebtorch.physics.window import good_window, release_state
 from cerebtorch.runfiles.plots import (final_alpha, height_figure, new_figure, release_rate_figure, shade_window,
@@ -192,8 +193,6 @@ def representative_learner(df) -> int:
     return int(last.index[len(last) // 2])
 
 
-FORMATS = ("png", "svg", "pdf")
-"""what :func:`write_paper_figures` writes: PNG at ``PNG_DPI`` dots per inch, or vector SVG / PDF"""
 PNG_DPI = 200
 
 

@@ -26,8 +26,6 @@ import subprocess
 import sys
 import time
 
-import torch
-
 from cerebtorch.cli_args import OneLineParser
 from cerebtorch.validation import ConfigError, check_int, check_memory, check_range
 
@@ -49,6 +47,8 @@ def measure_paper_model(n_learners: int, trials: int, warmup: int, device: str, 
                         seed: int = 0, case: str = "none") -> dict:
     """One B: one-time costs, median ms per trial (wall and process CPU), learner-trials/s and peak
     memory, for the benchmark case ``case`` (:mod:`cerebtorch.bench.cases`)."""
+    import torch
+
     from cerebtorch.bench.cases import bench_config
     from cerebtorch.task.throwing import ThrowingTask
 
@@ -97,6 +97,8 @@ def measure_paper_model(n_learners: int, trials: int, warmup: int, device: str, 
 
 def _sync(device: str) -> None:
     if device.startswith("cuda"):
+        import torch
+
         torch.cuda.synchronize()
 
 
@@ -149,6 +151,8 @@ def _batch_sizes(text: str) -> list[int]:
 
 def check_args(args) -> None:
     """Refuse, naming the option, a value the benchmark cannot run with (ConfigError)."""
+    import torch
+
     from cerebtorch.task.config import ThrowingConfig
 
     check_int("--trials", args.trials, 1, 100_000)
@@ -189,6 +193,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--repeat", type=int, default=1,
                    help="run every setting this many times, alternating, and report medians (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.add_argument("--startup", action="store_true",
+                   help="instead: the start-up times of --version, --help, window and fit to its first "
+                        "trial, beside the bare imports of torch and Lightning (cerebtorch.bench.startup)")
     p.add_argument("--peers", action="store_true",
                    help="also run the reference network: cerebtorch, Brian2, BindsNET, in this run")
     p.add_argument("--peer-batch-sizes", type=_batch_sizes, default=list(PEER_BATCH_SIZES))
@@ -197,11 +204,17 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def bench_command(argv: list[str]) -> int:
-    from cerebtorch.bench.repeat import median_peers, median_rows, relative_to_best
-
     if argv[:1] == ["--worker"]:
         return _worker(argv[1:])
     args = _parser().parse_args(argv)
+    if args.startup:
+        from cerebtorch.bench.startup import startup_command
+
+        return startup_command(args)
+    import torch
+
+    from cerebtorch.bench.repeat import median_peers, median_rows, relative_to_best
+
     if args.batch_sizes is None:
         args.batch_sizes = list(DEFAULT_BATCH_SIZES if args.noise == "none" else NOISE_BATCH_SIZES)
     check_args(args)                # ConfigError: one line, exit 2 (cerebtorch.commands.errors)

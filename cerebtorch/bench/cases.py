@@ -4,9 +4,10 @@ sensory or motor noise, and the two-link arm with motor noise (the noisy cases o
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
-from cerebtorch.task.config import NoiseParams, ThrowingConfig
-from cerebtorch.task.config_io import config_from_dict
+if TYPE_CHECKING:                   # loaded by bench_config: ``cerebtorch bench --help`` needs only CASES
+    from cerebtorch.task.config import ThrowingConfig
 
 SENSORY_SD = 0.01
 """sensory noise of the ``sensory`` case, as a fraction of each mossy variable's range"""
@@ -43,7 +44,10 @@ CASES = ("none", "sensory", "motor", "two-link")
 
 
 def bench_config(case: str) -> ThrowingConfig:
-    """The :class:`ThrowingConfig` of a benchmark case (one of :data:`CASES`)."""
+    """The :class:`~cerebtorch.task.config.ThrowingConfig` of a benchmark case (one of :data:`CASES`)."""
+    from cerebtorch.task.config import NoiseParams, ThrowingConfig
+    from cerebtorch.task.config_io import config_from_dict
+
     if case == "none":
         return ThrowingConfig()
     if case == "sensory":

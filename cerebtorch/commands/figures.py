@@ -11,14 +11,17 @@ import os
 import shutil
 from pathlib import Path
 
-from cerebtorch.analysis.figures import FORMATS, write_paper_figures
+from cerebtorch.analysis.formats import FORMATS
 from cerebtorch.cli_args import OneLineParser
 from cerebtorch.runfiles.rundir import check_free_space, os_error_line
 from cerebtorch.runfiles.trials import RunFileError
 
 
 def write_figures_atomically(run_dir: str | Path, out: str | Path, format: str = "png") -> list[Path]:
-    """:func:`write_paper_figures` of ``run_dir`` into ``out`` as ``format``, each file whole or absent."""
+    """:func:`~cerebtorch.analysis.figures.write_paper_figures` of ``run_dir`` into ``out`` as
+    ``format``, each file whole or absent (matplotlib and torch load here, not at import)."""
+    from cerebtorch.analysis.figures import write_paper_figures
+
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RunFileError(f"{out}: exists and is not a folder (choose another --out)")

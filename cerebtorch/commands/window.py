@@ -1,7 +1,9 @@
 """``cerebtorch window``: the exact good release window of a swing, a sweep over the gain, and
 the plots of the good region (the paper's Fig. 3B) and of the two-link window.
 
-The physics is :mod:`cerebtorch.physics.window`; this module only parses, prints and draws.
+The physics is :mod:`cerebtorch.physics.window` and the plots are :mod:`cerebtorch.analysis.good_region`;
+this module only parses and prints, and loads them (torch, scipy, matplotlib) once the command line
+is read, so that ``cerebtorch window --help`` and a refused option answer at once.
 """
 
 from __future__ import annotations
@@ -13,58 +15,14 @@ import math
 import os
 import sys
 
-import numpy as np
-import torch
 
-from cerebtorch.analysis.good_region import plot_good_region
-from cerebtorch.physics.arm import ArmParams, SerialArm
-from cerebtorch.physics.ballistics import flight_to_wall
-from cerebtorch.physics.swings import SWING_END_S, SWING_START_S, PaperSwing, TwoLinkSwing, paper_trajectory
-from cerebtorch.physics.target import TargetParams
-from cerebtorch.physics.two_link import two_link_arm
-from cerebtorch.physics.window import (
-    good_window,
-    release_max_height,
-    release_window,
-    state_space_good_region,
-    tip_release_state,
-    window_sweep,
-)
+def __getattr__(name: str):
+    """The plots, importable from here as before (loaded on first use)."""
+    if name in ("plot_good_region", "plot_two_link_window"):
+        from cerebtorch.analysis import good_region
 
-
-def plot_two_link_window(path=None, swing: TwoLinkSwing = TwoLinkSwing(), alpha_per_s: float = 30.0,
-                         target: TargetParams = TargetParams(), arm: ArmParams | None = None):
-    """Height at the wall vs release time along ``swing`` at shoulder gain ``alpha_per_s`` with the
-    good window shaded, and the arm's poses; PNG if ``path``."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    params = two_link_arm() if arm is None else arm
-    serial = SerialArm(params)
-    fig = Figure(figsize=(10, 4), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax_h, ax_arm = fig.subplots(1, 2)
-    t = torch.linspace(SWING_START_S, SWING_END_S, 5001, dtype=torch.float64)
-    pos, vel = tip_release_state(swing, serial, t, alpha_per_s)
-    flight = flight_to_wall(pos, vel, target.distance_m, params.gravity_m_s2)
-    window = release_window(swing, params, alpha_per_s, target)
-    ax_h.plot(t.numpy() * 1e3, flight.height_at_wall_m.numpy(), color="k", lw=1)
-    ax_h.axhspan(target.bottom_m, target.top_m, color="tab:red", alpha=0.3, label="target")
-    for n, (t0, t1) in enumerate(window.intervals_ms):
-        ax_h.axvspan(t0, t1, color="tab:green", alpha=0.4, label="good window" if n == 0 else None)
-    ax_h.set_xlabel("release time (ms)")
-    ax_h.set_ylabel("height at wall (m; 0: does not reach)")
-    ax_h.set_title(f"two-link arm: good window {window.width_ms:.2f} ms")
-    ax_h.legend(fontsize=8)
-    for tk in torch.linspace(-0.1, 0.1, 9, dtype=torch.float64):
-        q, _, _ = swing.joints(tk, alpha_per_s)
-        joints = serial.joint_positions(q).numpy()
-        ax_arm.plot(joints[:, 0], joints[:, 1], "-o", ms=3, color=str(0.2 + 0.6 * float(tk + 0.1) / 0.2))
-    ax_arm.set_aspect("equal")
-    ax_arm.set_title("poses from -100 to +100 ms")
-    if path is not None:
-        fig.savefig(path, dpi=110)
-    return fig
+        return getattr(good_region, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -119,9 +77,17 @@ def window_command(argv: list[str] | None = None) -> int:
     except _UsageError as err:
         print(f"cerebtorch window: error: {err}", file=sys.stderr)
         return 2
+    from cerebtorch.physics.arm import ArmParams
+    from cerebtorch.physics.swings import PaperSwing, TwoLinkSwing
+    from cerebtorch.physics.target import TargetParams
+    from cerebtorch.physics.two_link import two_link_arm
+    from cerebtorch.physics.window import release_max_height, release_window, window_sweep
+
     target = TargetParams(height_m=args.target_height)
     swing, arm = (TwoLinkSwing(), two_link_arm()) if args.two_link else (PaperSwing(), ArmParams())
     if args.plot:
+        from cerebtorch.analysis.good_region import plot_good_region, plot_two_link_window
+
         if args.two_link:
             plot_two_link_window(args.plot, swing, args.alpha_per_s, target, arm)
         else:

@@ -11,11 +11,10 @@ import csv
 import math
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import torch
-
-from cerebtorch.physics.target import outcome_names
-from cerebtorch.task.throwing import TrialResult
+if TYPE_CHECKING:                   # a file module: torch and the task load only where tensors are read
+    from cerebtorch.task.throwing import TrialResult
 
 COLUMNS = ("learner", "trial", "alpha_per_s", "gain_level", "release_time_ms", "release_angle_deg",
            "release_velocity_deg_s", "height_at_wall_m", "outcome", "hit", "too_high",
@@ -31,6 +30,8 @@ class RunFileError(RuntimeError):
 def result_rows(result: TrialResult, learner_offset: int = 0, index: list[int] | None = None) -> list[list]:
     """Rows (as lists, in COLUMNS order) for one trial's result; ``index`` numbers the learners
     (default ``learner_offset + 0, 1, ...``), for a result restricted to the active learners."""
+    from cerebtorch.physics.target import outcome_names
+
     names = outcome_names()
     deg = 180.0 / math.pi
     cols = [result.alpha_per_s.tolist(), result.gain_level.tolist(),
@@ -52,6 +53,8 @@ def result_rows(result: TrialResult, learner_offset: int = 0, index: list[int] |
 
 def active_rows(result: TrialResult) -> list[list]:
     """Rows of the learners still active after ``result`` (a dropped learner's rows stop)."""
+    import torch
+
     if result.active is None:
         return result_rows(result)
     keep = result.active

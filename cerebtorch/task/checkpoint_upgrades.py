@@ -10,8 +10,6 @@ checkpoint's model fingerprint).
 
 from __future__ import annotations
 
-import torch
-
 from cerebtorch.validation import ConfigError
 
 BACKEND_FLAGS = ("fast", "compiled_kernels")
@@ -26,6 +24,8 @@ MOVED_CLASSES = {
 def upgrade_task_state_dict(module, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
                             error_msgs) -> None:
     """Checkpoints from before several targets held one window and one gain per learner (B,)."""
+    import torch                     # here only: the YAML readers use this module's key maps
+
     for old, new in (("half_width_m", "half_widths_m"), ("gain_level", "gain_levels")):
         if prefix + old in state_dict and prefix + new not in state_dict:
             state_dict[prefix + new] = state_dict.pop(prefix + old)[:, None]
