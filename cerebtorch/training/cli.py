@@ -38,7 +38,6 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-from pytorch_lightning.accelerators import CPUAccelerator, CUDAAccelerator
 from pytorch_lightning.cli import LightningCLI
 from pytorch_lightning.utilities.exceptions import MisconfigurationException
 
@@ -50,11 +49,12 @@ from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
 from cerebtorch.training.callbacks import DEFAULT_CALLBACKS, RunCheckpoint
 from cerebtorch.training.checkpoint_io import SafeCheckpointIO
-from cerebtorch.training.cli_checks import check_model_memory, check_trainer_options, parse_error_line
+from cerebtorch.training.cli_checks import check_trainer_options, parse_error_line
 from cerebtorch.training.data import TrialDataModule
-from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
+from cerebtorch.training.distributed import learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.training.placement import RunConfigSaver, check_config_files, place_run, resume_run_dir
+from cerebtorch.training.processes import choose_strategy, processes_per_node
 from cerebtorch.training.resume import check_checkpoint, model_fingerprint
 from cerebtorch.training.resume_rule import adopt_checkpoint_rule
 from cerebtorch.validation import ConfigError
@@ -79,6 +79,10 @@ class CerebCLI(LightningCLI):
     def parse_arguments(self, parser, args) -> None:
         self.raw_args = list(args or [])
         super().parse_arguments(parser, args)
+
+    def _add_instantiators(self) -> None:
+        """None: Lightning's instantiators dump the whole config for ``save_hyperparameters``,
+        which :class:`ThrowingModule` does not call (the ``HParams`` callback logs the config)."""
 
     def add_core_arguments_to_parser(self, parser) -> None:
         """The model, data and run options first (``--help`` leads with them), the Trainer's last."""
@@ -115,7 +119,6 @@ class CerebCLI(LightningCLI):
         processes = choose_strategy(cfg.trainer)
         if processes > 1:
             learner_slices(cfg.model.n_learners, processes)    # every process needs a learner
-        check_model_memory(cfg.model)
         root, name = run.root, run.name
         ckpt = cfg.get("ckpt_path")
         self.resume_version: int | None = None
@@ -148,49 +151,6 @@ class CerebCLI(LightningCLI):
         print_summary(self.trainer, self.model, run_dir / "figures")
 
 
-def processes_per_node(accelerator, devices) -> int | None:
-    """How many processes Lightning starts per node for ``trainer.accelerator`` and
-    ``trainer.devices`` (None: an accelerator this function does not know; Lightning decides)."""
-    if not isinstance(accelerator, str):
-        return None
-    kind = {"gpu": "cuda"}.get(accelerator, accelerator)
-    if kind == "auto":
-        kind = "cuda" if CUDAAccelerator.is_available() else "cpu"
-    cls = {"cpu": CPUAccelerator, "cuda": CUDAAccelerator}.get(kind)
-    if cls is None:
-        return None
-    if devices == "auto":
-        return cls.auto_device_count()
-    try:
-        parsed = cls.parse_devices(devices)
-    except Exception as e:  # Lightning's MisconfigurationException or ValueError, worded for the Trainer
-        raise ConfigError(f"trainer.devices: {devices!r} is not a device count or list for accelerator "
-                          f"{accelerator!r} ({' '.join(str(e).split())})") from e
-    return parsed if isinstance(parsed, int) else len(parsed or ())
-
-
-def choose_strategy(trainer_cfg) -> int:
-    """More than one process in all: pick ``ddp_learners`` for ``trainer.strategy: auto`` and
-    refuse any other strategy, which would average gradients or broadcast buffers across
-    processes and so mix different learners. Trial indices are not data to shard, so Lightning's
-    distributed sampler is turned off (every process runs every trial for its own learners).
-    Returns the number of processes in all (1 where this function cannot tell)."""
-    per_node = processes_per_node(trainer_cfg.accelerator, trainer_cfg.devices)
-    nodes = trainer_cfg.num_nodes
-    if (per_node is None or per_node <= 1) and nodes == 1:
-        return 1
-    strategy = trainer_cfg.strategy
-    if strategy == "auto":
-        trainer_cfg.strategy = STRATEGY_NAME
-    elif strategy != STRATEGY_NAME and not str(getattr(strategy, "class_path", "")).endswith("LearnerShardStrategy"):
-        name = strategy if isinstance(strategy, str) else type(strategy).__name__
-        raise ConfigError(f"trainer.strategy: {name!r} with {per_node} device(s) x {nodes} node(s) would average "
-                          f"gradients or broadcast buffers across processes, mixing different learners; use "
-                          f"{STRATEGY_NAME!r} (or leave it 'auto')")
-    trainer_cfg.use_distributed_sampler = False
-    return (per_node or 1) * nodes
-
-
 def _report_warnings(caught) -> None:
     """Print configuration warnings as one line each (whatever PYTHONWARNINGS says); re-issue the rest."""
     for w in caught:
@@ -213,7 +173,7 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
     when ``run.figures`` is true. OS-level errors are reported by the console command's guard.
     """
     strict_yaml.install()
-    _parse_field_docstrings()
+    _parse_field_docstrings(asks_for_help(argv))
     try:
         argv = resolve_config_args(argv)            # --config paper: the packaged config of that name
         check_config_files(argv)
@@ -271,11 +231,18 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
             lock.release()
 
 
-def _parse_field_docstrings() -> None:
-    """Help text for every ``model.config`` field from the dataclass field docstrings."""
+def asks_for_help(argv: list[str]) -> bool:
+    """Whether ``argv`` asks for help text (``--help``, ``-h``, or a plug-in's ``--<key>.help``)."""
+    return any(a in ("-h", "--help") or a.split("=", 1)[0].endswith(".help") for a in argv)
+
+
+def _parse_field_docstrings(on: bool) -> None:
+    """Help text for every ``model.config`` field from the dataclass field docstrings: read
+    (from the source of every config class) only when help is printed, a second of start-up
+    otherwise."""
     from jsonargparse import set_parsing_settings
 
-    set_parsing_settings(docstring_parse_attribute_docstrings=True)
+    set_parsing_settings(docstring_parse_attribute_docstrings=on)
 
 
 def _last_parser():

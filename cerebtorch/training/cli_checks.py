@@ -5,7 +5,9 @@
 - :func:`check_trainer_options`: Lightning Trainer options that break the contract of a run
   (one training step is one trial, ``model.n_trials`` of them, checkpoints by ``RunCheckpoint``)
   are refused by name instead of running something other than asked.
-- :func:`check_model_memory`: :func:`~cerebtorch.validation.check_memory` of the parsed model.
+
+The memory the learners need is checked by :class:`~cerebtorch.training.lit_module.ThrowingModule`
+itself, before it allocates them, from the config the CLI has already built (no second parse).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import difflib
 import re
 
-from cerebtorch.validation import ConfigError, check_memory
+from cerebtorch.validation import ConfigError
 
 _UNKNOWN = re.compile(r"unrecognized arguments: (--[^\s=]+)")
 _GOT_VALUE = re.compile(r"Got value: (\S+)")
@@ -80,15 +82,3 @@ def check_trainer_options(trainer_cfg) -> None:
         if name == "limit_train_batches" and isinstance(value, float) and value == 1.0:
             continue
         raise ConfigError(f"trainer.{name}={value!r} is not supported: {why}")
-
-
-def check_model_memory(model_cfg) -> None:
-    """:func:`check_memory` of the parsed ``model`` section (before the learners are built)."""
-    from cerebtorch.task.config_io import config_from_dict
-
-    node = model_cfg.get("config")
-    try:
-        config = config_from_dict(node.as_dict() if hasattr(node, "as_dict") else node)
-    except ConfigError:
-        return                      # the real build names the bad value
-    check_memory(config, int(model_cfg.n_learners))

@@ -40,7 +40,7 @@ from cerebtorch.runfiles.trials import TrialCsv, active_rows
 from cerebtorch.task.throwing import (NonFiniteError, NonFiniteWarning, ThrowingConfig, ThrowingTask,
                                       TrialResult, UnreachableTargetWarning, reachability_warning)
 from cerebtorch.training.distributed import LearnerShard, LearnerShardStrategy, merge_events
-from cerebtorch.validation import ConfigError, check_int
+from cerebtorch.validation import ConfigError, check_int, check_memory
 from cerebtorch.task.batch import active_mask
 
 
@@ -69,6 +69,8 @@ class ThrowingModule(pl.LightningModule):
         """
         super().__init__()
         check_int("n_trials", n_trials, 1, 10_000_000)
+        if isinstance(n_learners, int) and n_learners >= 1:     # a bad count is named by the task
+            check_memory(config, n_learners)                    # before any learner is allocated
         self.automatic_optimization = False
         self.config, self.n_trials = config, n_trials
         self.n_learners, self.seed, self.on_nonfinite = n_learners, seed, on_nonfinite

@@ -102,8 +102,9 @@ class RunConfigSaver(SaveConfigCallback):
 
     def save_config(self, trainer, pl_module, stage: str) -> None:
         path = Path(pl_module.run_dir) / self.config_filename
-        # the call Lightning's own saver makes, into a temporary name
-        atomic_write(path, lambda tmp: self.parser.save(self.config, str(tmp), overwrite=True,
+        # the call Lightning's own saver makes, into a temporary name; the config was checked when
+        # it was parsed, so not again (half a second of start-up)
+        atomic_write(path, lambda tmp: self.parser.save(self.config, str(tmp), overwrite=True, skip_validation=True,
                                                         multifile=self.multifile, **keep_none_kwargs()))
 
 
