@@ -3,21 +3,17 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
+from inprocess import ROOT, Ran, cerebtorch
 
 
-def run_cli(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
-    """``python -m cerebtorch ARGS`` in a subprocess (the real entry point)."""
-    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
-    return subprocess.run([sys.executable, "-m", "cerebtorch", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+def run_cli(*args: str, cwd: str | os.PathLike | None = None, env: dict | None = None) -> Ran:
+    """``cerebtorch ARGS`` run in this process (:func:`inprocess.cerebtorch`)."""
+    return cerebtorch(*args, cwd=cwd, env=env)
 
 
 @pytest.fixture(scope="session")
@@ -25,7 +21,7 @@ def tiny_run(tmp_path_factory) -> Path:
     """Run directory of ``cerebtorch fit --config configs/tiny.yaml`` (12 trials, 2 learners)."""
     root = tmp_path_factory.mktemp("runs")
     proc = run_cli("fit", "--config", str(ROOT / "configs" / "tiny.yaml"), "--run.root", str(root),
-                   "--run.figures", "true", cwd=ROOT)
+                   "--run.figures", "true")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     run_dir = root / "tiny" / "version_0"
     assert run_dir.is_dir(), proc.stdout

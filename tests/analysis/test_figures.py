@@ -4,10 +4,7 @@ reached the wall only."""
 
 from __future__ import annotations
 
-import os
 import struct
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +15,7 @@ from matplotlib.legend import Legend
 from cerebtorch.analysis.figures import FORMATS, fig_4d, paper_figures, write_paper_figures
 from cerebtorch.physics.target import TargetParams
 from cerebtorch.validation import ConfigError
-from conftest import ROOT
+from inprocess import ROOT, cerebtorch
 
 N_LEARNERS = 32
 
@@ -26,13 +23,10 @@ N_LEARNERS = 32
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("figures")
-    env = {**os.environ, "PYTHONWARNINGS": "ignore", "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "fit", "--config", str(ROOT / "configs" / "tiny.yaml"),
-                           "--run.root", str(root), "--run.figures", "false",
-                           "--model.n_learners", str(N_LEARNERS), "--model.n_trials", "12",
-                           "--trainer.callbacks", '[{"class_path": "cerebtorch.training.callbacks.Snapshots",'
-                                                  ' "init_args": {"learners": 32}}]'],
-                          cwd=root, env=env, capture_output=True, text=True, timeout=600)
+    proc = cerebtorch("fit", "--config", str(ROOT / "configs" / "tiny.yaml"), "--run.root", str(root),
+                      "--run.figures", "false", "--model.n_learners", str(N_LEARNERS), "--model.n_trials", "12",
+                      "--trainer.callbacks", '[{"class_path": "cerebtorch.training.callbacks.Snapshots",'
+                                             ' "init_args": {"learners": 32}}]', cwd=root)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return root / "tiny" / "version_0"
 
@@ -106,13 +100,10 @@ def test_4d_draws_only_throws_that_reached_the_wall():
 
 def test_the_figures_command_writes_the_format_asked_for(run_dir, tmp_path):
     """``cerebtorch figures RUN --format svg`` writes SVG files (XML with an <svg> root), one per panel."""
-    env = {**os.environ, "PYTHONWARNINGS": "ignore", "OMP_NUM_THREADS": "1"}
     out = tmp_path / "svg"
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "figures", str(run_dir), "--out", str(out),
-                           "--format", "svg"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    proc = cerebtorch("figures", str(run_dir), "--out", str(out), "--format", "svg", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     files = sorted(out.iterdir())
     assert files and all(f.suffix == ".svg" and b"<svg" in f.read_bytes()[:2000] for f in files)
-    bad = subprocess.run([sys.executable, "-m", "cerebtorch", "figures", str(run_dir), "--format", "gif"],
-                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    bad = cerebtorch("figures", str(run_dir), "--format", "gif", cwd=tmp_path)
     assert bad.returncode == 2 and "--format" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

@@ -7,17 +7,15 @@ No timing is asserted: speed is measured by ``cerebtorch bench``, never tested.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import torch
 
 from cerebtorch.bench import reference as ref
+from inprocess import cerebtorch
 
 
 def test_bench_json_runs_and_has_the_keys():
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--json", "--batch-sizes", "1,2",
-                           "--trials", "2", "--warmup", "0"], capture_output=True, text=True, timeout=300)
+    proc = cerebtorch("bench", "--json", "--batch-sizes", "1,2", "--trials", "2", "--warmup", "0")
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)              # exactly one JSON object on stdout
     assert {"device", "torch", "threads", "results"} <= set(report)
@@ -29,8 +27,7 @@ def test_bench_json_runs_and_has_the_keys():
 
 
 def test_bench_rejects_bad_batch_sizes():
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--batch-sizes", "0,x"],
-                          capture_output=True, text=True, timeout=120)
+    proc = cerebtorch("bench", "--batch-sizes", "0,x")
     assert proc.returncode == 2 and "--batch-sizes" in proc.stderr
 
 

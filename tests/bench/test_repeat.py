@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import yaml
@@ -12,6 +10,7 @@ import yaml
 from cerebtorch.bench.cases import bench_config
 from cerebtorch.bench.repeat import median_peers, median_rows, relative_to_best
 from cerebtorch.task.config_io import config_from_dict
+from inprocess import cerebtorch
 
 ROOT = Path(__file__).resolve().parents[2]
 FAST, BINDSNET = "cerebtorch (event-driven, numba)", "BindsNET (shared weights)"
@@ -66,9 +65,8 @@ def test_the_two_link_case_is_the_two_link_config_with_motor_noise():
 
 
 def test_bench_sweeps_threads_with_noise_in_one_invocation():
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--json", "--noise", "sensory",
-                           "--batch-sizes", "2", "--trials", "1", "--warmup", "0", "--threads", "auto,1",
-                           "--repeat", "2"], capture_output=True, text=True, timeout=600)
+    proc = cerebtorch("bench", "--json", "--noise", "sensory", "--batch-sizes", "2", "--trials", "1", "--warmup", "0",
+                      "--threads", "auto,1", "--repeat", "2")
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     assert report["noise"] == "sensory" and report["repeat"] == 2
@@ -80,6 +78,5 @@ def test_bench_sweeps_threads_with_noise_in_one_invocation():
 
 
 def test_bench_rejects_a_bad_thread_list():
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--threads", "1,x"],
-                          capture_output=True, text=True, timeout=120)
+    proc = cerebtorch("bench", "--threads", "1,x")
     assert proc.returncode == 2 and "--threads" in proc.stderr

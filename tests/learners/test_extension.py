@@ -4,8 +4,6 @@ of the package. The contract tests then hold it like the package's own learners.
 
 from __future__ import annotations
 
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -15,6 +13,7 @@ import pytest
 from cerebtorch.physics.window import good_window
 from cerebtorch.task.config_io import config_from_dict
 from cerebtorch.validation import ConfigError
+from inprocess import fit
 
 EXTENSION = Path(__file__).parent / "extension"
 ROOT = Path(__file__).resolve().parents[2]
@@ -25,10 +24,7 @@ if str(EXTENSION) not in sys.path:        # so that class_path "release_memory.R
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("extension")
-    env = {**os.environ, "OMP_NUM_THREADS": "1",
-           "PYTHONPATH": os.pathsep.join([str(ROOT), str(EXTENSION), os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "fit", "--config", str(EXTENSION / "release_memory.yaml"),
-                           "--run.root", str(root)], cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    proc = fit("--config", str(EXTENSION / "release_memory.yaml"), "--run.root", str(root), cwd=root)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return root / "release_memory" / "version_0"
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from fitproc import ROOT, TINY
+from inprocess import TINY, cerebtorch
 
 MARKER_NAME = "PAYLOAD_RAN"
 
@@ -30,20 +30,11 @@ def listing(root: Path) -> set[str]:
 
 
 def cli(capfd, *args: str) -> tuple[int, str, str]:
-    """``cerebtorch ARGS`` in this process, from the repository root; (exit status, out, err)."""
-    from cerebtorch.commands import main
-
-    saved = os.getcwd()
-    os.chdir(ROOT)
-    try:
-        try:
-            rc = main(list(args))
-        except SystemExit as e:           # argparse --help and the like
-            rc = e.code if isinstance(e.code, int) else 1
-    finally:
-        os.chdir(saved)
+    """``cerebtorch ARGS`` in this process (:func:`inprocess.cerebtorch`); (exit status, out, err),
+    with whatever reached the file descriptors directly (``capfd``) added."""
+    ran = cerebtorch(*args)
     out, err = capfd.readouterr()
-    return rc, out, err
+    return ran.returncode, ran.stdout + out, ran.stderr + err
 
 
 def assert_one_line(rc: int, err: str, want_rc: int, *needles: str) -> str:

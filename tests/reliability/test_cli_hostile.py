@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from fitproc import TINY, finish, start_fit
+from inprocess import TINY, fit
 
 CASES = {
     "unknown": (["--model.config.typo", "1"], "typo"),
@@ -16,12 +16,10 @@ CASES = {
 }
 
 
-@pytest.mark.timeout(400)
-def test_hostile_cli_values_are_rejected_by_name(tmp_path: Path):
-    procs = {name: start_fit("--config", TINY, "--run.root", str(tmp_path / "runs"), *args,
-                             log=tmp_path / f"{name}.log") for name, (args, _) in CASES.items()}
-    for name, proc in procs.items():
-        rc, out = finish(proc, tmp_path / f"{name}.log")
-        assert rc == 2, (name, out[-2000:])
-        assert CASES[name][1] in out and "Traceback" not in out, (name, out[-2000:])
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_hostile_cli_values_are_rejected_by_name(tmp_path: Path, name):
+    ran = fit("--config", TINY, "--run.root", str(tmp_path / "runs"), *CASES[name][0])
+    rc, out = ran.returncode, ran.stdout + ran.stderr
+    assert rc == 2, (name, out[-2000:])
+    assert CASES[name][1] in out and "Traceback" not in out, (name, out[-2000:])
     assert not (tmp_path / "runs").exists()

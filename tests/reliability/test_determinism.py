@@ -8,20 +8,18 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from fitproc import TINY, finish, start_fit
+from inprocess import TINY, fit
 
 
 @pytest.mark.timeout(400)
 def test_repeat_run_is_identical_and_batch_equals_single_learner_runs(tiny_run: Path, tmp_path: Path):
-    procs = {"repeat": start_fit("--config", TINY, "--run.root", str(tmp_path), "--run.name", "repeat",
-                                 log=tmp_path / "repeat.log")}
+    runs = {"repeat": fit("--config", TINY, "--run.root", str(tmp_path), "--run.name", "repeat",
+                          "--run.figures", "false")}
     for seed in (0, 1):
-        procs[f"b1_seed{seed}"] = start_fit("--config", TINY, "--run.root", str(tmp_path), "--run.name",
-                                            f"b1_seed{seed}", "--model.n_learners", "1", "--model.seed",
-                                            str(seed), log=tmp_path / f"b1_seed{seed}.log")
-    for name, proc in procs.items():
-        rc, out = finish(proc, tmp_path / f"{name}.log")
-        assert rc == 0, (name, out[-3000:])
+        runs[f"b1_seed{seed}"] = fit("--config", TINY, "--run.root", str(tmp_path), "--run.name", f"b1_seed{seed}",
+                                     "--model.n_learners", "1", "--model.seed", str(seed), "--run.figures", "false")
+    for name, ran in runs.items():
+        assert ran.returncode == 0, (name, ran.stderr[-3000:])
     batch = (tiny_run / "trials.csv").read_bytes()
     assert (tmp_path / "repeat" / "version_0" / "trials.csv").read_bytes() == batch
     together = pd.read_csv(tiny_run / "trials.csv", dtype=str)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from fitproc import TINY, callbacks_arg, finish, start_fit
+from inprocess import TINY, callbacks_arg, finish, start_fit
 
 N_TRIALS = "40"
 EXTRA = ["--model.n_trials", N_TRIALS, *callbacks_arg(RunCheckpoint={"every_n_trials": 7},

@@ -12,7 +12,7 @@ from cerebtorch.runfiles.run import load_config, load_snapshots, load_trials
 from cerebtorch.training.cli import check_checkpoint
 from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.runfiles.trials import COLUMNS, RunFileError, TrialCsv
-from fitproc import TINY, finish, start_fit
+from inprocess import TINY, fit
 
 
 def _copy(tiny_run: Path, tmp_path: Path, name: str) -> Path:
@@ -94,11 +94,10 @@ def test_resume_from_damaged_run_files_is_one_line_exit_2(tiny_run: Path, tmp_pa
     cases["snap"] = (run / "checkpoints" / "last.ckpt", [], "snapshots.pt")
     run = _copy(tiny_run, tmp_path, "other")
     cases["other"] = (run / "checkpoints" / "last.ckpt", ["--model.n_learners", "3"], "n_learners=3")
-    procs = {name: start_fit("--config", TINY, "--run.root", str(tmp_path / "new"), "--model.n_trials", "14",
-                             "--ckpt_path", str(path), *extra, log=tmp_path / f"{name}.log")
-             for name, (path, extra, _) in cases.items()}
-    for name, proc in procs.items():
-        rc, out = finish(proc, tmp_path / f"{name}.log")
+    for name, (path, extra, _) in cases.items():
+        ran = fit("--config", TINY, "--run.root", str(tmp_path / "new"), "--model.n_trials", "14",
+                  "--ckpt_path", str(path), *extra)
+        rc, out = ran.returncode, ran.stdout + ran.stderr
         assert rc == 2, (name, out[-3000:])
         assert cases[name][2] in out and "Traceback" not in out, (name, out[-3000:])
         assert sum(line.startswith("cerebtorch fit:") for line in out.splitlines()) == 1, out[-3000:]

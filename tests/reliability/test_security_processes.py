@@ -13,22 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from fitproc import ROOT, TINY, finish, start_fit
+from inprocess import TINY, finish, start_fit
 
 
 def _fit_proc(*args: str, log: Path, preexec=None) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONWARNINGS": "ignore", "OMP_NUM_THREADS": "1"}
-
-    def start():
-        # as a run started from a terminal has it, whatever this test runs under: a test suite
-        # started in the background by a non-interactive shell (``nohup ... &``) ignores SIGINT, and
-        # a child inherits that
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        if preexec is not None:
-            preexec()
-
-    return subprocess.Popen([sys.executable, "-m", "cerebtorch", "fit", *args], cwd=ROOT, env=env,
-                            stdout=open(log, "w"), stderr=subprocess.STDOUT, text=True, preexec_fn=start)
+    return start_fit(*args, log=log, preexec=preexec)
 
 
 def _one_error_line(out: str) -> list[str]:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from fitproc import ROOT
+from inprocess import ROOT
 from soak_check import check_soak
 
 

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +13,8 @@ import torch
 from cerebtorch.studies.noise import main
 from cerebtorch.studies.noise_metrics import edge_distance_ms, uniform_edge_distance_ms
 from cerebtorch.task.throwing import N_UNIFORMS, NoiseParams, ThrowingConfig, ThrowingTask
+from inprocess import cerebtorch
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 # ---------------------------------------------------------------------------- the metric
@@ -63,9 +60,7 @@ def test_zero_noise_is_the_paper_run_and_draws_only_the_papers_numbers():
 
 # ---------------------------------------------------------------------------- the entry point
 def test_quick_study_end_to_end(tmp_path):
-    env = {**os.environ, "PYTHONWARNINGS": "ignore", "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch.studies.noise", "--quick", "--out", str(tmp_path)],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    proc = cerebtorch("study", "noise", "--quick", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     study = json.loads((tmp_path / "noise_study.json").read_text())
     for name in ("noise_summary.png", "noise_edge_distance.png"):

@@ -5,8 +5,6 @@ last.ckpt that a fresh module loads, and a callback that lives only in a test fi
 
 from __future__ import annotations
 
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -18,9 +16,11 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from cerebtorch.training.cli import check_checkpoint
 from cerebtorch.training.lit_module import ThrowingModule
-from conftest import ROOT
+from inprocess import ROOT, fit
 
 EXTENSION = Path(__file__).parent / "extension"
+if str(EXTENSION) not in sys.path:        # so that the YAML's class_path "extra_scalar...." imports
+    sys.path.insert(0, str(EXTENSION))
 N_TRIALS = 12
 
 
@@ -32,10 +32,7 @@ def every(n: int) -> list[int]:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("extension")
-    env = {**os.environ, "PYTHONWARNINGS": "ignore",
-           "PYTHONPATH": os.pathsep.join([str(ROOT), str(EXTENSION), os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "fit", "--config", str(EXTENSION / "tiny_extra_scalar.yaml"),
-                           "--run.root", str(root)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    proc = fit("--config", str(EXTENSION / "tiny_extra_scalar.yaml"), "--run.root", str(root))
     assert proc.returncode == 0, proc.stderr[-3000:]
     return root / "extra_scalar" / "version_0"
 
@@ -99,10 +96,8 @@ def test_checkpoint_callback_writes_a_last_ckpt_a_fresh_module_loads(run: Path):
 
 def test_no_callbacks_leave_only_the_trial_loop(tmp_path: Path):
     """The module alone writes trials.csv; everything else is a callback."""
-    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "fit", "--config", str(ROOT / "configs" / "tiny.yaml"),
-                           "--run.root", str(tmp_path), "--model.n_trials", "3", "--trainer.callbacks", "[]"],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    proc = fit("--config", str(ROOT / "configs" / "tiny.yaml"), "--run.root", str(tmp_path), "--model.n_trials", "3",
+               "--trainer.callbacks", "[]")
     assert proc.returncode == 0, proc.stderr[-3000:]
     run = tmp_path / "tiny" / "version_0"
     assert len(pd.read_csv(run / "trials.csv")) == 2 * 3

@@ -1,5 +1,5 @@
-"""The real entry point end to end: `cerebtorch fit` in a subprocess, its run directory, resume,
-TensorBoard (the real server, over HTTP), figures, and bad input."""
+"""The real entry point end to end: `cerebtorch fit` (in this process, through the console entry
+point), its run directory, resume, TensorBoard (the real server, over HTTP), figures, and bad input."""
 
 from __future__ import annotations
 

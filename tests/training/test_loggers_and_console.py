@@ -1,6 +1,7 @@
 """Logging through Lightning's logger API and the console of ``cerebtorch fit``, through the real
 entry point: a CSVLogger run gets the same scalars TensorBoard would (checked against trials.csv),
-a run without a logger still trains, the console speaks in trials without Lightning's noise,
+a run without a logger still trains, the console speaks in trials without Lightning's noise (a real
+process, with the warnings a user gets: the one run of this file that is not made in-process),
 run_info.json names the code, and resuming a finished run says so."""
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import pandas as pd
 import pytest
 
 import cerebtorch
-from conftest import ROOT
+from inprocess import ROOT, cerebtorch
 
 TINY = str(ROOT / "configs" / "tiny.yaml")
 N_TRIALS = 12
@@ -27,6 +28,11 @@ def fit(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env.pop("PYTHONWARNINGS", None)                 # the console as a user sees it
     return subprocess.run([sys.executable, "-m", "cerebtorch", "fit", "--config", TINY, "--run.figures", "false", *args],
                           cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+
+
+def fit_here(*args: str, cwd: Path):
+    """The same command in this process (:func:`inprocess.cerebtorch`)."""
+    return cerebtorch("fit", "--config", TINY, "--run.figures", "false", *args, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +96,7 @@ def test_run_info_names_the_version_and_the_commit(csv_run):
 def test_resuming_a_finished_run_says_so(csv_run, tmp_path):
     log_dir, _ = csv_run
     before = (log_dir / "trials.csv").read_bytes()
-    proc = fit("--trainer.logger", CSV_LOGGER % tmp_path, "--ckpt_path", str(log_dir / "checkpoints" / "last.ckpt"),
+    proc = fit_here("--trainer.logger", CSV_LOGGER % tmp_path, "--ckpt_path", str(log_dir / "checkpoints" / "last.ckpt"),
                cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert f"already done its {N_TRIALS} trials" in proc.stderr
@@ -99,7 +105,7 @@ def test_resuming_a_finished_run_says_so(csv_run, tmp_path):
 
 
 def test_no_logger_still_trains_and_logs_nothing(tmp_path):
-    proc = fit("--trainer.logger", "false", "--run.root", str(tmp_path / "runs"), cwd=tmp_path)
+    proc = fit_here("--trainer.logger", "false", "--run.root", str(tmp_path / "runs"), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     found = list(tmp_path.rglob("trials.csv"))
     assert len(found) == 1 and len(pd.read_csv(found[0])) == 2 * N_TRIALS
@@ -107,6 +113,6 @@ def test_no_logger_still_trains_and_logs_nothing(tmp_path):
 
 
 def test_no_progress_bar_when_turned_off(tmp_path):
-    proc = fit("--run.root", str(tmp_path), "--trainer.enable_progress_bar", "false", cwd=tmp_path)
+    proc = fit_here("--run.root", str(tmp_path), "--trainer.enable_progress_bar", "false", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "trial 12/12" not in proc.stderr and "hit rate, last" in proc.stdout
