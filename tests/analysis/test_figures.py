@@ -72,7 +72,7 @@ def test_png_is_200_dpi_and_vector_formats_are_written(run_dir, tmp_path):
     png = write_paper_figures(run_dir, tmp_path / "png")
     fig_width_in = paper_figures(run_dir)["fig_3a"].get_figwidth()
     assert _png_size(next(p for p in png if p.name == "fig_3a.png"))[0] == pytest.approx(200 * fig_width_in, abs=2)
-    for fmt, magic in (("svg", b"<?xml"), ("pdf", b"%PDF")):
+    for fmt, magic in (("pdf", b"%PDF"),):      # svg: test_the_figures_command_writes_the_format_asked_for
         paths = write_paper_figures(run_dir, tmp_path / fmt, format=fmt)
         assert len(paths) == 10 and all(p.suffix == f".{fmt}" for p in paths)
         assert all(p.read_bytes()[:5].startswith(magic) for p in paths)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 import yaml
 
 from cerebtorch.bench.cases import bench_config
@@ -64,7 +65,10 @@ def test_the_two_link_case_is_the_two_link_config_with_motor_noise():
     assert bench_config("sensory").noise.sensory_sd == 0.01 and bench_config("motor").noise.motor_sd_nm == 1.0
 
 
+@pytest.mark.slow
 def test_bench_sweeps_threads_with_noise_in_one_invocation():
+    """Slow (four worker processes): the default suite runs the command end to end in
+    test_bench.py and the medians and ratios here in-process."""
     proc = cerebtorch("bench", "--json", "--noise", "sensory", "--batch-sizes", "2", "--trials", "1", "--warmup", "0",
                       "--threads", "auto,1", "--repeat", "2")
     assert proc.returncode == 0, proc.stderr

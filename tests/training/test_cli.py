@@ -57,16 +57,15 @@ def test_trials_csv_agrees_with_tensorboard_scalars(tiny_run: Path):
         assert tag in scalars
 
 
-def test_resume_continues_the_same_trial_sequence(tmp_path: Path):
-    full = run_cli("fit", "--config", TINY, "--run.root", str(tmp_path), "--run.name", "full", cwd=ROOT)
-    assert full.returncode == 0, full.stderr[-2000:]
+def test_resume_continues_the_same_trial_sequence(tiny_run: Path, tmp_path: Path):
+    # the whole run to compare with: the session's tiny run (the same config, seeds and trials)
     part = run_cli("fit", "--config", TINY, "--run.root", str(tmp_path), "--run.name", "part",
                    "--model.n_trials", "8", cwd=ROOT)
     assert part.returncode == 0, part.stderr[-2000:]
     ckpt = tmp_path / "part" / "version_0" / "checkpoints" / "last.ckpt"
     resumed = run_cli("fit", "--config", TINY, "--run.root", str(tmp_path), "--ckpt_path", str(ckpt), cwd=ROOT)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    a = (tmp_path / "full" / "version_0" / "trials.csv").read_text()
+    a = (tiny_run / "trials.csv").read_text()
     b = (tmp_path / "part" / "version_0" / "trials.csv").read_text()
     assert a == b
     assert not (tmp_path / "part" / "version_1").exists()        # resumed in its own directory

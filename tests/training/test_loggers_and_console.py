@@ -16,7 +16,8 @@ import pandas as pd
 import pytest
 
 import cerebtorch
-from inprocess import ROOT, cerebtorch
+import inprocess
+from inprocess import ROOT
 
 TINY = str(ROOT / "configs" / "tiny.yaml")
 N_TRIALS = 12
@@ -32,7 +33,7 @@ def fit(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 def fit_here(*args: str, cwd: Path):
     """The same command in this process (:func:`inprocess.cerebtorch`)."""
-    return cerebtorch("fit", "--config", TINY, "--run.figures", "false", *args, cwd=cwd)
+    return inprocess.cerebtorch("fit", "--config", TINY, "--run.figures", "false", *args, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
