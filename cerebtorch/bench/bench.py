@@ -12,6 +12,7 @@ the resident set before the task was built; on CUDA ``torch.cuda.max_memory_allo
 process: cerebtorch's event-driven path and its eager dense-torch path, Brian2 and BindsNET
 (:mod:`cerebtorch.bench.peers`) on the same work, and prints the ratios. A peer that is not
 installed is reported as such (``scripts/peers_env.sh`` sets them up in their own venv).
+``--startup`` times the commands' start-up instead (:mod:`cerebtorch.bench.startup`).
 Speed is measured here, never asserted.
 """
 

@@ -1,4 +1,5 @@
-"""The real entry points on tiny budgets (slow: Lightning start-up in subprocesses)."""
+"""The real entry points on tiny budgets: every comparator config trains and resumes through
+``cerebtorch fit`` (slow: eight fits; the comparators themselves are tested in test_comparators.py)."""
 
 from __future__ import annotations
 
