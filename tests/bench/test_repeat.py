@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from cerebtorch.bench.cases import bench_config
 from cerebtorch.bench.repeat import median_peers, median_rows, relative_to_best
 from cerebtorch.task.config_io import config_from_dict
+from inprocess import cerebtorch
 
 ROOT = Path(__file__).resolve().parents[2]
 FAST, BINDSNET = "cerebtorch (event-driven, numba)", "BindsNET (shared weights)"
@@ -65,10 +65,12 @@ def test_the_two_link_case_is_the_two_link_config_with_motor_noise():
     assert bench_config("sensory").noise.sensory_sd == 0.01 and bench_config("motor").noise.motor_sd_nm == 1.0
 
 
+@pytest.mark.slow
 def test_bench_sweeps_threads_with_noise_in_one_invocation():
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--json", "--noise", "sensory",
-                           "--batch-sizes", "2", "--trials", "1", "--warmup", "0", "--threads", "auto,1",
-                           "--repeat", "2"], capture_output=True, text=True, timeout=600)
+    """Slow (four worker processes): the default suite runs the command end to end in
+    test_bench.py and the medians and ratios here in-process."""
+    proc = cerebtorch("bench", "--json", "--noise", "sensory", "--batch-sizes", "2", "--trials", "1", "--warmup", "0",
+                      "--threads", "auto,1", "--repeat", "2")
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     assert report["noise"] == "sensory" and report["repeat"] == 2
@@ -80,6 +82,5 @@ def test_bench_sweeps_threads_with_noise_in_one_invocation():
 
 
 def test_bench_rejects_a_bad_thread_list():
-    proc = subprocess.run([sys.executable, "-m", "cerebtorch", "bench", "--threads", "1,x"],
-                          capture_output=True, text=True, timeout=120)
+    proc = cerebtorch("bench", "--threads", "1,x")
     assert proc.returncode == 2 and "--threads" in proc.stderr
