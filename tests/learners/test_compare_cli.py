@@ -35,8 +35,9 @@ def test_compare_script_writes_the_report(tmp_path):
     into --docs with the prose around its markers kept."""
     configs = tmp_path / "set"
     configs.mkdir()
-    for name in ("reinforce", "surrogate"):
-        shutil.copy(ROOT / "configs" / "compare" / f"{name}.yaml", configs)
+    shutil.copy(ROOT / "configs" / "compare" / "surrogate.yaml", configs)
+    reinforce = (ROOT / "configs" / "compare" / "reinforce.yaml").read_text().splitlines(keepends=True)
+    (configs / "reinforce.yaml").write_text("".join(l for l in reinforce if not l.startswith("# label:")))
     docs = tmp_path / "page" / "comparators.md"
     docs.parent.mkdir()
     docs.write_text("# prose kept\n\n<!-- results -->\nold\n<!-- /results -->\n\nafter\n")
@@ -47,7 +48,7 @@ def test_compare_script_writes_the_report(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     text = docs.read_text()
     assert text.startswith("# prose kept") and text.rstrip().endswith("after") and "old" not in text
-    # the surrogate's label comes from its '# label:' line, the other's from its file name
+    # the surrogate's label comes from its '# label:' line, reinforce's (its label line taken out) from its file name
     assert "| surrogate gradient (BPTT, sees miss) | CF error, too high, height at wall" in text
     assert "| reinforce | CF error, too high |" in text
     assert "| surrogate gradient (BPTT, sees miss) | " in text.split("spiking model")[1]
