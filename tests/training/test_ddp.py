@@ -31,8 +31,9 @@ DDP = ("--trainer.devices", "2")
 
 class PoisonLearner(pl.Callback):
     """Test harness (loaded by the CLI from ``--trainer.callbacks``): before trial ``at``, set one
-    inhibitory weight of learner ``learner`` (a global learner number) to inf, in whichever
-    process owns it."""
+    inhibitory weight of learner ``learner`` (a global learner number) to NaN, in whichever
+    process owns it (not inf: the default rule clips its weights to their bounds, which would
+    turn an inf into a bound before the check)."""
 
     def __init__(self, learner: int = 2, at: int = 5):
         self.learner, self.at = learner, at
@@ -40,7 +41,7 @@ class PoisonLearner(pl.Callback):
     def on_train_batch_start(self, trainer, module, batch, batch_idx) -> None:
         b = self.learner - module.learner_offset
         if int(module.task.trial_count) == self.at and 0 <= b < module.task.n_learners:
-            module.task.learner.w_inh[b, 0, 0] = float("inf")
+            module.task.learner.w_inh[b, 0, 0] = float("nan")
 
 
 POISON = ("--trainer.callbacks+=" + json.dumps({"class_path": "test_ddp.PoisonLearner",
@@ -76,14 +77,16 @@ def load_ckpt(run: Path) -> dict:
 
 
 def assert_same(a, b, where: str = "", rtol: float = 0.0) -> None:
-    """Equal nested dicts / lists / tensors (tensors: same dtype and shape, values equal, or
-    floats within ``rtol``)."""
+    """Equal nested dicts / lists / tensors (tensors: same dtype and shape, values equal, NaN
+    where the other has NaN, or floats within ``rtol``)."""
     if isinstance(a, torch.Tensor):
         assert isinstance(b, torch.Tensor) and a.dtype == b.dtype and a.shape == b.shape, where
         if rtol and a.is_floating_point():
             torch.testing.assert_close(b, a, rtol=rtol, atol=rtol * float(a.abs().max()), msg=where)
         else:
-            assert torch.equal(a, b), where
+            assert torch.equal(a, b) or (a.is_floating_point() and bool(torch.isnan(a).any())
+                                         and torch.equal(a.nan_to_num(0.5), b.nan_to_num(0.5))
+                                         and torch.equal(a.isnan(), b.isnan())), where
     elif isinstance(a, dict):
         assert list(a) == list(b), f"{where}: keys {list(a)} != {list(b)}"
         for k in a:
@@ -203,7 +206,7 @@ def test_nonfinite_stop_ends_every_process_with_exit_3(tmp_path):
 def test_gradient_comparator_learners_stay_separate(tmp_path):
     """Per-learner parameters (leading dim B) and their Adam moments: no gradient is averaged
     between processes, so the checkpoint (optimiser state included) equals one process's."""
-    args = ("--model.n_learners", "4", "--model.config.learner", "gradient")
+    args = ("--model.n_learners", "4", "--model.config.learner", "cerebtorch.learners.gradient.GradientParams")
     fit(tmp_path, "single", *args)
     fit(tmp_path, "ddp", *args, *DDP)
     assert_same_run(tmp_path / "single" / "version_0", tmp_path / "ddp" / "version_0")
