@@ -136,7 +136,9 @@ class Learner(torch.nn.Module, abc.ABC):
     def snapshot(self, batch, learners: int) -> dict:
         """What the figures need of the first ``learners`` learners now (CPU tensors; no learning,
         no randomness). Default: the release distribution."""
-        probs, _ = self.release_probability(batch)
+        from cerebtorch.learners.output_checks import release_output
+
+        probs, _ = release_output(self, batch)
         return {"release_probability": probs[:learners].detach().cpu()}
 
     def clear_cache(self) -> None:

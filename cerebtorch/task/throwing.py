@@ -13,6 +13,9 @@ curricula, random streams and the judging. The learner is a plug-in
 :class:`~cerebtorch.task.batch.Feedback` fields it ``observes``. The task's checkpoint is
 ``state_dict()``, the learner's included.
 
+Output checks (:mod:`cerebtorch.learners.output_checks`): a (B, T) float64 release distribution
+of rows >= 0 summing to 1, with a context; anything else stops the trial (``LearnerOutputError``).
+
 Numerical guard: after every trial the task checks each learner's state, release distribution
 and throw; a learner that is no longer finite is reported by index, seed and trial number, and
 then either dropped (``on_nonfinite="drop_learner"``: it stops counting, its rows stop, the
@@ -31,6 +34,7 @@ from typing import Literal
 import torch
 
 from cerebtorch.learners.base import Learner, check_checkpointable
+from cerebtorch.learners.output_checks import check_distribution, release_output
 from cerebtorch.network.release import sample_release_step
 from cerebtorch.network.backend import row_threads
 from cerebtorch.physics.target import Outcome, classify, hits
@@ -233,9 +237,10 @@ class ThrowingTask(torch.nn.Module):
             self._draw_targets()
         uniforms, normals = self._draws()
         batch = self.swing_batch(normals)
-        probs, context = self.learner.release_probability(batch)                 # (B, T)
         trial = int(self.trial_count)
+        probs, context = release_output(self.learner, batch, trial)              # (B, T), checked
         self._guard(rows_finite(probs), trial, NONFINITE_CHECKS[0])
+        check_distribution(self.learner, probs, self.active, trial)   # >= 0, rows sum to 1
         everyone = bool(self.active.all())  # only a guard drops a learner
         if not everyone:                    # dropped learners draw as before, from a harmless uniform
             probs = torch.where(self.active[:, None], probs, torch.ones_like(probs))

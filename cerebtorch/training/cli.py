@@ -303,8 +303,8 @@ def _fit(cli, model, ckpt, write_figures) -> int:
             raise
     except NonFiniteError as e:
         if cli.trainer.is_global_zero:      # under DDP every rank raises it; one message
-            print(f"cerebtorch fit: stopped: {e} (on_nonfinite=stop); checkpoints/last.ckpt holds the last "
-                  "state saved before it", file=sys.stderr)
+            print(f"cerebtorch fit: stopped: {e} (on_nonfinite={model.on_nonfinite}); checkpoints/last.ckpt "
+                  "holds the last state saved before it", file=sys.stderr)
         return 3
     except (RunFileError, ConfigError) as e:  # a run file found wrong while resuming (not other bugs)
         print(f"cerebtorch fit: {e}", file=sys.stderr)
