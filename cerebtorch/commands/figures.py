@@ -2,7 +2,8 @@
 same figures written at the end of ``cerebtorch fit`` when ``run.figures`` is true.
 
 The figures are drawn into a temporary folder beside ``--out`` (unique to this process) and each
-file is then renamed into place, so an interrupted or failed save leaves no partial figure.
+file is then renamed into place, so an interrupted or failed save leaves no partial figure. A
+``--out`` folder that is, or holds, a symbolic link is refused (the figures would land elsewhere).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 from cerebtorch.analysis.figures import FORMATS, write_paper_figures
 from cerebtorch.cli_args import OneLineParser
 from cerebtorch.runfiles.rundir import check_free_space, os_error_line
+from cerebtorch.runfiles.safe_io import refuse_links
 from cerebtorch.runfiles.trials import RunFileError
 
 
@@ -22,11 +24,16 @@ def write_figures_atomically(run_dir: str | Path, out: str | Path, format: str =
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RunFileError(f"{out}: exists and is not a folder (choose another --out)")
+    refuse_links(out, "figures folder")     # a link in it would take the figures elsewhere
     check_free_space(out)
     staging = out.parent / f".{out.name}.{os.getpid()}.tmp"
     try:
         out.mkdir(parents=True, exist_ok=True)
-        staging.mkdir(exist_ok=True)
+        if staging.is_symlink() or staging.is_file():
+            staging.unlink()                # a planted link or file at the staging name: never written through
+        elif staging.exists():
+            shutil.rmtree(staging)
+        staging.mkdir()
         paths = []
         for p in write_paper_figures(run_dir, staging, format=format):
             target = out / Path(p).name

@@ -8,6 +8,7 @@ null when the package is not inside a git work tree (an installed wheel) or git 
 from __future__ import annotations
 
 import json
+import os
 import platform
 import subprocess
 from pathlib import Path
@@ -56,24 +57,29 @@ def run_info(command: list[str], started: str) -> dict:
 def write_run_info(run_dir: Path, info: dict) -> Path:
     """Write ``info`` as ``run_dir/run_info.json``; a resumed run keeps the first start's record
     under ``"resumed"``, newest last."""
+    from cerebtorch.runfiles.rundir import atomic_write
+
     path = Path(run_dir) / FILE_NAME
-    if path.is_file():
+    if os.path.lexists(path):
         first = read_run_info(run_dir)
         info = {**first, "resumed": [*first.get("resumed", []), info]}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(FILE_NAME + ".tmp")
-    tmp.write_text(json.dumps(info, indent=2) + "\n")
-    tmp.replace(path)
+    text = json.dumps(info, indent=2) + "\n"
+    atomic_write(path, lambda tmp: tmp.write_text(text))    # whole or absent; no temporary file left
     return path
 
 
 def read_run_info(run_dir: Path) -> dict:
-    """``run_dir/run_info.json``; :class:`RunFileError` naming the file when it is unreadable."""
+    """``run_dir/run_info.json``, read as data (bounded size and depth, no link followed,
+    :func:`~cerebtorch.runfiles.safe_io.read_json_bounded`); :class:`RunFileError` naming the file
+    when it is unreadable or not of this shape (an object; ``"resumed"``, if there, a list of objects)."""
+    from cerebtorch.runfiles.safe_io import read_json_bounded
+
     path = Path(run_dir) / FILE_NAME
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise RunFileError(f"{path}: cannot be read ({type(e).__name__}: {e})") from e
+    data = read_json_bounded(path)
     if not isinstance(data, dict):
-        raise RunFileError(f"{path}: not a JSON object")
+        raise RunFileError(f"{path}: not a run_info.json (a JSON {type(data).__name__}, not an object)")
+    resumed = data.get("resumed", [])
+    if not isinstance(resumed, list) or not all(isinstance(r, dict) for r in resumed):
+        raise RunFileError(f"{path}: not a run_info.json (\"resumed\" must be a list of objects, got "
+                           f"{type(resumed).__name__})")
     return data

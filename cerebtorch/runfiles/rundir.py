@@ -7,8 +7,9 @@
   N), so two runs started at once never share one.
 - :class:`RunLock`: ``<run dir>/.lock`` holds the writer's process id under an exclusive
   ``flock``; a second process (a resume started while the run still goes) is refused.
-- :func:`atomic_write`: write to a temporary name unique to this process, then rename, so a file
-  is whole or absent and two processes never share a temporary file.
+- :func:`atomic_write`: write to a temporary name unique to this process (made anew with
+  ``O_EXCL | O_NOFOLLOW``, :mod:`cerebtorch.runfiles.safe_io`), then rename, so a file is whole or
+  absent, two processes never share a temporary file and no write follows a planted link.
 - :func:`check_free_space`: a cheap ``statvfs`` check before a big write.
 
 Every refusal is a :class:`~cerebtorch.validation.ConfigError` (a bad name or root) or a
@@ -25,6 +26,7 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
+from cerebtorch.runfiles.safe_io import create_exclusive, open_nofollow
 from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.validation import ConfigError
 
@@ -118,7 +120,7 @@ class RunLock:
 
     def acquire(self) -> "RunLock":
         try:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = open_nofollow(self.path, os.O_RDWR | os.O_CREAT, 0o644)   # never a link's target
         except OSError as e:
             raise RunFileError(os_error_line(self.path, e)) from None
         try:
@@ -152,6 +154,7 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     tmp = temp_name(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        create_exclusive(tmp)           # a link or file planted at the temporary name is not written through
         write(tmp)
         os.replace(tmp, path)
     except OSError as e:

@@ -91,7 +91,8 @@ class TrialCsv:
                                    f"the checkpoint expects {expected_rows} (this trials.csv does not belong "
                                    "to that checkpoint)")
             tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")   # unique per process
-            with open(tmp, "w", newline="") as f:
+            tmp.unlink(missing_ok=True)     # a stale file or a planted link: removed, never written through
+            with open(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644), "w", newline="") as f:
                 w = csv.writer(f)
                 w.writerow(COLUMNS)
                 w.writerows(kept)
@@ -99,7 +100,8 @@ class TrialCsv:
         elif self.path.exists():
             self.path.unlink()
         new = not self.path.exists()
-        self._file = open(self.path, "a", newline="")
+        self._file = open(os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644), "a",
+                          newline="")
         self._writer = csv.writer(self._file)
         if new:
             self._writer.writerow(COLUMNS)

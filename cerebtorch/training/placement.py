@@ -6,7 +6,8 @@ A new run gets ``<run.root>/<run.name>/version_<N>`` (made exclusively, see
 process (:class:`~cerebtorch.runfiles.rundir.RunLock`), told to the module
 (:meth:`~cerebtorch.training.lit_module.ThrowingModule.assign_run_dir`) and to every logger that
 keeps a version (TensorBoard, CSV), so ``--trainer.logger false`` or another logger cannot move
-trials.csv, checkpoints or snapshots elsewhere. Under several processes only the launching
+trials.csv, checkpoints or snapshots elsewhere. A run directory resumed into must hold no
+symbolic link (:func:`check_resume_dir`). Under several processes only the launching
 process (rank 0) makes and locks it; the others learn it from rank 0 in the module's ``setup``.
 """
 
@@ -62,9 +63,12 @@ def resume_run_dir(ckpt: str) -> tuple[str, str, int | None]:
                            "<run dir>/checkpoints/last.ckpt)")
     if not path.is_file():
         raise RunFileError(f"--ckpt_path {ckpt}: no such file")
-    version_dir = path.resolve().parent.parent
+    # the directory as named, not as links resolve it: a link inside it is refused before a write
+    # (check_resume_dir), never followed out of it
+    named = Path(os.path.abspath(path))
+    version_dir = named.parent.parent
     match = _VERSION_DIR.match(version_dir.name)
-    if path.resolve().parent.name == "checkpoints" and match:
+    if named.parent.name == "checkpoints" and match:
         return str(version_dir.parent.parent), version_dir.parent.name, int(match.group(1))
     return "", "", None
 
@@ -79,6 +83,7 @@ def place_run(cli) -> RunLock | None:
     if version is not None:
         root, name, _ = resume_run_dir(cfg.ckpt_path)
         run_dir = Path(root) / name / f"version_{version}"
+        check_resume_dir(run_dir)
     else:
         parent = Path(cfg.run.root) / cfg.run.name
         check_free_space(parent)
@@ -93,6 +98,17 @@ def place_run(cli) -> RunLock | None:
     cli.model.assign_run_dir(run_dir)
     return lock
 
+
+def check_resume_dir(run_dir: Path) -> None:
+    """A run directory received from someone else, before this run writes into it: no symbolic
+    link in it (:func:`~cerebtorch.runfiles.safe_io.refuse_links`), and its ``run_info.json``
+    (which the resumed run extends) read as data."""
+    from cerebtorch.runfiles.run_info import FILE_NAME, read_run_info
+    from cerebtorch.runfiles.safe_io import refuse_links
+
+    refuse_links(run_dir)
+    if os.path.lexists(run_dir / FILE_NAME):
+        read_run_info(run_dir)
 
 
 class RunConfigSaver(SaveConfigCallback):

@@ -5,8 +5,9 @@ restores it.
 directory, truncated, foreign, code-carrying (:mod:`cerebtorch.runfiles.safe_load`), damaged
 (its content digest, :mod:`cerebtorch.training.checkpoint_io`), of another shape, with a random
 stream torch cannot restore, with a trial counter no checkpoint is saved at (< 1: resuming would
-drop every row of trials.csv), or written for another model config (the differing keys listed;
-``--run.allow_config_change true`` allows it on purpose).
+drop every row of trials.csv), written for another model config (the differing keys listed), or without a well-formed config
+fingerprint (emptied, or not a mapping: it cannot be shown to be of this config);
+``--run.allow_config_change true`` allows the last two on purpose.
 """
 
 from __future__ import annotations
@@ -87,9 +88,22 @@ def check_checkpoint(path: str | Path, model, allow_config_change: bool = False)
 def _check_config(path: Path, meta, model, allow_config_change: bool) -> None:
     """The checkpoint's stored model config against this run's: refused with the differing keys
     named (or a warning, with ``allow_config_change``)."""
-    if not (isinstance(meta, dict) and isinstance(meta.get("model"), dict) and meta["model"]):
+    saved = meta.get("model") if isinstance(meta, dict) else None
+    if not well_formed_fingerprint(saved):
+        what = ("holds no config fingerprint" if saved is None or saved == {} else
+                f"holds an ill-formed config fingerprint (a {type(saved).__name__}, not a mapping of keys to values)")
+        if not allow_config_change:
+            raise RunFileError(f"{path}: {what}, so it cannot be shown to be of this model config; resume from a "
+                               "checkpoint cerebtorch wrote, or pass --run.allow_config_change true to resume anyway")
+        print(f"cerebtorch fit: warning: resuming {path}, which {what}: its model config is not checked",
+              file=sys.stderr)
         return
-    diff = config_differences(upgrade_fingerprint(meta["model"]), model_fingerprint(model))
+    try:
+        upgraded = upgrade_fingerprint(saved)
+    except ValueError:                      # a value that is not the JSON text the fingerprint holds
+        raise RunFileError(f"{path}: holds an ill-formed config fingerprint (a value is not JSON text); resume "
+                           "from a checkpoint cerebtorch wrote") from None
+    diff = config_differences(upgraded, model_fingerprint(model))
     if diff and not allow_config_change:
         shown = "; ".join(diff[:6]) + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
         raise RunFileError(f"{path}: written for another model config ({shown}); resume with the "
@@ -97,6 +111,13 @@ def _check_config(path: Path, meta, model, allow_config_change: bool) -> None:
     if diff:
         print(f"cerebtorch fit: warning: resuming {path} with {len(diff)} model setting(s) changed: "
               f"{'; '.join(diff[:6])}", file=sys.stderr)
+
+
+def well_formed_fingerprint(saved) -> bool:
+    """A config fingerprint as :func:`model_fingerprint` makes it: a non-empty ``{key: JSON text}``
+    holding the seed."""
+    return (isinstance(saved, dict) and "seed" in saved
+            and all(isinstance(k, str) and isinstance(v, str) for k, v in saved.items()))
 
 
 def _check_streams(path: Path, extra, n_learners: int) -> None:

@@ -100,10 +100,17 @@ def adopt_checkpoint_rule(config, argv: list[str], ckpt_path: str | Path) -> str
     learner = config.model.config.learner
     if getattr(learner, "class_path", None) != CEREBELLAR or config_names_rule(argv):
         return None
+    from cerebtorch.training.resume import well_formed_fingerprint
+
     try:
-        saved = checkpoint_rule(checkpoint_fingerprint(ckpt_path))
+        fingerprint = checkpoint_fingerprint(ckpt_path)
     except RunFileError:
         return None
+    if fingerprint is not None and not well_formed_fingerprint(fingerprint):
+        return None                     # emptied or ill-formed: the fingerprint check refuses it
+    if fingerprint is None and not config.run.allow_config_change:
+        return None                     # refused by the fingerprint check unless allowed
+    saved = checkpoint_rule(fingerprint)
     current = learner.init_args.rule
     if saved is None or saved[0] == current.class_path:
         return None
