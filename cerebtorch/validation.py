@@ -100,3 +100,17 @@ def check_memory(config, n_learners: int, available: int | None = None, field: s
         raise ConfigError(f"{field}={n_learners} needs at least {need / 2**30:.1f} GiB "
                           f"({per / 2**20:.1f} MiB per learner), this machine has {available / 2**30:.1f} GiB "
                           f"available: at most about {int(available // per)} learners fit")
+
+
+def find_cause(error: BaseException, kinds: tuple[type, ...]) -> BaseException | None:
+    """The first exception of ``kinds`` in ``error``'s chain (itself, then its ``__cause__`` or
+    ``__context__``, as far as they go), or None: a library that wraps a
+    :class:`ConfigError` raised inside it (jsonargparse building a plug-in) still lets it be
+    reported as its one line."""
+    seen: set[int] = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, kinds):
+            return error
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
+    return None

@@ -5,7 +5,8 @@ A command's bad input (:class:`~cerebtorch.validation.ConfigError`), a damaged r
 or full disk, a name too long, a path that is a file: :class:`OSError`) are printed as one line
 ``cerebtorch <command>: <message>`` and exit 2; Ctrl-C at any moment (start-up imports, the
 final figure save) prints one line and exits 130. Any other exception is a bug and keeps its
-traceback. ``--debug`` (anywhere on the command line) or ``CEREBTORCH_DEBUG=1`` shows the
+traceback; one that wraps a ``ConfigError`` or ``RunFileError`` (a library building a plug-in
+whose check refused a value) is reported as that error's line. ``--debug`` (anywhere on the command line) or ``CEREBTORCH_DEBUG=1`` shows the
 traceback of every error instead.
 """
 
@@ -66,4 +67,14 @@ def guarded(command: str, run: Callable[[], int], debug: bool = False) -> int:
         if debug:
             traceback.print_exc()
         print(f"{prog}: out of memory (a smaller configuration needs less)", file=sys.stderr)
+        return 2
+    except Exception as e:              # a ConfigError or RunFileError wrapped by a library: its one line
+        from cerebtorch.validation import find_cause
+
+        cause = find_cause(e, (ConfigError, RunFileError))
+        if cause is None:
+            raise
+        if debug:
+            traceback.print_exc()
+        print(f"{prog}: {_one_line(cause)}", file=sys.stderr)
         return 2

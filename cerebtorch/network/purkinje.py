@@ -114,6 +114,9 @@ class PurkinjeParams:
         if not isinstance(self.state_cells, (list, tuple)) or not all(
                 isinstance(c, StateCell) for c in self.state_cells):
             raise ConfigError("purkinje.state_cells must be a list of {variable, lead_s}")
+        if len(self.state_cells) == 0:
+            raise ConfigError("purkinje.state_cells must hold at least one {variable, lead_s} (the state PCs "
+                              "beside the release PC; the paper has 5), got []")
         for name in ("release_excitatory_gain", "release_inhibitory_gain", "state_excitatory_gain",
                      "state_inhibitory_gain"):
             check_positive(f"purkinje.{name}", getattr(self, name), upper=1e3, allow_zero=True)

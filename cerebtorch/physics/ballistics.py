@@ -77,7 +77,12 @@ def flight_to_wall(
     disc = vy * vy + 2.0 * g * torch.clamp(y0, min=0.0)
     has_root = disc > 0
     sqrt_disc = torch.where(has_root, torch.sqrt(torch.where(has_root, disc, 1.0)), 0.0)
-    time_to_ground = torch.clamp((vy + sqrt_disc) / g, min=0.0)
+    if g > 0:
+        time_to_ground = torch.clamp((vy + sqrt_disc) / g, min=0.0)
+    else:                                   # no gravity: a straight line, down only when thrown down
+        falling = vy < 0
+        time_to_ground = torch.where(falling, torch.clamp(y0, min=0.0) / torch.where(falling, -vy, 1.0),
+                                     torch.full_like(vy, float("inf")))
     landing_x = x0 + vx * time_to_ground
 
     moving_on = vx > 0

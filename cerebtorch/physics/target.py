@@ -39,22 +39,27 @@ def outcome_names() -> list[str]:
     return [o.name.lower() for o in Outcome]
 
 
+MAX_TARGET_M = 1e4
+"""largest wall distance, target height or diameter (m): 10 km, ten times the longest link allowed"""
+
+
 @dataclass(frozen=True)
 class TargetParams:
     """Where the target is."""
 
     distance_m: float = 5.0
-    """horizontal distance from the pivot to the wall (m); finite, > 0"""
+    """horizontal distance from the pivot to the wall (m); finite, in (0, 1e4]"""
     height_m: float = 3.0
-    """height of the target's centre above the ground (m); finite, > 0"""
+    """height of the target's centre above the ground (m); finite, in (0, 1e4]"""
     diameter_m: float = 0.5
-    """target diameter (m); finite, > 0"""
+    """target diameter (m); finite, in (0, 1e4]"""
 
     def __post_init__(self) -> None:
         for name in ("distance_m", "height_m", "diameter_m"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"TargetParams.{name} must be a finite number > 0, got {value!r}")
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 < value <= MAX_TARGET_M):
+                raise ConfigError(f"TargetParams.{name} must be a finite number in (0, {MAX_TARGET_M:g}] m, "
+                                  f"got {value!r}")
 
     @property
     def radius_m(self) -> float:

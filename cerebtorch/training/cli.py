@@ -57,7 +57,8 @@ from cerebtorch.training.lit_module import ThrowingModule
 from cerebtorch.training.placement import RunConfigSaver, check_config_files, place_run, resume_run_dir
 from cerebtorch.training.resume import check_checkpoint, model_fingerprint
 from cerebtorch.training.resume_rule import adopt_checkpoint_rule
-from cerebtorch.validation import ConfigError
+from cerebtorch.training.trainer_checks import check_trainer_values, trainer_value_error
+from cerebtorch.validation import ConfigError, find_cause
 
 __all__ = ["CerebCLI", "check_checkpoint", "choose_strategy", "fit_command", "processes_per_node"]
 
@@ -112,6 +113,7 @@ class CerebCLI(LightningCLI):
         check_run_name(run.name)
         check_run_root(run.root)
         check_trainer_options(cfg.trainer)
+        check_trainer_values(cfg.trainer)
         processes = choose_strategy(cfg.trainer)
         if processes > 1:
             learner_slices(cfg.model.n_learners, processes)    # every process needs a learner
@@ -133,6 +135,13 @@ class CerebCLI(LightningCLI):
                 init.save_dir = str(root)
             if hasattr(init, "name"):
                 init.name = name
+
+    def _instantiate_trainer(self, config, callbacks):
+        """Lightning's refusal of a Trainer value as one line (:mod:`cerebtorch.training.trainer_checks`)."""
+        try:
+            return super()._instantiate_trainer(config, callbacks)
+        except (ValueError, TypeError) as e:
+            raise trainer_value_error(e) from e
 
     def after_fit(self, write_figures: Callable[[Path], object] | None = None) -> None:
         """Rank 0: ``write_figures(run_dir)`` when ``run.figures`` is set and the run finished; then
@@ -251,6 +260,12 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
             raise
         print(f"cerebtorch fit: invalid configuration: the learners do not fit in memory (lower "
               f"model.n_learners): {' '.join(str(e).split())[:200]}", file=sys.stderr)
+        return 2
+    except (ValueError, TypeError) as e:   # a plug-in's or a callback's ConfigError inside jsonargparse's error
+        cause = find_cause(e, (ConfigError, RunFileError))
+        if cause is None:
+            raise
+        print(f"cerebtorch fit: invalid configuration: {' '.join(str(cause).split())}", file=sys.stderr)
         return 2
     finally:
         sys.argv = saved_argv

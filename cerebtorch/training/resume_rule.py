@@ -5,7 +5,9 @@ self-timed release rule). A config that names no rule means the default of the c
 so resuming with such a config would switch a run's rule under it. ``cerebtorch fit --ckpt_path``
 therefore takes the rule from the checkpoint when the config names none: the checkpoint's config
 fingerprint names it (every checkpoint written since checkpoints carry one), and a checkpoint
-without a fingerprint predates the switch, when the paper's rule was the default. A config that
+without a fingerprint predates the switch, when the paper's rule was the default (such a
+checkpoint resumes only with ``--run.allow_config_change true``; an emptied or ill-formed
+fingerprint changes nothing here, and is refused by the check). A config that
 names a rule keeps it, and a rule that differs from the checkpoint's is then refused by the
 fingerprint check (:func:`cerebtorch.training.resume.check_checkpoint`).
 """

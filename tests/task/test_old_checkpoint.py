@@ -35,26 +35,31 @@ EARLIER_CHOICE = {(False, True): ("reference", "reference"), (False, False): ("r
                   (True, True): ("compiled", "grouped"), (True, False): ("grouped", "grouped")}
 
 
-def _resume(tmp_path, fixture: Path, config: Path) -> Path:
+def _resume(tmp_path, fixture: Path, config: Path, *extra: str, returncode: int = 0):
     run = tmp_path / "r" / "version_0"
-    (run / "checkpoints").mkdir(parents=True)
+    (run / "checkpoints").mkdir(parents=True, exist_ok=True)
     shutil.copy(fixture / "last.ckpt", run / "checkpoints" / "last.ckpt")
     shutil.copy(fixture / "trials_12.csv", run / "trials.csv")
     proc = run_cli("fit", "--config", str(config), "--run.root", str(tmp_path), "--run.name", "r",
-                   "--model.n_trials", "16", "--ckpt_path", str(run / "checkpoints" / "last.ckpt"), cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return run / "trials.csv"
+                   "--model.n_trials", "16", "--ckpt_path", str(run / "checkpoints" / "last.ckpt"), *extra, cwd=tmp_path)
+    assert proc.returncode == returncode, proc.stderr[-3000:]
+    return run / "trials.csv", proc
 
 
 def test_a_pre_plugin_checkpoint_resumes_to_the_uninterrupted_run(tmp_path):
-    trials = _resume(tmp_path, PRE_PLUGIN, ROOT / "configs" / "tiny.yaml")
+    """It carries no config fingerprint (older than the digest): refused, as any checkpoint that
+    cannot be shown to be of this config, until ``--run.allow_config_change true`` says to go on."""
+    trials, proc = _resume(tmp_path, PRE_PLUGIN, ROOT / "configs" / "tiny.yaml", returncode=2)
+    assert "holds no config fingerprint" in proc.stderr and "--run.allow_config_change true" in proc.stderr
+    assert trials.read_bytes() == (PRE_PLUGIN / "trials_12.csv").read_bytes()
+    trials, proc = _resume(tmp_path, PRE_PLUGIN, ROOT / "configs" / "tiny.yaml", "--run.allow_config_change", "true")
     assert trials.read_bytes() == (PRE_PLUGIN / "trials_16.csv").read_bytes()
 
 
 def test_a_run_from_before_the_backend_switch_resumes_from_its_own_config_to_the_uninterrupted_run(tmp_path):
     """The old config.yaml (fast/compiled_kernels, the neuron's old class path) is the --config,
     and the checkpoint's fingerprint carries the booleans: both are read in today's keys."""
-    trials = _resume(tmp_path, PRE_BACKEND, PRE_BACKEND / "config.yaml")
+    trials, _ = _resume(tmp_path, PRE_BACKEND, PRE_BACKEND / "config.yaml")
     assert trials.read_bytes() == (PRE_BACKEND / "trials_16.csv").read_bytes()
 
 

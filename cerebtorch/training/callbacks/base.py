@@ -11,7 +11,7 @@ class EveryNTrials(pl.Callback):
     """A callback that acts every ``every_n_trials`` trials and after the run's last trial."""
 
     def __init__(self, every_n_trials: int):
-        check_int("every_n_trials", every_n_trials, 1, 10_000_000)
+        check_int(callback_field(self, "every_n_trials"), every_n_trials, 1, 10_000_000)
         self.every_n_trials = every_n_trials
 
     def due(self, module) -> int | None:
@@ -21,6 +21,11 @@ class EveryNTrials(pl.Callback):
             return None
         done = result.trial + 1
         return done if done % self.every_n_trials == 0 or done == module.n_trials else None
+
+
+def callback_field(callback, name: str) -> str:
+    """How an error names a callback's ``init_args`` field: ``trainer.callbacks[Class].name``."""
+    return f"trainer.callbacks[{type(callback).__name__}].{name}"
 
 
 def tensorboard(trainer):

@@ -13,7 +13,7 @@ import torch
 from cerebtorch.runfiles.plots import height_figure, release_rate_figure
 from cerebtorch.runfiles.run import load_snapshots
 from cerebtorch.task.throwing import snapshot
-from cerebtorch.training.callbacks.base import EveryNTrials
+from cerebtorch.training.callbacks.base import EveryNTrials, callback_field
 from cerebtorch.training.callbacks.loggers import tensorboard_writers
 from cerebtorch.validation import check_int
 
@@ -29,8 +29,8 @@ class FigureImages(EveryNTrials):
             history_trials: how many of the latest trials the height figure shows.
         """
         super().__init__(every_n_trials)
-        check_int("learners", learners, 1, 10_000_000)
-        check_int("history_trials", history_trials, 1, 10_000_000)
+        check_int(callback_field(self, "learners"), learners, 1, 10_000_000)
+        check_int(callback_field(self, "history_trials"), history_trials, 1, 10_000_000)
         self.learners, self.history_trials = learners, history_trials
         self._before: dict | None = None
         self._heights: list[torch.Tensor] = []

@@ -23,6 +23,7 @@ from collections import deque
 import pytorch_lightning as pl
 from tqdm import tqdm
 
+from cerebtorch.training.callbacks.base import callback_field
 from cerebtorch.validation import check_int, check_range
 from cerebtorch.task.batch import active_mask
 
@@ -64,8 +65,8 @@ class TrialProgress(pl.Callback):
             hit_trials: the hit rate shown is over this many latest trials.
             refresh_s: least time between two redraws on a terminal (s).
         """
-        check_int("hit_trials", hit_trials, 1, 10_000_000)
-        check_range("refresh_s", refresh_s, 0.0, 3600.0)
+        check_int(callback_field(self, "hit_trials"), hit_trials, 1, 10_000_000)
+        check_range(callback_field(self, "refresh_s"), refresh_s, 0.0, 3600.0)
         self.hit_trials, self.refresh_s = hit_trials, refresh_s
         self.enabled = True
         self.already_finished = False

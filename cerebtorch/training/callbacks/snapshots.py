@@ -15,6 +15,7 @@ import pytorch_lightning as pl
 from cerebtorch.runfiles.rundir import atomic_torch_save
 from cerebtorch.runfiles.run import load_snapshots
 from cerebtorch.task.throwing import snapshot
+from cerebtorch.training.callbacks.base import callback_field
 from cerebtorch.validation import check_int
 
 
@@ -26,7 +27,7 @@ class Snapshots(pl.Callback):
         Args:
             learners: how many learners' network snapshots are kept (the first ones).
         """
-        check_int("learners", learners, 1, 10_000_000)
+        check_int(callback_field(self, "learners"), learners, 1, 10_000_000)
         self.learners = learners
         self.snapshots: dict = {}
 
