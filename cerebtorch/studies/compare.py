@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cerebtorch.studies.study_cli import add_run_options, executor_of, portable, run_study, study_parser
-from cerebtorch.validation import ConfigError
+from cerebtorch.validation import ConfigError, check_int
 
 
 @dataclass(frozen=True)
@@ -176,16 +176,15 @@ def _parser(checkout: Path | None):
 def main(argv: list[str] | None = None) -> int:
     checkout = find_checkout()
     args = _parser(checkout).parse_args(argv)
+    check_int("--n-learners", args.n_learners, 1, 1 << 20)   # before any run starts
+    check_int("--n-trials", args.n_trials, 1, 10_000_000)
+    check_int("--seed", args.seed, 0, 2**62 - 1)
     from cerebtorch.studies.compare_report import report
 
-    if args.configs is None:
-        print("--configs is required outside a cerebtorch checkout", file=sys.stderr)
-        return 2
-    try:
-        models = read_models(args.configs, args.models)
-    except ConfigError as err:
-        print(err, file=sys.stderr)
-        return 2
+    if args.configs is None:            # the console guard prints it as "cerebtorch compare: ..."
+        raise ConfigError("--configs is required outside a cerebtorch checkout (the folder of the comparison's "
+                          "YAML configs)")
+    models = read_models(args.configs, args.models)
     from cerebtorch.studies.conditions import Condition, select
 
     by_name = {m.name: m for m in models}

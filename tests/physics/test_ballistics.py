@@ -176,3 +176,14 @@ def test_hits_is_classify_equal_to_hit(dtype):
         got = hits(flight, c, w)
         assert got.dtype == torch.bool and got.shape == expected.shape and torch.equal(got, expected)
     assert hits(flight, centre, half)[-3].item()     # NaN height that reached the wall: a hit in classify too
+
+
+def test_without_gravity_the_ball_flies_a_straight_line():
+    """g = 0: up or level reaches the wall on the line y0 + vy (D - x0) / vx; thrown down, it lands
+    where the line meets the ground, at t = y0 / -vy, and does not reach a wall beyond that."""
+    position = torch.tensor([[0.0, 1.0], [0.0, 1.0], [0.0, 1.0]], dtype=torch.float64)
+    velocity = torch.tensor([[2.0, 1.0], [2.0, 0.0], [2.0, -1.0]], dtype=torch.float64)
+    flight = flight_to_wall(position, velocity, 5.0, gravity_m_s2=0.0)
+    assert flight.reaches_wall.tolist() == [True, True, False]
+    torch.testing.assert_close(flight.height_at_wall_m, torch.tensor([3.5, 1.0, 0.0], dtype=torch.float64))
+    torch.testing.assert_close(flight.time_to_wall_s, torch.tensor([2.5, 2.5, 1.0], dtype=torch.float64))
