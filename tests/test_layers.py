@@ -24,7 +24,7 @@ LAYERS = {
     "physics": 1, "network": 1,
     "learners": 2,
     "task": 3,
-    "runfiles": 4,
+    "runfiles": 4, "testing": 4,
     "training": 5, "analysis": 5, "studies": 5, "bench": 5,
     "commands": 6, "__main__": 6,
     "__init__": 0,       # the package itself: its version, nothing else

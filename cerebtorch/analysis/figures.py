@@ -26,7 +26,7 @@ from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.validation import check_choice
 
 __all__ = ["FORMATS", "height_figure", "paper_figures", "release_rate_figure", "representative_learner", "r_squared",
-           "smoothed_rate_hz", "write_paper_figures"]
+           "run_figures", "smoothed_rate_hz", "write_paper_figures"]
 
 DEG = 180.0 / math.pi
 
@@ -197,12 +197,16 @@ FORMATS = ("png", "svg", "pdf")
 PNG_DPI = 200
 
 
-def write_paper_figures(run_dir: str | Path, out_dir: str | Path | None = None, format: str = "png") -> list[Path]:
+def write_paper_figures(run_dir: str | Path, out_dir: str | Path | None = None, format: str = "png",
+                        skipped: list[str] | None = None) -> list[Path]:
     """Write fig_3a … fig_4d for a finished run as ``format`` (one of :data:`FORMATS`: PNG at
-    200 dpi, 1300 px wide; SVG or PDF, vector); returns the paths."""
+    200 dpi, 1300 px wide; SVG or PDF, vector); returns the paths: those whose data the run has
+    (:func:`run_figures`), the notes on the others appended to ``skipped`` when it is given."""
     check_choice("format", format, FORMATS)
     out = Path(out_dir) if out_dir is not None else Path(run_dir) / "figures"
-    figures = paper_figures(run_dir)
+    figures, notes = run_figures(run_dir)
+    if skipped is not None:
+        skipped.extend(notes)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, fig in figures.items():
@@ -217,12 +221,30 @@ def is_paper_task(config) -> bool:
     return config.n_joints == 1 and not config.targets.draws
 
 
-def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
-    """The paper's figures for a finished run, ``{"fig_3a": Figure, …, "fig_4d": Figure}``.
+RELEASE_CELL, STATE_CELLS = "has no spiking release cell", "has no state Purkinje cells"
+NEEDS = {"fig_3c": (("release_excitatory_current", "release_inhibitory_current", "release_bias"), RELEASE_CELL),
+         "fig_3d": (("w_exc_release", "w_inh_release"), RELEASE_CELL),
+         "fig_3f": (("state_cells", "spikes", "state_ab"), STATE_CELLS)}
+"""the snapshot entries a figure draws from beyond those every learner's snapshot holds (the
+release distribution, swing times, gains), and what a learner without them lacks"""
+PAPER_TASK_ONLY = ("fig_3a", "fig_3b", "fig_3c", "fig_4a", "fig_4b", "fig_4c", "fig_4d")
+"""figures that assume the paper's one link and one target"""
 
-    A run of another task (a two-link arm, several target heights) gets the panels that do not
-    assume the paper's single link and single target: 3D (spikes), 3E (release-PC rate, with the
-    good window of its own arm's swing when it has one target) and 3F (state PCs).
+
+def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
+    """The paper's figures that a finished run has the data for, ``{"fig_3a": Figure, …}``
+    (:func:`run_figures`)."""
+    return run_figures(run_dir)[0]
+
+
+def run_figures(run_dir: str | Path) -> tuple[dict[str, Figure], list[str]]:
+    """The paper's figures whose data the run has, and one note per reason for those it skips.
+
+    A learner without spiking cells (a comparator) has no release-PC currents, weights or state
+    PCs: 3C, 3D and 3F are skipped, 3E shows its release distribution as a rate. A run of another
+    task (a two-link arm, several target heights) gets the panels that do not assume the paper's
+    single link and single target: 3D, 3E (with its own arm's good window when it has one
+    target) and 3F.
     """
     run_dir = Path(run_dir)
     config = load_config(run_dir)
@@ -232,24 +254,31 @@ def paper_figures(run_dir: str | Path) -> dict[str, Figure]:
     if before is None or after is None:
         raise RunFileError(f"{run_dir / 'snapshots.pt'}: needs the 'before' and 'after' snapshots "
                            "(is the run finished?)")
-    target = config.target
-    learner = min(representative_learner(df), after["spikes"].shape[0] - 1)
-    if not is_paper_task(config):
-        return {"fig_3d": fig_3d(after), "fig_3e": release_rate_figure(snaps, config),
-                "fig_3f": fig_3f(after, learner)}
+    target, paper = config.target, is_paper_task(config)
+    learner = min(representative_learner(df), after["release_probability"].shape[0] - 1)
     a0, a1 = final_alpha(before), float(after["alpha_per_s"][learner])
-    heights = torch.tensor(df.pivot(index="trial", columns="learner", values="height_at_wall_m").to_numpy())
-    figs = {
-        "fig_3a": fig_3a((a0, a1)),
-        "fig_3b": plot_good_region(None, (a0, a1), target),
-        "fig_3c": fig_3c(after, learner, target),
-        "fig_3d": fig_3d(after),
-        "fig_3e": release_rate_figure(snaps, config),
-        "fig_3f": fig_3f(after, learner),
-        "fig_4a": fig_4ab(a0, target, None, before["t_s"].numpy(), "4A: throws at 2 ms intervals before training"),
-        "fig_4b": fig_4ab(a1, target, after["release_probability"][learner].numpy(), after["t_s"].numpy(),
-                          "4B: after training, shaded by release probability"),
-        "fig_4c": height_figure(heights, target, learner=int(df.learner.unique().tolist().index(learner))),
-        "fig_4d": fig_4d(df, target),
+    draw = {
+        "fig_3a": lambda: fig_3a((a0, a1)),
+        "fig_3b": lambda: plot_good_region(None, (a0, a1), target),
+        "fig_3c": lambda: fig_3c(after, learner, target),
+        "fig_3d": lambda: fig_3d(after),
+        "fig_3e": lambda: release_rate_figure(snaps, config),
+        "fig_3f": lambda: fig_3f(after, learner),
+        "fig_4a": lambda: fig_4ab(a0, target, None, before["t_s"].numpy(), "4A: throws at 2 ms intervals before training"),
+        "fig_4b": lambda: fig_4ab(a1, target, after["release_probability"][learner].numpy(), after["t_s"].numpy(),
+                                  "4B: after training, shaded by release probability"),
+        "fig_4c": lambda: height_figure(torch.tensor(df.pivot(index="trial", columns="learner",
+                                                              values="height_at_wall_m").to_numpy()),
+                                        target, learner=int(df.learner.unique().tolist().index(learner))),
+        "fig_4d": lambda: fig_4d(df, target),
     }
-    return figs
+    skipped: dict[str, list[str]] = {}
+    learner_name = type(config.learner).__name__
+    for name in list(draw):
+        if not paper and name in PAPER_TASK_ONLY:
+            skipped.setdefault("they assume the paper's one link and one target", []).append(name)
+        elif name in NEEDS and any(key not in after for key in NEEDS[name][0]):
+            skipped.setdefault(f"the learner ({learner_name}) {NEEDS[name][1]}", []).append(name)
+    figures = {name: make() for name, make in draw.items() if not any(name in v for v in skipped.values())}
+    notes = [f"{', '.join(n[4:].upper() for n in names)}: {why}" for why, names in skipped.items()]
+    return figures, notes

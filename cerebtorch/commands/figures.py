@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 from pathlib import Path
 
 from cerebtorch.analysis.figures import FORMATS, write_paper_figures
@@ -19,8 +20,10 @@ from cerebtorch.runfiles.safe_io import refuse_links
 from cerebtorch.runfiles.trials import RunFileError
 
 
-def write_figures_atomically(run_dir: str | Path, out: str | Path, format: str = "png") -> list[Path]:
-    """:func:`write_paper_figures` of ``run_dir`` into ``out`` as ``format``, each file whole or absent."""
+def write_figures_atomically(run_dir: str | Path, out: str | Path, format: str = "png",
+                             skipped: list[str] | None = None) -> list[Path]:
+    """:func:`write_paper_figures` of ``run_dir`` into ``out`` as ``format``, each file whole or
+    absent; the notes on figures the run has no data for appended to ``skipped``."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RunFileError(f"{out}: exists and is not a folder (choose another --out)")
@@ -35,7 +38,7 @@ def write_figures_atomically(run_dir: str | Path, out: str | Path, format: str =
             shutil.rmtree(staging)
         staging.mkdir()
         paths = []
-        for p in write_paper_figures(run_dir, staging, format=format):
+        for p in write_paper_figures(run_dir, staging, format=format, skipped=skipped):
             target = out / Path(p).name
             os.replace(p, target)
             paths.append(target)
@@ -49,7 +52,10 @@ def write_figures_atomically(run_dir: str | Path, out: str | Path, format: str =
 def figures_after_fit(run_dir: Path) -> Path:
     """Write the paper's figures of a finished run into ``run_dir/figures``; that folder."""
     out = Path(run_dir) / "figures"
-    write_figures_atomically(run_dir, out)
+    skipped: list[str] = []
+    write_figures_atomically(run_dir, out, skipped=skipped)
+    if skipped:
+        print(f"cerebtorch fit: figures skipped {'; '.join(skipped)}", file=sys.stderr)
     return out
 
 
@@ -65,6 +71,9 @@ def figures_command(argv: list[str] | None = None) -> int:
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
         raise RunFileError(f"{run_dir}: not a run directory ({'a file' if run_dir.exists() else 'no such folder'})")
-    for p in write_figures_atomically(run_dir, args.out or run_dir / "figures", args.format):
+    skipped: list[str] = []
+    for p in write_figures_atomically(run_dir, args.out or run_dir / "figures", args.format, skipped):
         print(p)
+    if skipped:
+        print(f"cerebtorch figures: skipped {'; '.join(skipped)}", file=sys.stderr)
     return 0

@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         if not 0 <= args.seed < 2**62:
             raise ConfigError(f"--seed must be in [0, 2**62), got {args.seed}")
     except ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"cerebtorch study noise: {e}", file=sys.stderr)
         return 2
     from cerebtorch.studies.noise_report import combine, write_study
 
@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             study = combine([Path(p) for p in args.combine])
         except (ConfigError, OSError, KeyError, json.JSONDecodeError) as e:
-            print(f"error: --combine: {e}", file=sys.stderr)
+            print(f"cerebtorch study noise: --combine: {e}", file=sys.stderr)
             return 2
         out_dir.mkdir(parents=True, exist_ok=True)
         write_study(study, out_dir)

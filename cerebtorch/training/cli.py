@@ -48,13 +48,15 @@ from cerebtorch.runfiles.named_configs import resolve_config_args
 from cerebtorch.runfiles.rundir import RunLock, check_run_name, check_run_root
 from cerebtorch.runfiles.trials import RunFileError
 from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
+from cerebtorch.training.callback_checks import dropped_note
 from cerebtorch.training.callbacks import DEFAULT_CALLBACKS, RunCheckpoint
 from cerebtorch.training.checkpoint_io import SafeCheckpointIO
 from cerebtorch.training.cli_checks import check_model_memory, check_trainer_options, parse_error_line
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.distributed import STRATEGY_NAME, learner_slices
 from cerebtorch.training.lit_module import ThrowingModule
-from cerebtorch.training.placement import RunConfigSaver, check_config_files, place_run, resume_run_dir
+from cerebtorch.training.placement import (RunConfigSaver, check_config_files, is_launching_process, place_run,
+                                           resume_run_dir)
 from cerebtorch.training.resume import check_checkpoint, model_fingerprint
 from cerebtorch.training.resume_rule import adopt_checkpoint_rule
 from cerebtorch.training.trainer_checks import check_trainer_values, trainer_value_error
@@ -76,6 +78,11 @@ TRAINER_DEFAULTS = {
 
 
 
+FIT_DESCRIPTION = ("Train learners to throw. A plug-in's fields (a learner, rule, neuron model, callback) are not "
+                   "listed here: --model.config.learner.help CLASS_PATH (e.g. cerebtorch.learners.gradient."
+                   "GradientParams), --trainer.callbacks.help CLASS_PATH, and so on for any class_path option.")
+
+
 class CerebCLI(LightningCLI):
     def parse_arguments(self, parser, args) -> None:
         self.raw_args = list(args or [])
@@ -94,7 +101,8 @@ class CerebCLI(LightningCLI):
                             help="write the paper's figures into <run dir>/figures at the end")
         parser.add_argument("--run.allow_config_change", type=bool, default=False,
                             help="with --ckpt_path: resume even though the model config differs from the "
-                                 "checkpoint's (the differing keys are printed)")
+                                 "checkpoint's (the differing keys are printed) or the checkpoint carries no "
+                                 "well-formed config fingerprint")
         parser.add_argument("--ckpt_path", type=str | None, default=None,
                             help="resume from this checkpoint (a run's checkpoints/last.ckpt)")
         parser.add_lightning_class_args(self.trainer_class, "trainer")
@@ -118,6 +126,9 @@ class CerebCLI(LightningCLI):
         if processes > 1:
             learner_slices(cfg.model.n_learners, processes)    # every process needs a learner
         check_model_memory(cfg.model)
+        note = dropped_note(cfg.trainer.get("callbacks"))      # a list without checkpoint, snapshots, run info
+        if note and is_launching_process():
+            print(f"cerebtorch fit: {note}", file=sys.stderr)
         root, name = run.root, run.name
         ckpt = cfg.get("ckpt_path")
         self.resume_version: int | None = None
@@ -239,14 +250,16 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
                            trainer_defaults=TRAINER_DEFAULTS, seed_everything_default=False,
                            save_config_callback=RunConfigSaver, auto_configure_optimizers=False,
                            save_config_kwargs={"overwrite": True, "save_to_log_dir": False},
-                           parser_kwargs={"exit_on_error": False, "allow_abbrev": False, "prog": "cerebtorch fit"})
+                           parser_kwargs={"exit_on_error": False, "allow_abbrev": False, "prog": "cerebtorch fit",
+                                          "description": FIT_DESCRIPTION})
     except (ConfigError, RunFileError) as e:
         print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)
         return 2
     except argparse.ArgumentError as e:
         parser = getattr(cli, "parser", None) or _last_parser()
-        print(f"cerebtorch fit: invalid configuration: {parse_error_line(e, parser)} "
-              "(cerebtorch fit --help lists the options)", file=sys.stderr)
+        line = parse_error_line(e, parser)
+        where = "" if ".help " in line else " (cerebtorch fit --help lists the options)"
+        print(f"cerebtorch fit: invalid configuration: {line}{where}", file=sys.stderr)
         return 2
     except (MisconfigurationException, ImportError) as e:   # Lightning's own check of a trainer.* value
         print(f"cerebtorch fit: invalid configuration: trainer: {' '.join(str(e).split())}", file=sys.stderr)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import difflib
 import re
 
+from cerebtorch.training.plugin_hints import plugin_hint
 from cerebtorch.validation import ConfigError, check_memory
 
 _UNKNOWN = re.compile(r"unrecognized arguments: (--[^\s=]+)")
@@ -61,6 +62,9 @@ def parse_error_line(error: BaseException, parser) -> str:
     text = " ".join(line.strip() for line in str(error).splitlines() if line.strip())
     text = _GOT_VALUE.sub(lambda m: f"Got value: {m.group(1)[:60]}... ({len(m.group(1))} characters)"
                           if len(m.group(1)) > 80 else m.group(0), text)
+    hint = plugin_hint(text)            # a key inside a plug-in's init_args: the class's fields named
+    if hint is not None:
+        return hint
     m = _UNKNOWN.search(text)
     if m:
         return f"unknown option {m.group(1)}{did_you_mean(m.group(1), known_options(parser))}"

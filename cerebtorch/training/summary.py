@@ -1,9 +1,10 @@
 """The closing note of ``cerebtorch fit``: how the run ended, where it is, and what to run next.
 
-Every command printed works as printed from the current folder: the TensorBoard and
+Every command printed works as printed from the current folder on that run: the TensorBoard and
 ``cerebtorch`` executables of the Python environment that ran the fit (a fresh shell need not
-have activated it), and notebook 03 with ``CEREBTORCH_RUN_DIR`` (which the notebook reads) where
-the notebooks are at hand.
+have activated it), ``cerebtorch figures`` only when the run holds what it reads, and notebook 03
+with ``CEREBTORCH_RUN_DIR`` (which the notebook reads) where the notebooks are at hand, through
+``jupyter lab`` only when JupyterLab is installed (else the install command).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from cerebtorch.runfiles.run import load_trials
 from cerebtorch.runfiles.trials import RunFileError
 
 NOTEBOOK = Path("notebooks") / "03_analyse_a_run.ipynb"
+FIGURE_FILES = ("trials.csv", "snapshots.pt", "config.yaml")
+"""what ``cerebtorch figures`` reads of a run"""
 
 
 def shown(path: Path) -> str:
@@ -85,10 +88,15 @@ def summary_lines(trainer, module, figures_dir: Path | None = None) -> list[str]
         logdir = Path(tensorboards[0].root_dir)          # <root>/<name>: this run and its siblings
         lines.append(f"  {env_command('tensorboard', 'tensorboard.main')} --logdir {shown(logdir)}"
                      "     # then open http://localhost:6006")
-    lines.append(f"  {env_command('cerebtorch', 'cerebtorch')} figures {shown(run_dir)}     # the paper's figures")
-    if NOTEBOOK.is_file():
+    if all((run_dir / name).is_file() for name in FIGURE_FILES):    # what `cerebtorch figures` reads
+        lines.append(f"  {env_command('cerebtorch', 'cerebtorch')} figures {shown(run_dir)}     # the paper's figures")
+    else:
+        missing = [name for name in FIGURE_FILES if not (run_dir / name).is_file()]
+        lines.append(f"  (no `cerebtorch figures`: the run has no {', '.join(missing)}; keep the Snapshots "
+                     "callback in trainer.callbacks)")
+    if NOTEBOOK.is_file() and (run_dir / "trials.csv").is_file():
         jupyter = Path(sys.executable).parent / "jupyter"
-        if jupyter.is_file():
+        if jupyter.is_file() and (jupyter.parent / "jupyter-lab").is_file():   # `jupyter lab` runs jupyter-lab
             lines.append(f"  CEREBTORCH_RUN_DIR={shown(run_dir)} {shown(jupyter)} lab {shown(NOTEBOOK)}")
         else:
             lines.append(f"  notebook {shown(NOTEBOOK)} with CEREBTORCH_RUN_DIR={shown(run_dir)} "

@@ -26,8 +26,9 @@ from cerebtorch.network.backend import Backend, choose_backend
 from cerebtorch.network.purkinje import PurkinjeParams, purkinje_spikes
 from cerebtorch.network.encoding import EncodingParams
 from cerebtorch.network.mossy_fibres import MossyFibreEncoder
-from cerebtorch.network.neuron_model import NeuronModel, neuron_params_classes
+from cerebtorch.network.neuron_model import neuron_params_classes
 from cerebtorch.network.pf_traces import exponential_filter
+from cerebtorch.testing import NEURON_MODEL_CHECKS, NotApplicable
 from cerebtorch.validation import ConfigError
 
 DT = 1e-3
@@ -59,96 +60,18 @@ def test_discovery_finds_the_package_model_and_the_fixture_model():
     assert {"AdaptiveThresholdParams", "FixedThresholdLIFParams"} <= names
 
 
-def _random_drive(shape, dtype, seed):
-    g = torch.Generator().manual_seed(seed)
-    return (torch.rand(shape, generator=g, dtype=torch.float64) * 4.0).to(dtype)   # threshold units
-
-
-def _has_compiled_kernel(params) -> bool:
-    return type(params.model).compiled_run is not NeuronModel.compiled_run
-
-
-@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("name,check", NEURON_MODEL_CHECKS, ids=[n for n, _ in NEURON_MODEL_CHECKS])
 @pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
-def test_run_equals_a_loop_of_step_and_margin_decides_the_spike(cls, dtype):
-    """``run`` (reference) is the step looped by hand, bit for bit; a spike happens exactly where
-    the recorded margin is >= 0 (the margin is what the step compares)."""
-    p, model = cls(), cls.model
-    drive = _random_drive((3, 150, 6), dtype, seed=1)
-    spikes, state, margin = model.run(drive, p, DT)
-    assert 0.01 < float(spikes.mean()) < 0.9
-    s = model.initial_state(p, (3, 6), dtype)
-    for t in range(150):
-        m = model.margin(drive[:, t], s, p, DT)
-        z, s = model.step(drive[:, t], s, p, DT)
-        assert torch.equal(z, spikes[:, t]) and torch.equal(m, margin[:, t]), t
-    assert all(torch.equal(a, b) for a, b in zip(s, state))
-    assert torch.equal(spikes, (margin >= 0).to(dtype))
-
-
-@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
-def test_every_backend_gives_the_reference_spikes(cls):
-    """Compiled (where the model has a kernel; otherwise the reference loop runs) and grouped
-    equal the reference: spikes, margin and final state, from a non-resting start, and the
-    caller's state is left untouched."""
-    p, model = cls(), cls.model
-    drive = _random_drive((4, 200, 9), torch.float32, seed=2)
-    start = model.settled_state(p, 0.5 * drive[:, 0])
-    before = [x.clone() for x in start]
-    ref = model.run(drive, p, DT, start, Backend.REFERENCE)
-    for backend in (Backend.GROUPED, Backend.COMPILED):
-        out = model.run(drive, p, DT, start, backend)
-        assert torch.equal(out[0], ref[0]) and torch.equal(out[2], ref[2]), backend
-        assert all(torch.equal(a, b) for a, b in zip(out[1], ref[1])), backend
-    assert all(torch.equal(a, b) for a, b in zip(start, before))
-    if _has_compiled_kernel(p):
-        spikes, _, margin = model.run(drive, p, DT, start, Backend.COMPILED, record_margin=False)
-        assert margin is None and torch.equal(spikes, ref[0])
-
-
-@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
-def test_batch_equals_one_neuron_at_a_time(cls):
-    p, model = cls(), cls.model
-    drive = _random_drive((3, 120, 5), torch.float64, seed=3)
-    for backend in (Backend.REFERENCE, Backend.COMPILED):
-        spikes, state, _ = model.run(drive, p, DT, backend=backend)
-        for b in range(3):
-            for n in range(5):
-                alone, st, _ = model.run(drive[b:b + 1, :, n:n + 1].contiguous(), p, DT, backend=backend)
-                assert torch.equal(alone[0, :, 0], spikes[b, :, n])
-                assert all(torch.equal(x[0, 0], y[b, n]) for x, y in zip(st, state))
-
-
-@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
-def test_constant_drive_interval_where_the_model_has_a_closed_form(cls):
-    """Mean steady interval within one step of the model's continuous-time interval (each model's
-    closed form is derived in its module; the adaptive threshold's is also checked exactly in
-    test_neurons.py, the LIF's below)."""
-    p, model = cls(), cls.model
-    drives = torch.linspace(1.1, 5.0, 40, dtype=torch.float64)
-    intervals = [model.constant_drive_interval_s(p, float(u)) for u in drives]
-    if all(T is None for T in intervals):
-        pytest.skip(f"{cls.__name__} has no closed-form interval")
-    spikes, _, _ = model.run(drives[None, None, :].expand(1, 3000, -1).contiguous(), p, DT)
-    for k, T in enumerate(intervals):
-        isi = np.diff(torch.nonzero(spikes[0, :, k]).flatten().numpy())[10:]
-        assert len(isi) > 10 and abs(isi.mean() * DT - T) < DT, float(drives[k])
-
-
-@pytest.mark.parametrize("cls", MODELS, ids=lambda c: c.__name__)
-def test_a_run_continued_from_its_state_equals_one_run_on_every_backend(cls):
-    """The state a run ends in is the state to continue from: two runs in a row give one run's
-    spikes, on the reference and the compiled backend, without changing the caller's state."""
-    p, model = cls(), cls.model
-    drive = _random_drive((2, 60, 4), torch.float32, seed=4)
-    expected, end, _ = model.run(drive, p, DT)
-    for backend in (Backend.REFERENCE, Backend.COMPILED):
-        first, middle, _ = model.run(drive[:, :25], p, DT, backend=backend)
-        kept = [t.clone() for t in middle]
-        second, last, _ = model.run(drive[:, 25:], p, DT, middle, backend)
-        assert torch.equal(torch.cat([first, second], 1), expected)
-        assert all(torch.equal(a, b) for a, b in zip(last, end))
-        assert all(torch.equal(a, b) for a, b in zip(middle, kept))
+def test_every_neuron_model_keeps_the_contract(cls, name, check):
+    """:mod:`cerebtorch.testing.neuron_models` (the checks a user runs on a model of their own):
+    run is step looped and margin decides the spike; every backend gives the reference; batch
+    equals one neuron at a time; a continued run equals one run; the closed-form interval where
+    the model states one (each model's closed form is derived in its module; the adaptive
+    threshold's is also checked exactly in test_neurons.py, the LIF's below)."""
+    try:
+        check(cls)
+    except NotApplicable as e:
+        pytest.skip(str(e))
 
 
 def test_choose_backend_follows_the_switch_and_the_device(caplog):

@@ -59,3 +59,10 @@ class FaultyLearner(Learner):
 
 
 FaultyParams.learner_class = FaultyLearner
+
+
+@dataclass(frozen=True)
+class Sum3Params(FaultyParams):
+    """Rows that sum to 3 from the first trial: a plug-in the contract checks must fail."""
+
+    fault: str = "sum3"

@@ -1,14 +1,17 @@
-"""A worked example of a new TensorBoard scalar as one file: the median release time.
+"""A worked example of a new scalar as one file: the median release time.
 
 Selected by ``class_path: release_median.ReleaseMedian`` in ``tiny_extra_scalar.yaml`` beside
-it; nothing in ``cerebtorch`` names it.
+it; nothing in ``cerebtorch`` names it. It logs through ``logger.log_metrics`` of every logger
+(:func:`cerebtorch.training.callbacks.loggers.log_metrics`), so TensorBoard, CSV or any other
+Lightning logger gets it.
 """
 
 from __future__ import annotations
 
 import torch
 
-from cerebtorch.training.callbacks.base import EveryNTrials, tensorboard
+from cerebtorch.training.callbacks.base import EveryNTrials
+from cerebtorch.training.callbacks.loggers import log_metrics
 from cerebtorch.task.batch import active_mask
 
 
@@ -26,9 +29,8 @@ class ReleaseMedian(EveryNTrials):
         active = active_mask(result)
         self._times_ms.append(result.release_time_s.double().cpu()[active.cpu()] * 1e3)
         step = self.due(module)
-        tb = tensorboard(trainer)
-        if step is None or tb is None:
+        if step is None:
             return
         times, self._times_ms = torch.cat(self._times_ms), []
         if trainer.is_global_zero:
-            tb.add_scalar("release/time_median_ms", float(times.quantile(0.5)), global_step=step)
+            log_metrics(trainer, {"release/time_median_ms": float(times.quantile(0.5))}, step=step)
