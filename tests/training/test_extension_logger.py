@@ -35,7 +35,7 @@ def test_the_worked_scalar_runs_under_the_csv_logger_and_agrees_with_trials_csv(
     assert list(logged.index) == [4, 8, 12]
     for step, value in logged.items():               # the median over the trials since the last point
         window = trials[(trials.trial >= step - 4) & (trials.trial < step)]
-        assert value == pytest.approx(float((window.release_time_s * 1e3).median()), rel=1e-9)
+        assert value == pytest.approx(float(window.release_time_ms.median()), abs=2e-6)   # trials.csv: 6 decimals
 
 
 def test_a_callback_list_without_checkpoint_snapshots_or_run_info_says_so_at_the_start(tmp_path):
