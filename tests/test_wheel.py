@@ -42,6 +42,7 @@ def test_the_wheel_holds_the_configs_the_licence_and_its_dependencies(wheel):
                      for p in (ROOT / "cerebtorch" / "configs").rglob("*.yaml"))
     assert configs == in_repo and "paper.yaml" in configs and "compare/gradient.yaml" in configs
     assert "cerebtorch/py.typed" in names
+    assert {"cerebtorch/testing/__main__.py", "cerebtorch/testing/learners.py"} <= set(names)   # the contract checks
     assert any(n.endswith("licenses/LICENSE") or n.endswith("/LICENSE") for n in names)
     meta = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     requires = [line.split(":", 1)[1].strip() for line in meta.splitlines() if line.startswith("Requires-Dist:")]

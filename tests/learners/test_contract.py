@@ -75,3 +75,10 @@ def test_the_checks_run_on_an_outside_module_from_the_command_line(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "cerebtorch.testing", "release_memory:NoSuchParams"],
                          cwd=EXTENSION, capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "release_memory has no NoSuchParams" in bad.stderr
+
+
+def test_importing_the_checks_is_light():
+    """``import cerebtorch.testing`` loads no torch: a user's conftest may import it freely."""
+    probe = "import sys, cerebtorch.testing; print('torch' in sys.modules)"
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.strip() == "False", proc.stdout + proc.stderr
