@@ -53,8 +53,12 @@ def test_paths_default_to_the_checkout_only_inside_one(tmp_path, monkeypatch, ca
     assert find_checkout(ROOT / "cerebtorch" / "studies") == ROOT
     assert find_checkout(tmp_path) is None
     monkeypatch.chdir(tmp_path)
-    assert main(["--report-only"]) == 2
-    assert "--configs is required outside a cerebtorch checkout" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="--configs is required outside a cerebtorch checkout"):
+        main(["--report-only"])
+    from cerebtorch.commands import main as console                # the console's one line, exit 2
+
+    assert console(["compare", "--report-only"]) == 2
+    assert capsys.readouterr().err.startswith("cerebtorch compare: --configs is required outside a cerebtorch checkout")
 
 
 def test_trials_to_criterion_counts_the_trailing_window():
