@@ -36,14 +36,14 @@ class LearnerOutputError(ConfigError):
 
 def _where(learner, trial: int | None) -> str:
     cls = type(learner)
-    when = "before the first trial" if trial is None else f"at trial {trial}"
+    when = "for a snapshot" if trial is None else f"at trial {trial}"
     return f"learner {cls.__name__} ({cls.__module__}.{cls.__qualname__}): release_probability {when}"
 
 
 def release_output(learner, batch, trial: int | None = None) -> tuple[torch.Tensor, object]:
     """``learner.release_probability(batch)``, refused unless it is a pair ``(p, context)`` with
     ``p`` (B, T) float64 (B the learner's ``n_learners``, T the swing's steps). ``trial`` names
-    the trial in the message (None: a snapshot before the first trial)."""
+    the trial in the message (None: a snapshot of the learners, outside a trial)."""
     out = learner.release_probability(batch)
     where = _where(learner, trial)
     if not isinstance(out, tuple) or len(out) != 2:

@@ -19,6 +19,7 @@ import re
 
 _PROBLEM = re.compile(r"Problem with given class_path '([\w.]+)': Option '(\w+)' is not accepted")
 _KEY = re.compile(r'Parser key "([^"]+)"')
+_NOT_SUBCLASS = re.compile(r"Import path (\S+) does not correspond to a subclass of (\w+)")
 _GIVEN_JSON = re.compile(r"Expected a path but (\{.*?\}) either not accessible")
 _GIVEN_REPR = re.compile(r"Given value: (\{.*?\})(?: |$)")
 PLUGIN_KEYS = ("class_path", "init_args", "dict_kwargs", "prior_init_args")
@@ -55,7 +56,13 @@ def _given(text: str) -> dict | None:
 
 
 def plugin_hint(text: str) -> str | None:
-    """One line for jsonargparse's error ``text`` about a plug-in's keys, or None if it is not one."""
+    """One line for jsonargparse's error ``text`` about a plug-in's keys (or a ``class_path`` of
+    the wrong base), or None if it is not one."""
+    wrong = _NOT_SUBCLASS.search(text)
+    if wrong:
+        k = _KEY.search(text)
+        key = k.group(1) if k else "class_path"
+        return f"{key}: class_path {wrong.group(1)!r} is not a {wrong.group(2)} class (it must name a subclass of {wrong.group(2)})"
     m = _PROBLEM.search(text)
     if not m:
         return None

@@ -60,8 +60,9 @@ def test_a_learner_without_context_is_refused_before_the_first_trial(tmp_path):
     """The snapshot before training reads the distribution first: refused there, as that."""
     ran = fit(tmp_path, "no_context", from_trial=0)
     assert ran.returncode == 2
+    assert not (tmp_path / "tiny" / "version_0" / "trials.csv").read_text().strip().count("\n")   # header only
     assert error_lines(ran) == ["cerebtorch fit: learner FaultyLearner (faulty_learner.FaultyLearner): "
-                                "release_probability before the first trial returned a Tensor, not the pair "
+                                "release_probability for a snapshot returned a Tensor, not the pair "
                                 "(probabilities, context) the protocol asks for (return (p, None) when there "
                                 "is no context)"]
 

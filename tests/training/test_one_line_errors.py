@@ -103,3 +103,12 @@ def test_no_gravity_trains_instead_of_failing_in_the_release_window(tmp_path):
     ran = cerebtorch("fit", "--config", TINY, "--run.root", str(tmp_path / "runs"), "--model.n_trials", "2",
                      "--model.config.arm.gravity_m_s2", "0")
     assert ran.returncode == 0, ran.stderr[-2000:]
+
+
+def test_a_strategy_class_path_that_is_no_strategy_is_one_line_and_nothing_runs(tmp_path):
+    marker = tmp_path / "RAN"
+    config = tmp_path / "strategy.yaml"
+    config.write_text("trainer:\n  strategy: {class_path: os.system, init_args: {command: 'touch " + str(marker) + "'}}\n")
+    ran = cerebtorch("fit", "--config", TINY, "--config", str(config), "--run.root", str(tmp_path / "runs"))
+    one_line(ran, "trainer.strategy: class_path 'os.system' is not a Strategy class")
+    assert not marker.exists() and not (tmp_path / "runs").exists()
