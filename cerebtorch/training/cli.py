@@ -32,7 +32,6 @@ logger; Trainer options that break one trial per step are refused (:mod:`cerebto
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import warnings
 from collections.abc import Callable
@@ -41,23 +40,26 @@ from pathlib import Path
 from pytorch_lightning.cli import LightningCLI
 from pytorch_lightning.utilities.exceptions import MisconfigurationException
 
-from cerebtorch.network.threads import apply_threads
 from cerebtorch.runfiles import strict_yaml
 from cerebtorch.runfiles.named_configs import resolve_config_args
-from cerebtorch.runfiles.rundir import RunLock, check_run_name, check_run_root
+from cerebtorch.runfiles.rundir import check_run_name, check_run_root
 from cerebtorch.runfiles.trials import RunFileError
-from cerebtorch.task.throwing import NonFiniteError, UnreachableTargetWarning
-from cerebtorch.training.callbacks import DEFAULT_CALLBACKS, RunCheckpoint
+from cerebtorch.task.throwing import UnreachableTargetWarning
+from cerebtorch.training.callback_checks import dropped_note
+from cerebtorch.training.callbacks import DEFAULT_CALLBACKS
 from cerebtorch.training.checkpoint_io import SafeCheckpointIO
 from cerebtorch.training.cli_checks import check_trainer_options, parse_error_line
 from cerebtorch.training.data import TrialDataModule
 from cerebtorch.training.distributed import learner_slices
+from cerebtorch.training.fit_run import run_fit
 from cerebtorch.training.lit_module import ThrowingModule
-from cerebtorch.training.placement import RunConfigSaver, check_config_files, place_run, resume_run_dir
+from cerebtorch.training.placement import (RunConfigSaver, check_config_files, is_launching_process, place_run,
+                                           resume_run_dir)
 from cerebtorch.training.processes import choose_strategy, processes_per_node
 from cerebtorch.training.resume import check_checkpoint, model_fingerprint
 from cerebtorch.training.resume_rule import adopt_checkpoint_rule
-from cerebtorch.validation import ConfigError
+from cerebtorch.training.trainer_checks import check_trainer_values, trainer_value_error
+from cerebtorch.validation import ConfigError, find_cause
 
 __all__ = ["CerebCLI", "check_checkpoint", "choose_strategy", "fit_command", "processes_per_node"]
 
@@ -73,6 +75,11 @@ TRAINER_DEFAULTS = {
                "init_args": {"save_dir": "runs", "name": "default", "default_hp_metric": False}},
 }
 
+
+
+FIT_DESCRIPTION = ("Train learners to throw. A plug-in's fields (a learner, rule, neuron model, callback) are not "
+                   "listed here: --model.config.learner.help CLASS_PATH (e.g. cerebtorch.learners.gradient."
+                   "GradientParams), --trainer.callbacks.help CLASS_PATH, and so on for any class_path option.")
 
 
 class CerebCLI(LightningCLI):
@@ -97,7 +104,8 @@ class CerebCLI(LightningCLI):
                             help="write the paper's figures into <run dir>/figures at the end")
         parser.add_argument("--run.allow_config_change", type=bool, default=False,
                             help="with --ckpt_path: resume even though the model config differs from the "
-                                 "checkpoint's (the differing keys are printed)")
+                                 "checkpoint's (the differing keys are printed) or the checkpoint carries no "
+                                 "well-formed config fingerprint")
         parser.add_argument("--ckpt_path", type=str | None, default=None,
                             help="resume from this checkpoint (a run's checkpoints/last.ckpt)")
         parser.add_lightning_class_args(self.trainer_class, "trainer")
@@ -116,9 +124,13 @@ class CerebCLI(LightningCLI):
         check_run_name(run.name)
         check_run_root(run.root)
         check_trainer_options(cfg.trainer)
+        check_trainer_values(cfg.trainer)
         processes = choose_strategy(cfg.trainer)
         if processes > 1:
             learner_slices(cfg.model.n_learners, processes)    # every process needs a learner
+        note = dropped_note(cfg.trainer.get("callbacks"))      # a list without checkpoint, snapshots, run info
+        if note and is_launching_process():
+            print(f"cerebtorch fit: {note}", file=sys.stderr)
         root, name = run.root, run.name
         ckpt = cfg.get("ckpt_path")
         self.resume_version: int | None = None
@@ -136,6 +148,13 @@ class CerebCLI(LightningCLI):
                 init.save_dir = str(root)
             if hasattr(init, "name"):
                 init.name = name
+
+    def _instantiate_trainer(self, config, callbacks):
+        """Lightning's refusal of a Trainer value as one line (:mod:`cerebtorch.training.trainer_checks`)."""
+        try:
+            return super()._instantiate_trainer(config, callbacks)
+        except (ValueError, TypeError) as e:
+            raise trainer_value_error(e) from e
 
     def after_fit(self, write_figures: Callable[[Path], object] | None = None) -> None:
         """Rank 0: ``write_figures(run_dir)`` when ``run.figures`` is set and the run finished; then
@@ -190,14 +209,16 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
                            trainer_defaults=TRAINER_DEFAULTS, seed_everything_default=False,
                            save_config_callback=RunConfigSaver, auto_configure_optimizers=False,
                            save_config_kwargs={"overwrite": True, "save_to_log_dir": False},
-                           parser_kwargs={"exit_on_error": False, "allow_abbrev": False, "prog": "cerebtorch fit"})
+                           parser_kwargs={"exit_on_error": False, "allow_abbrev": False, "prog": "cerebtorch fit",
+                                          "description": FIT_DESCRIPTION})
     except (ConfigError, RunFileError) as e:
         print(f"cerebtorch fit: invalid configuration: {e}", file=sys.stderr)
         return 2
     except argparse.ArgumentError as e:
         parser = getattr(cli, "parser", None) or _last_parser()
-        print(f"cerebtorch fit: invalid configuration: {parse_error_line(e, parser)} "
-              "(cerebtorch fit --help lists the options)", file=sys.stderr)
+        line = parse_error_line(e, parser)
+        where = "" if ".help " in line else " (cerebtorch fit --help lists the options)"
+        print(f"cerebtorch fit: invalid configuration: {line}{where}", file=sys.stderr)
         return 2
     except (MisconfigurationException, ImportError) as e:   # Lightning's own check of a trainer.* value
         print(f"cerebtorch fit: invalid configuration: trainer: {' '.join(str(e).split())}", file=sys.stderr)
@@ -212,6 +233,12 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
         print(f"cerebtorch fit: invalid configuration: the learners do not fit in memory (lower "
               f"model.n_learners): {' '.join(str(e).split())[:200]}", file=sys.stderr)
         return 2
+    except (ValueError, TypeError) as e:   # a plug-in's or a callback's ConfigError inside jsonargparse's error
+        cause = find_cause(e, (ConfigError, RunFileError))
+        if cause is None:
+            raise
+        print(f"cerebtorch fit: invalid configuration: {' '.join(str(cause).split())}", file=sys.stderr)
+        return 2
     finally:
         sys.argv = saved_argv
     _report_warnings(caught)
@@ -225,7 +252,7 @@ def fit_command(argv: list[str], write_figures: Callable[[Path], object] | None 
         return 2
     cli.trainer.strategy.checkpoint_io = SafeCheckpointIO(model_fingerprint(model))
     try:
-        return _fit(cli, model, ckpt, write_figures)
+        return run_fit(cli, model, ckpt, write_figures)
     finally:
         if lock is not None:
             lock.release()
@@ -251,46 +278,3 @@ def _last_parser():
 
 
 _PARSERS: list = []
-
-
-def _fit(cli, model, ckpt, write_figures) -> int:
-    """``Trainer.fit`` with the stop-at-a-trial-boundary signal handlers; the exit status."""
-    def on_signal(signum, frame):
-        model.request_stop(signal.Signals(signum).name)
-        signal.signal(signum, previous[signum])         # a second one acts at once
-
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    for s in previous:
-        signal.signal(s, on_signal)
-    try:
-        apply_threads(model.n_learners, device=model.task.device)   # torch 1 thread, kernels by the work
-        cli.trainer.fit(model, datamodule=cli.datamodule, ckpt_path=ckpt, weights_only=True)
-    except SystemExit:                      # Lightning's SIGTERMException / second Ctrl-C after our stop
-        if model.stop_requested is None:
-            raise
-    except NonFiniteError as e:
-        if cli.trainer.is_global_zero:      # under DDP every rank raises it; one message
-            print(f"cerebtorch fit: stopped: {e} (on_nonfinite=stop); checkpoints/last.ckpt holds the last "
-                  "state saved before it", file=sys.stderr)
-        return 3
-    except (RunFileError, ConfigError) as e:  # a run file found wrong while resuming (not other bugs)
-        print(f"cerebtorch fit: {e}", file=sys.stderr)
-        return 2
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        if model.csv is not None:
-            model.csv.close()
-    if model.stop_requested is not None:
-        reason = model.stop_requested
-        saved = next((c.saved_at_stop for c in cli.trainer.callbacks if isinstance(c, RunCheckpoint)), None)
-        last = model.run_dir / "checkpoints" / "last.ckpt"
-        where = (f"checkpoints/last.ckpt saved at trial {saved}" if saved is not None
-                 else "the last periodic checkpoint is intact" if last.is_file() else "no checkpoint yet")
-        hint = f"; resume with --ckpt_path {last}" if last.is_file() else ""
-        if cli.trainer.is_global_zero:
-            print(f"cerebtorch fit: stopped by {reason} after trial {int(model.task.trial_count)}; {where}{hint}",
-                  file=sys.stderr)
-        return 128 + int(getattr(signal, reason, signal.SIGINT))
-    cli.after_fit(write_figures)
-    return 0

@@ -5,7 +5,9 @@ self-timed release rule). A config that names no rule means the default of the c
 so resuming with such a config would switch a run's rule under it. ``cerebtorch fit --ckpt_path``
 therefore takes the rule from the checkpoint when the config names none: the checkpoint's config
 fingerprint names it (every checkpoint written since checkpoints carry one), and a checkpoint
-without a fingerprint predates the switch, when the paper's rule was the default. A config that
+without a fingerprint predates the switch, when the paper's rule was the default (such a
+checkpoint resumes only with ``--run.allow_config_change true``; an emptied or ill-formed
+fingerprint changes nothing here, and is refused by the check). A config that
 names a rule keeps it, and a rule that differs from the checkpoint's is then refused by the
 fingerprint check (:func:`cerebtorch.training.resume.check_checkpoint`).
 """
@@ -100,10 +102,17 @@ def adopt_checkpoint_rule(config, argv: list[str], ckpt_path: str | Path) -> str
     learner = config.model.config.learner
     if getattr(learner, "class_path", None) != CEREBELLAR or config_names_rule(argv):
         return None
+    from cerebtorch.training.resume import well_formed_fingerprint
+
     try:
-        saved = checkpoint_rule(checkpoint_fingerprint(ckpt_path))
+        fingerprint = checkpoint_fingerprint(ckpt_path)
     except RunFileError:
         return None
+    if fingerprint is not None and not well_formed_fingerprint(fingerprint):
+        return None                     # emptied or ill-formed: the fingerprint check refuses it
+    if fingerprint is None and not config.run.allow_config_change:
+        return None                     # refused by the fingerprint check unless allowed
+    saved = checkpoint_rule(fingerprint)
     current = learner.init_args.rule
     if saved is None or saved[0] == current.class_path:
         return None
