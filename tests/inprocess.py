@@ -141,3 +141,8 @@ def finish(proc: subprocess.Popen, log: Path, timeout: float = 300) -> tuple[int
         proc.wait()
         raise
     return rc, log.read_text()
+
+
+def error_lines(ran: Ran) -> list[str]:
+    """The non-empty lines of ``ran``'s stderr that are not the progress bar's."""
+    return [line for line in ran.stderr.splitlines() if line.strip() and not line.startswith("trial ")]
