@@ -139,3 +139,11 @@ def test_only_the_backend_opens_the_door_to_the_kernels():
             continue
         bad += [f"{name} imports {t}" for t in imports(path, name) if t.startswith(KERNELS)]
     assert not bad, "\n".join(bad)
+
+
+def test_no_module_is_over_300_lines():
+    """A module a reader takes in at one sitting: none of the package's is over 300 lines
+    (split it by concept, as network/ and network/kernels/ are)."""
+    long = {str(p.relative_to(PACKAGE)): n for p in PACKAGE.rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > 300}
+    assert not long, long
