@@ -61,10 +61,12 @@ class MatchedParams(AbPfLtpParams):
         check_range("rule.peak_margin", self.peak_margin, -10.0, 10.0)
 
 
-class MatchedRelease(AbPfLtp):
-    """Holds each learner's release-PC excitability offset (B,) and the swings' PSP features."""
+class ReleasePcRule(AbPfLtp):
+    """What the release-PC rules (matched, self-timed) share: each learner's release-PC
+    excitability offset (B,), a checkpointed buffer, and the swings' PSP features, kept while a
+    swing is cached; the state PCs learn as in the paper."""
 
-    def __init__(self, params: MatchedParams):
+    def __init__(self, params: AbPfLtpParams):
         super().__init__(params)
         self._features: dict[int, tuple] = {}
 
@@ -78,15 +80,9 @@ class MatchedRelease(AbPfLtp):
     def clear_cache(self) -> None:
         self._features.clear()
 
-    def learn(self, learner, context, release_time_s, feedback) -> None:
-        release_time_s = self.command_centre(learner, release_time_s)
-        self._learn_release(learner, context, release_time_s, feedback.cf_error if self.params.cf_forgets else None)
-        keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
-        keep[:, 0] = False                         # the release PC learned above; the paper's rule teaches the rest
-        self.commit_ab_ltp(learner, context.groups, release_time_s, keep)
-
-    def _features_of(self, learner, swing) -> tuple:
-        """(psi_exc (T, n_gc), psi_inh (T, n_sc), k_bar) of a swing, kept while the swing is cached."""
+    def features(self, learner, swing) -> tuple:
+        """``(psi_exc (T, n_gc), psi_inh (T, n_sc), k_bar)`` of a swing: the PSPs of its
+        (normalised) PF traces and their mean squared norm, kept while the swing is cached."""
         hit = self._features.get(id(swing))
         if hit is not None and hit[0] is swing:
             return hit[1]
@@ -94,13 +90,23 @@ class MatchedRelease(AbPfLtp):
         gran, stel = swing.granule, swing.stellate
         if p.normalise:
             gran, stel = gran * swing.inv_norm_granule[:, None], stel * swing.inv_norm_stellate[:, None]
-        gran = matching.membrane_features(gran, p.neuron.tau_membrane_s, dt)
-        stel = matching.membrane_features(stel, p.neuron.tau_membrane_s, dt)
-        out = (gran.contiguous(), stel.contiguous(),
-               matching.mean_kernel(gran, stel, p.release_excitatory_gain, p.release_inhibitory_gain))
+        gran = matching.membrane_features(gran, p.neuron.tau_membrane_s, dt).contiguous()
+        stel = matching.membrane_features(stel, p.neuron.tau_membrane_s, dt).contiguous()
+        out = (gran, stel, matching.mean_kernel(gran, stel, p.release_excitatory_gain, p.release_inhibitory_gain))
         if learner.swings.is_cached(swing):
             self._features[id(swing)] = (swing, out)
         return out
+
+
+class MatchedRelease(ReleasePcRule):
+    """The matched rule: its excitability offset and PSP features are :class:`ReleasePcRule`'s."""
+
+    def learn(self, learner, context, release_time_s, feedback) -> None:
+        release_time_s = self.command_centre(learner, release_time_s)
+        self._learn_release(learner, context, release_time_s, feedback.cf_error if self.params.cf_forgets else None)
+        keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
+        keep[:, 0] = False                         # the release PC learned above; the paper's rule teaches the rest
+        self.commit_ab_ltp(learner, context.groups, release_time_s, keep)
 
     def _learn_release(self, learner, context, release_time_s, cf_error) -> None:
         q, p, dt = self.params, learner.purkinje, learner.task_spec.dt_s
@@ -117,7 +123,7 @@ class MatchedRelease(AbPfLtp):
             rate = torch.where(cf_error, torch.full_like(rate, -q.miss_rate), rate)
             error = torch.where(cf_error[:, None], e_hat.to(dtype), error)
         for swing, idx in context.groups:
-            psi_e, psi_i, k_bar = self._features_of(learner, swing)
+            psi_e, psi_i, k_bar = self.features(learner, swing)
             dw_e, dw_i = matching.matching_update(error[idx], psi_e, psi_i, rate[idx], p.release_excitatory_gain,
                                                   p.release_inhibitory_gain, p.release_noise_beta, k_bar)
             learner.w_exc[idx, :, 0] = (learner.w_exc[idx, :, 0] + dw_e).clamp_(0.0, 1.0)

@@ -42,7 +42,8 @@ import numpy as np
 import torch
 
 from cerebtorch.learners import release_matching as matching
-from cerebtorch.learners.rules import AbPfLtp, AbPfLtpParams
+from cerebtorch.learners.rules import AbPfLtpParams
+from cerebtorch.learners.rules_matched import ReleasePcRule
 from cerebtorch.network.backend import Backend, kernels
 from cerebtorch.validation import check_positive, check_range
 
@@ -85,25 +86,18 @@ class SelfTimedParams(AbPfLtpParams):
         check_range("rule.excitability_rate", self.excitability_rate, 0.0, 2.0)
 
 
-class SelfTimedRelease(AbPfLtp):
-    """Holds each learner's release-PC excitability offset (B,) and the swings' PSP features."""
+class SelfTimedRelease(ReleasePcRule):
+    """The self-timed rule: its excitability offset and PSP features are :class:`~cerebtorch.learners.rules_matched.ReleasePcRule`'s;
+    it also keeps each cached swing's active-fibre features for the compiled commit."""
 
     wants_output = True
 
     def __init__(self, params: SelfTimedParams):
         super().__init__(params)
-        self._features: dict[int, tuple] = {}
         self._active: dict[int, tuple] = {}
 
-    def setup(self, learner) -> None:
-        self.register_buffer("excitability", torch.zeros(learner.n_learners, dtype=learner.w_exc.dtype,
-                                                         device=learner.device))
-
-    def release_excitability(self) -> torch.Tensor:
-        return self.excitability
-
     def clear_cache(self) -> None:
-        self._features.clear()
+        super().clear_cache()
         self._active.clear()
 
     def learn(self, learner, context, release_time_s, feedback) -> None:
@@ -112,23 +106,6 @@ class SelfTimedRelease(AbPfLtp):
         keep = torch.ones(learner.n_learners, learner.n_purkinje, dtype=torch.bool, device=learner.device)
         keep[:, 0] = False                         # the release PC learned above; the paper's rule teaches the rest
         self.commit_ab_ltp(learner, context.groups, self.command_centre(learner, release_time_s), keep)
-
-    def features(self, learner, swing) -> tuple:
-        """``(psi_exc (T, n_gc), psi_inh (T, n_sc), k_bar)`` of a swing: the PSPs of its
-        (normalised) PF traces and their mean squared norm, kept while the swing is cached."""
-        hit = self._features.get(id(swing))
-        if hit is not None and hit[0] is swing:
-            return hit[1]
-        p, dt = learner.purkinje, learner.task_spec.dt_s
-        gran, stel = swing.granule, swing.stellate
-        if p.normalise:
-            gran, stel = gran * swing.inv_norm_granule[:, None], stel * swing.inv_norm_stellate[:, None]
-        gran = matching.membrane_features(gran, p.neuron.tau_membrane_s, dt).contiguous()
-        stel = matching.membrane_features(stel, p.neuron.tau_membrane_s, dt).contiguous()
-        out = (gran, stel, matching.mean_kernel(gran, stel, p.release_excitatory_gain, p.release_inhibitory_gain))
-        if learner.swings.is_cached(swing):
-            self._features[id(swing)] = (swing, out)
-        return out
 
     def errors(self, learner, context, release_time_s, cf_error):
         """What the release PC learns from this trial, per learner: ``(error (B, T) float64, rate (B,)
